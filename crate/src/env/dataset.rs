@@ -1,0 +1,178 @@
+//! Random-trajectory datasets (`straightedge gen-data`), stored as safetensors.
+//!
+//! File format (`straightedge-dataset-v1`), one safetensors file with three tensors:
+//!
+//! | tensor | dtype | shape | meaning |
+//! |---|---|---|---|
+//! | `obs` | U8 | `[episodes, steps + 1, size, size, 3]` | RGB frames of states s_0 … s_T |
+//! | `actions` | F32 | `[episodes, steps, 2]` | actions a_0 … a_{T−1} (clipped) |
+//! | `states` | F32 | `[episodes, steps + 1, state_dim]` | true simulator states |
+//!
+//! and string metadata `format`, `env`, `seed`, `episodes`, `steps`, `image_size`,
+//! `state_names` (comma-separated). Episode `e` is `random_trajectory(derive_seed(seed, e))`,
+//! so any episode can be regenerated on its own.
+
+use std::collections::HashMap;
+
+use safetensors::tensor::{Dtype, TensorView};
+use safetensors::SafeTensors;
+
+use super::render::rgba_to_rgb;
+use super::{make, rng, EnvKind};
+use crate::{Error, Result};
+
+/// The `format` metadata value of files this module writes.
+pub const FORMAT: &str = "straightedge-dataset-v1";
+
+/// A dataset of random trajectories, held in memory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dataset {
+    /// Environment the trajectories come from.
+    pub env: EnvKind,
+    /// Base seed.
+    pub seed: u64,
+    /// Number of episodes.
+    pub episodes: usize,
+    /// Actions per episode.
+    pub steps: usize,
+    /// Frame side in pixels.
+    pub image_size: usize,
+    /// Names of the state components.
+    pub state_names: Vec<String>,
+    /// `[episodes, steps + 1, size, size, 3]` RGB bytes.
+    pub obs: Vec<u8>,
+    /// `[episodes, steps, 2]`.
+    pub actions: Vec<f32>,
+    /// `[episodes, steps + 1, state_dim]`.
+    pub states: Vec<f32>,
+}
+
+impl Dataset {
+    /// Length of the state vector.
+    pub fn state_dim(&self) -> usize {
+        self.state_names.len()
+    }
+
+    /// Bytes of one frame.
+    pub fn frame_len(&self) -> usize {
+        self.image_size * self.image_size * 3
+    }
+
+    /// Frame `t` of episode `e`.
+    pub fn frame(&self, e: usize, t: usize) -> &[u8] {
+        let n = self.frame_len();
+        &self.obs[(e * (self.steps + 1) + t) * n..][..n]
+    }
+
+    /// State `t` of episode `e`.
+    pub fn state(&self, e: usize, t: usize) -> &[f32] {
+        let d = self.state_dim();
+        &self.states[(e * (self.steps + 1) + t) * d..][..d]
+    }
+
+    /// Action `t` of episode `e`.
+    pub fn action(&self, e: usize, t: usize) -> [f32; 2] {
+        let a = &self.actions[(e * self.steps + t) * 2..][..2];
+        [a[0], a[1]]
+    }
+
+    /// Serialises to safetensors bytes.
+    pub fn to_safetensors(&self) -> Result<Vec<u8>> {
+        let (n, t, s, d) = (self.episodes, self.steps, self.image_size, self.state_dim());
+        let bytes_f32 = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        let (actions, states) = (bytes_f32(&self.actions), bytes_f32(&self.states));
+        fn view(dtype: Dtype, shape: Vec<usize>, data: &[u8]) -> Result<TensorView<'_>> {
+            TensorView::new(dtype, shape, data).map_err(|e| Error::InvalidFile(e.to_string()))
+        }
+        let tensors = vec![
+            ("obs", view(Dtype::U8, vec![n, t + 1, s, s, 3], &self.obs)?),
+            ("actions", view(Dtype::F32, vec![n, t, 2], &actions)?),
+            ("states", view(Dtype::F32, vec![n, t + 1, d], &states)?),
+        ];
+        safetensors::serialize(tensors, Some(self.metadata())).map_err(|e| Error::InvalidFile(e.to_string()))
+    }
+
+    /// The safetensors metadata of this dataset.
+    pub fn metadata(&self) -> HashMap<String, String> {
+        HashMap::from([
+            ("format".into(), FORMAT.into()),
+            ("env".into(), self.env.name().into()),
+            ("seed".into(), self.seed.to_string()),
+            ("episodes".into(), self.episodes.to_string()),
+            ("steps".into(), self.steps.to_string()),
+            ("image_size".into(), self.image_size.to_string()),
+            ("state_names".into(), self.state_names.join(",")),
+        ])
+    }
+
+    /// Reads a dataset back, checking every shape against the metadata.
+    pub fn from_safetensors(bytes: &[u8]) -> Result<Self> {
+        let bad = |m: String| Error::InvalidFile(format!("dataset: {m}"));
+        let (_, meta) = SafeTensors::read_metadata(bytes).map_err(|e| bad(e.to_string()))?;
+        let st = SafeTensors::deserialize(bytes).map_err(|e| bad(e.to_string()))?;
+        let meta = meta.metadata().clone().ok_or_else(|| bad("no metadata".into()))?;
+        let get = |k: &str| meta.get(k).cloned().ok_or_else(|| bad(format!("metadata has no '{k}'")));
+        if get("format")? != FORMAT {
+            return Err(bad(format!("format is not {FORMAT}")));
+        }
+        let num = |k: &str| get(k)?.parse::<usize>().map_err(|_| bad(format!("metadata '{k}' is not a number")));
+        let env: EnvKind = get("env")?.parse()?;
+        let (episodes, steps, image_size) = (num("episodes")?, num("steps")?, num("image_size")?);
+        let seed = get("seed")?.parse::<u64>().map_err(|_| bad("seed is not a number".into()))?;
+        let state_names: Vec<String> = get("state_names")?.split(',').map(str::to_string).collect();
+        let tensor = |name: &str, dtype: Dtype, shape: Vec<usize>| {
+            let t = st.tensor(name).map_err(|e| bad(format!("{name}: {e}")))?;
+            if t.dtype() != dtype || t.shape() != shape.as_slice() {
+                return Err(bad(format!("{name} is {:?} {:?}, expected {dtype:?} {shape:?}", t.dtype(), t.shape())));
+            }
+            Ok(t.data().to_vec())
+        };
+        let f32s = |b: Vec<u8>| b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let d = state_names.len();
+        Ok(Dataset {
+            obs: tensor("obs", Dtype::U8, vec![episodes, steps + 1, image_size, image_size, 3])?,
+            actions: f32s(tensor("actions", Dtype::F32, vec![episodes, steps, 2])?),
+            states: f32s(tensor("states", Dtype::F32, vec![episodes, steps + 1, d])?),
+            env,
+            seed,
+            episodes,
+            steps,
+            image_size,
+            state_names,
+        })
+    }
+}
+
+/// Generates `episodes` random trajectories of `steps` actions, rendering every state at
+/// `image_size`. `progress` is called after each episode with the number done.
+pub fn generate(
+    env: EnvKind,
+    episodes: usize,
+    steps: usize,
+    seed: u64,
+    image_size: usize,
+    mut progress: impl FnMut(usize),
+) -> Result<Dataset> {
+    if episodes == 0 || steps == 0 {
+        return Err(Error::InvalidArgument("episodes and steps must be at least 1".into()));
+    }
+    if !(8..=512).contains(&image_size) {
+        return Err(Error::InvalidArgument(format!("image size {image_size} is outside 8..=512")));
+    }
+    let mut sim = make(env);
+    let state_names: Vec<String> = sim.state_names().iter().map(|s| s.to_string()).collect();
+    let frame = image_size * image_size * 3;
+    let mut obs = Vec::with_capacity(episodes * (steps + 1) * frame);
+    let mut actions = Vec::with_capacity(episodes * steps * 2);
+    let mut states = Vec::with_capacity(episodes * (steps + 1) * state_names.len());
+    for e in 0..episodes {
+        let traj = sim.random_trajectory(rng::derive_seed(seed, e as u64), steps)?;
+        for s in &traj.states {
+            obs.extend(rgba_to_rgb(&sim.render_state(s, image_size)));
+            states.extend_from_slice(s);
+        }
+        actions.extend(traj.actions.iter().flatten());
+        progress(e + 1);
+    }
+    Ok(Dataset { env, seed, episodes, steps, image_size, state_names, obs, actions, states })
+}

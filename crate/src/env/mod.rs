@@ -1,0 +1,263 @@
+//! The five environments behind one Gymnasium-style contract ([`Environment`]), plus rendering,
+//! ground-truth geodesic distances and random-trajectory datasets.
+//!
+//! Every environment has a 2-d action, a flat `f32` state with named components, and renders
+//! into a square RGBA frame at any size (the model reads a small one, the UI a large one).
+
+pub mod dataset;
+pub mod geodesic;
+pub mod maze;
+pub mod pusht;
+pub mod render;
+pub mod rng;
+pub mod wall;
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// Which environment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EnvKind {
+    /// Two rooms joined by a door in a vertical wall (pixel units, 65 × 65 arena).
+    Wall,
+    /// PointMaze UMaze: point mass with inertia in a U-shaped corridor.
+    Umaze,
+    /// PointMaze Medium: the 8 × 8 maze.
+    Medium,
+    /// Teleported-PointMaze: UMaze where touching the right wall teleports to the left.
+    Teleport,
+    /// PushT: a circular pusher and a T-shaped block.
+    Pusht,
+}
+
+impl EnvKind {
+    /// All five, in the order the UI and the results tables list them.
+    pub const ALL: [EnvKind; 5] = [EnvKind::Wall, EnvKind::Umaze, EnvKind::Medium, EnvKind::Teleport, EnvKind::Pusht];
+
+    /// The CLI / file-name spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            EnvKind::Wall => "wall",
+            EnvKind::Umaze => "umaze",
+            EnvKind::Medium => "medium",
+            EnvKind::Teleport => "teleport",
+            EnvKind::Pusht => "pusht",
+        }
+    }
+}
+
+impl fmt::Display for EnvKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for EnvKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        EnvKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s.trim().to_ascii_lowercase())
+            .ok_or_else(|| Error::UnknownEnv(s.to_string()))
+    }
+}
+
+/// Box bounds of the 2-d action.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ActionSpace {
+    /// Lower bound per component.
+    pub low: [f32; 2],
+    /// Upper bound per component.
+    pub high: [f32; 2],
+}
+
+impl ActionSpace {
+    /// Rejects non-finite actions and clips finite ones into the box.
+    pub fn check_and_clip(&self, a: [f32; 2]) -> Result<[f32; 2]> {
+        if !a.iter().all(|v| v.is_finite()) {
+            return Err(Error::InvalidAction(format!("[{}, {}] has a non-finite component", a[0], a[1])));
+        }
+        Ok([a[0].clamp(self.low[0], self.high[0]), a[1].clamp(self.low[1], self.high[1])])
+    }
+}
+
+/// What one `step` returns.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Step {
+    /// The state after the step.
+    pub state: Vec<f32>,
+    /// The episode reached a terminal state (none of our envs has one: always false).
+    pub terminated: bool,
+    /// The episode was cut by a time limit (envs have none of their own: always false).
+    pub truncated: bool,
+    /// Teleported-PointMaze only: the teleport rule fired during this step.
+    pub teleported: bool,
+}
+
+/// A random trajectory: `steps + 1` states and `steps` actions.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Trajectory {
+    /// States s_0 … s_T.
+    pub states: Vec<Vec<f32>>,
+    /// Actions a_0 … a_{T−1} (already clipped to the action space).
+    pub actions: Vec<[f32; 2]>,
+}
+
+/// An evaluation pair: the goal is reachable from the start.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StartGoal {
+    /// Start state.
+    pub start: Vec<f32>,
+    /// Goal state.
+    pub goal: Vec<f32>,
+}
+
+/// The grid on which geodesic distances and heatmaps are computed (cell centres at
+/// `origin + (i + ½, j + ½) · cell`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Grid {
+    /// World x of the grid's left edge.
+    pub x0: f32,
+    /// World y of the grid's top edge.
+    pub y0: f32,
+    /// Cell side in world units.
+    pub cell: f32,
+    /// Cells along x.
+    pub width: usize,
+    /// Cells along y.
+    pub height: usize,
+}
+
+impl Grid {
+    /// World centre of cell (i, j).
+    pub fn center(&self, i: usize, j: usize) -> [f32; 2] {
+        [self.x0 + (i as f32 + 0.5) * self.cell, self.y0 + (j as f32 + 0.5) * self.cell]
+    }
+
+    /// The cell containing a world point, if any.
+    pub fn cell_of(&self, x: f32, y: f32) -> Option<(usize, usize)> {
+        let i = ((x - self.x0) / self.cell).floor();
+        let j = ((y - self.y0) / self.cell).floor();
+        (i >= 0.0 && j >= 0.0 && (i as usize) < self.width && (j as usize) < self.height).then(|| (i as usize, j as usize))
+    }
+}
+
+/// The Gymnasium-style contract every environment meets.
+pub trait Environment {
+    /// Which environment this is.
+    fn kind(&self) -> EnvKind;
+    /// Names of the state vector's components, in order.
+    fn state_names(&self) -> &'static [&'static str];
+    /// Starts a new episode from a seed (identical seeds give identical states) and returns the state.
+    fn reset(&mut self, seed: u64) -> Vec<f32>;
+    /// Advances one env step. NaN or infinite actions are an error; finite ones are clipped.
+    fn step(&mut self, action: [f32; 2]) -> Result<Step>;
+    /// The current state.
+    fn state(&self) -> Vec<f32>;
+    /// Places the simulator in a state; refuses states inside walls or out of range.
+    fn set_state(&mut self, state: &[f32]) -> Result<()>;
+    /// Renders any state of this environment as `size × size` RGBA, without touching the
+    /// simulator (the state is not validated beyond its length).
+    fn render_state(&self, state: &[f32], size: usize) -> Vec<u8>;
+    /// Renders the current state as `size × size` RGBA.
+    fn render(&self, size: usize) -> Vec<u8> {
+        self.render_state(&self.state(), size)
+    }
+    /// Bounds of the action.
+    fn action_space(&self) -> ActionSpace;
+    /// Whether `state` counts as reaching `goal` (the paper's thresholds).
+    fn is_success(&self, state: &[f32], goal: &[f32]) -> bool;
+    /// A start and goal for evaluation, the goal reachable within 25 env steps.
+    fn sample_start_goal(&mut self, seed: u64) -> Result<StartGoal>;
+    /// A random (non-expert, not goal-directed) trajectory as in the paper's data collection.
+    fn random_trajectory(&mut self, seed: u64, steps: usize) -> Result<Trajectory>;
+    /// Whether the agent could stand at (x, y), with the rest of `context` (door, block) fixed.
+    fn is_free(&self, context: &[f32], x: f32, y: f32) -> bool;
+    /// `context` with the agent moved to (x, y) and at rest; refuses blocked positions.
+    fn place_agent(&self, context: &[f32], x: f32, y: f32) -> Result<Vec<f32>>;
+    /// The geodesic / heatmap grid.
+    fn grid(&self) -> Grid;
+    /// Where a one-way teleport from (x, y) lands, if (x, y) triggers one.
+    fn teleport_from(&self, _x: f32, _y: f32) -> Option<[f32; 2]> {
+        None
+    }
+}
+
+/// A fresh environment of the given kind (reset with seed 0).
+pub fn make(kind: EnvKind) -> Box<dyn Environment> {
+    let mut env: Box<dyn Environment> = match kind {
+        EnvKind::Wall => Box::new(wall::WallEnv::new()),
+        EnvKind::Umaze | EnvKind::Medium | EnvKind::Teleport => Box::new(maze::MazeEnv::new(kind)),
+        EnvKind::Pusht => Box::new(pusht::PushTEnv::new()),
+    };
+    env.reset(0);
+    env
+}
+
+/// Checks a state vector's length and finiteness against an environment's names.
+pub(crate) fn check_state_shape(names: &[&str], state: &[f32]) -> Result<()> {
+    if state.len() != names.len() {
+        return Err(Error::InvalidState(format!(
+            "expected {} values ({}), got {}",
+            names.len(),
+            names.join(", "),
+            state.len()
+        )));
+    }
+    if let Some((i, v)) = state.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(Error::InvalidState(format!("{} is {v}, not a finite number", names[i])));
+    }
+    Ok(())
+}
+
+/// The state as a JSON object keyed by component name.
+pub fn state_to_json(env: &dyn Environment, state: &[f32]) -> serde_json::Value {
+    let map = env.state_names().iter().zip(state).map(|(k, v)| ((*k).to_string(), serde_json::json!(v))).collect();
+    serde_json::Value::Object(map)
+}
+
+/// Parses a state from JSON: an object with every named component (extra keys are an error), or
+/// an array in `state_names` order. Missing components are taken from `base`, if given.
+pub fn state_from_json(env: &dyn Environment, json: &str, base: Option<&[f32]>) -> Result<Vec<f32>> {
+    let names = env.state_names();
+    let value: serde_json::Value =
+        serde_json::from_str(json).map_err(|e| Error::InvalidState(format!("not valid JSON: {e}")))?;
+    let number = |name: &str, v: &serde_json::Value| {
+        v.as_f64().map(|x| x as f32).ok_or_else(|| Error::InvalidState(format!("{name} must be a number, got {v}")))
+    };
+    let state = match value {
+        serde_json::Value::Array(items) => {
+            if items.len() != names.len() {
+                return Err(Error::InvalidState(format!(
+                    "expected an array of {} numbers ({}), got {}",
+                    names.len(),
+                    names.join(", "),
+                    items.len()
+                )));
+            }
+            names.iter().zip(&items).map(|(n, v)| number(n, v)).collect::<Result<Vec<_>>>()?
+        }
+        serde_json::Value::Object(map) => {
+            if let Some(k) = map.keys().find(|k| !names.contains(&k.as_str())) {
+                return Err(Error::InvalidState(format!("unknown field '{k}' (fields: {})", names.join(", "))));
+            }
+            names
+                .iter()
+                .enumerate()
+                .map(|(i, n)| match (map.get(*n), base) {
+                    (Some(v), _) => number(n, v),
+                    (None, Some(b)) => Ok(b[i]),
+                    (None, None) => Err(Error::InvalidState(format!("missing field '{n}'"))),
+                })
+                .collect::<Result<Vec<_>>>()?
+        }
+        other => return Err(Error::InvalidState(format!("expected an object or an array, got {other}"))),
+    };
+    check_state_shape(names, &state)?;
+    Ok(state)
+}

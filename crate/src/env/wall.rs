@@ -1,0 +1,206 @@
+//! Wall: two rooms joined by a door (after the PLDM / DINO-WM "wall" dataset).
+//!
+//! Units are pixels of the 65 × 65 arena. The free interior is `[4, 61]²` (black border
+//! outside); a vertical wall covers `x ∈ [29, 36]` (7 px, centred on the interior's middle) except
+//! for a door 9 px high centred at `door_y`, which varies per trajectory.
+//!
+//! | action | meaning | range |
+//! |---|---|---|
+//! | `[dx, dy]` | displacement / 2 (position += 2·action) | `[-2, 2]²` |
+//!
+//! | state | meaning | range |
+//! |---|---|---|
+//! | `x`, `y` | agent position (px) | free interior, never inside the wall |
+//! | `door_y` | door centre (px) | `[16.5, 48.5]` |
+//!
+//! Success: ‖Δxy‖ < 4.5 px. The agent is a point drawn as a red Gaussian dot (σ = 1.7 px); a
+//! move that would enter a wall stops at the last free sub-step (a small push-back).
+
+use super::render::Canvas;
+use super::rng::{self, Rng};
+use super::{check_state_shape, ActionSpace, EnvKind, Environment, Grid, StartGoal, Step, Trajectory};
+use crate::{Error, Result};
+
+/// Side of the square arena (px).
+pub const ARENA: f32 = 65.0;
+/// Inner edge of the border on the low side.
+pub const LO: f32 = 4.0;
+/// Inner edge of the border on the high side.
+pub const HI: f32 = 61.0;
+/// The wall's left face.
+pub const WALL_X0: f32 = 29.0;
+/// The wall's right face.
+pub const WALL_X1: f32 = 36.0;
+/// Half the door's height.
+pub const DOOR_HALF: f32 = 4.5;
+/// Range of the door centre.
+pub const DOOR_RANGE: (f32, f32) = (16.5, 48.5);
+/// How close the agent's centre may come to a wall face (it has a visible extent).
+pub const MARGIN: f32 = 1.0;
+/// Success threshold on ‖Δxy‖.
+pub const SUCCESS_RADIUS: f32 = 4.5;
+const SIGMA: f32 = 1.7;
+
+/// The Wall environment.
+#[derive(Clone, Debug)]
+pub struct WallEnv {
+    x: f32,
+    y: f32,
+    door_y: f32,
+}
+
+impl Default for WallEnv {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl WallEnv {
+    /// An environment with the agent in the left room and the door in the middle.
+    pub fn new() -> Self {
+        WallEnv { x: 16.0, y: 32.5, door_y: 32.5 }
+    }
+
+    fn free(door_y: f32, x: f32, y: f32) -> bool {
+        let inside = (LO + MARGIN..=HI - MARGIN).contains(&x) && (LO + MARGIN..=HI - MARGIN).contains(&y);
+        let in_wall_band = (WALL_X0 - MARGIN..=WALL_X1 + MARGIN).contains(&x);
+        let in_door = (y - door_y).abs() <= DOOR_HALF - MARGIN;
+        inside && (!in_wall_band || in_door)
+    }
+
+    fn random_free(rng: &mut Rng, door_y: f32, room: Option<bool>) -> [f32; 2] {
+        loop {
+            let (xl, xh) = match room {
+                Some(false) => (LO + MARGIN, WALL_X0 - MARGIN),
+                Some(true) => (WALL_X1 + MARGIN, HI - MARGIN),
+                None => (LO + MARGIN, HI - MARGIN),
+            };
+            let x = rng::uniform(rng, xl, xh);
+            let y = rng::uniform(rng, LO + MARGIN, HI - MARGIN);
+            if Self::free(door_y, x, y) {
+                return [x, y];
+            }
+        }
+    }
+}
+
+impl Environment for WallEnv {
+    fn kind(&self) -> EnvKind {
+        EnvKind::Wall
+    }
+
+    fn state_names(&self) -> &'static [&'static str] {
+        &["x", "y", "door_y"]
+    }
+
+    fn reset(&mut self, seed: u64) -> Vec<f32> {
+        let mut r = rng::rng(seed);
+        self.door_y = rng::uniform(&mut r, DOOR_RANGE.0, DOOR_RANGE.1);
+        [self.x, self.y] = Self::random_free(&mut r, self.door_y, None);
+        self.state()
+    }
+
+    fn step(&mut self, action: [f32; 2]) -> Result<Step> {
+        let a = self.action_space().check_and_clip(action)?;
+        let (dx, dy) = (2.0 * a[0], 2.0 * a[1]);
+        let n = ((dx * dx + dy * dy).sqrt() / 0.25).ceil().clamp(1.0, 32.0) as usize;
+        let (sx, sy) = (dx / n as f32, dy / n as f32);
+        for _ in 0..n {
+            let (nx, ny) = (self.x + sx, self.y + sy);
+            if !Self::free(self.door_y, nx, ny) {
+                break;
+            }
+            (self.x, self.y) = (nx, ny);
+        }
+        Ok(Step { state: self.state(), terminated: false, truncated: false, teleported: false })
+    }
+
+    fn state(&self) -> Vec<f32> {
+        vec![self.x, self.y, self.door_y]
+    }
+
+    fn set_state(&mut self, state: &[f32]) -> Result<()> {
+        check_state_shape(self.state_names(), state)?;
+        let door_y = state[2];
+        if !(DOOR_RANGE.0..=DOOR_RANGE.1).contains(&door_y) {
+            return Err(Error::InvalidState(format!(
+                "door_y {door_y} is outside [{}, {}]",
+                DOOR_RANGE.0, DOOR_RANGE.1
+            )));
+        }
+        if !Self::free(door_y, state[0], state[1]) {
+            return Err(Error::Blocked(format!("position ({}, {}) is inside a wall or outside the arena", state[0], state[1])));
+        }
+        (self.x, self.y, self.door_y) = (state[0], state[1], door_y);
+        Ok(())
+    }
+
+    fn render_state(&self, s: &[f32], size: usize) -> Vec<u8> {
+        let (x, y, door_y) = (s[0], s[1], s[2]);
+        const BLACK: [u8; 3] = [0, 0, 0];
+        let mut c = Canvas::new(size, 0.0, 0.0, ARENA, [255, 255, 255]);
+        c.rect(0.0, 0.0, ARENA, LO, BLACK);
+        c.rect(0.0, HI, ARENA, ARENA, BLACK);
+        c.rect(0.0, LO, LO, HI, BLACK);
+        c.rect(HI, LO, ARENA, HI, BLACK);
+        c.rect(WALL_X0, LO, WALL_X1, door_y - DOOR_HALF, BLACK);
+        c.rect(WALL_X0, door_y + DOOR_HALF, WALL_X1, HI, BLACK);
+        c.gaussian(x, y, SIGMA, [255, 0, 0]);
+        c.into_rgba()
+    }
+
+    fn action_space(&self) -> ActionSpace {
+        ActionSpace { low: [-2.0, -2.0], high: [2.0, 2.0] }
+    }
+
+    fn is_success(&self, state: &[f32], goal: &[f32]) -> bool {
+        let (dx, dy) = (state[0] - goal[0], state[1] - goal[1]);
+        (dx * dx + dy * dy).sqrt() < SUCCESS_RADIUS
+    }
+
+    /// Start and goal in different rooms (as DINO-WM evaluates Wall), same door; any such pair is
+    /// reachable within 25 steps of up to 4 px per axis.
+    fn sample_start_goal(&mut self, seed: u64) -> Result<StartGoal> {
+        let mut r = rng::rng(seed);
+        let door_y = rng::uniform(&mut r, DOOR_RANGE.0, DOOR_RANGE.1);
+        let left_first = rng::index(&mut r, 2) == 0;
+        let s = Self::random_free(&mut r, door_y, Some(!left_first));
+        let g = Self::random_free(&mut r, door_y, Some(left_first));
+        Ok(StartGoal { start: vec![s[0], s[1], door_y], goal: vec![g[0], g[1], door_y] })
+    }
+
+    /// Heading as a von Mises random walk (κ = 5), step length ~ N(1, 0.4) truncated to
+    /// [0.2, 1.8], from a uniform free start and a uniform door.
+    fn random_trajectory(&mut self, seed: u64, steps: usize) -> Result<Trajectory> {
+        let mut r = rng::rng(seed);
+        self.reset(rng::derive_seed(seed, 1));
+        let mut heading = rng::uniform(&mut r, -std::f32::consts::PI, std::f32::consts::PI) as f64;
+        let mut states = vec![self.state()];
+        let mut actions = Vec::with_capacity(steps);
+        for _ in 0..steps {
+            heading = rng::von_mises(&mut r, heading, 5.0);
+            let len = rng::truncated_normal(&mut r, 1.0, 0.4, 0.2, 1.8);
+            let a = [(len * libm::cos(heading)) as f32, (len * libm::sin(heading)) as f32];
+            let a = self.action_space().check_and_clip(a)?;
+            states.push(self.step(a)?.state);
+            actions.push(a);
+        }
+        Ok(Trajectory { states, actions })
+    }
+
+    fn is_free(&self, context: &[f32], x: f32, y: f32) -> bool {
+        context.len() == 3 && Self::free(context[2], x, y)
+    }
+
+    fn place_agent(&self, context: &[f32], x: f32, y: f32) -> Result<Vec<f32>> {
+        check_state_shape(self.state_names(), context)?;
+        if !self.is_free(context, x, y) {
+            return Err(Error::Blocked(format!("({x}, {y}) is inside a wall or outside the arena")));
+        }
+        Ok(vec![x, y, context[2]])
+    }
+
+    fn grid(&self) -> Grid {
+        Grid { x0: LO, y0: LO, cell: 1.0, width: (HI - LO) as usize, height: (HI - LO) as usize }
+    }
+}
