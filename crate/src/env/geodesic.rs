@@ -127,9 +127,11 @@ pub fn distance_map_on(
             }
             let [x, y] = grid.center(i, j);
             if let Some([lx, ly]) = env.teleport_from(x + grid.cell, y) {
+                // The landing point can sit closer to the wall than a cell centre may: land
+                // in the first free cell from there on along the row.
                 if let Some((li, lj)) = grid.cell_of(lx, ly) {
-                    if free[lj * w + li] {
-                        teleport_into[lj * w + li].push(j * w + i);
+                    if let Some(l) = (li..w.min(li + 4)).map(|k| lj * w + k).find(|&k| free[k]) {
+                        teleport_into[l].push(j * w + i);
                     }
                 }
             }

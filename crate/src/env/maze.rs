@@ -131,6 +131,32 @@ impl MazeEnv {
         true
     }
 
+    /// The solver's contacts are soft: under full force the ball can sink a little into a wall.
+    /// Walls are hard in the paper's simulator, so project the ball back onto the surface and
+    /// drop the velocity component pointing into it.
+    fn push_out_of_walls(&self, mut p: Vector, mut v: Vector) -> (Vector, Vector) {
+        let (r0, c0) = ((p.x + 0.5).floor() as i64, (p.y + 0.5).floor() as i64);
+        for r in r0 - 1..=r0 + 1 {
+            for c in c0 - 1..=c0 + 1 {
+                if !self.is_wall_cell(r, c) {
+                    continue;
+                }
+                let q = Vector::new(p.x.clamp(r as f32 - 0.5, r as f32 + 0.5), p.y.clamp(c as f32 - 0.5, c as f32 + 0.5));
+                let d = p - q;
+                let len = d.length();
+                if len < RADIUS && len > 1e-9 {
+                    let n = d / len;
+                    p = q + n * RADIUS;
+                    let vn = v.dot(n);
+                    if vn < 0.0 {
+                        v -= n * vn;
+                    }
+                }
+            }
+        }
+        (p, v)
+    }
+
     fn random_free(&self, rng: &mut Rng) -> [f32; 2] {
         let cells = free_cells(self.layout);
         loop {
@@ -153,10 +179,15 @@ impl MazeEnv {
 }
 
 fn free_cells(layout: &[&str]) -> Vec<(usize, usize)> {
+    free_or_wall_cells(layout, b'O')
+}
+
+/// The (row, column) of every cell marked `mark` (`b'#'` walls, `b'O'` free).
+fn free_or_wall_cells(layout: &[&str], mark: u8) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
     for (r, row) in layout.iter().enumerate() {
         for (c, ch) in row.bytes().enumerate() {
-            if ch != b'#' {
+            if (ch == b'#') == (mark == b'#') {
                 out.push((r, c));
             }
         }
@@ -236,16 +267,16 @@ impl Environment for MazeEnv {
                 body.add_force(Vector::new(GEAR * a[0], GEAR * a[1]), true);
             }
             self.world.step();
-            let body = &mut self.world.bodies[self.ball];
-            let v = body.linvel();
-            let mut v = Vector::new(v.x.clamp(-MAX_SPEED, MAX_SPEED), v.y.clamp(-MAX_SPEED, MAX_SPEED));
-            let mut p = body.translation();
+            let (p, v) = (self.body().translation(), self.body().linvel());
+            let v = Vector::new(v.x.clamp(-MAX_SPEED, MAX_SPEED), v.y.clamp(-MAX_SPEED, MAX_SPEED));
+            let (mut p, mut v) = self.push_out_of_walls(p, v);
             if self.kind == EnvKind::Teleport && p.x > TELEPORT_X {
                 p.x = TELEPORT_LANDING_X;
                 v.x = v.x.abs();
-                body.set_translation(p, true);
                 teleported = true;
             }
+            let body = &mut self.world.bodies[self.ball];
+            body.set_translation(p, true);
             body.set_linvel(v, true);
         }
         Ok(Step { state: self.state(), terminated: false, truncated: false, teleported })
@@ -273,14 +304,11 @@ impl Environment for MazeEnv {
 
     fn render_state(&self, s: &[f32], size: usize) -> Vec<u8> {
         let mut c = Canvas::new(size, -0.5, -0.5, self.extent(), [236, 236, 228]);
-        for (r, row) in self.layout.iter().enumerate() {
-            for (col, ch) in row.bytes().enumerate() {
-                if ch == b'#' {
-                    let (x, y) = (r as f32, col as f32);
-                    c.rect(x - 0.5, y - 0.5, x + 0.5, y + 0.5, [139, 90, 43]);
-                }
-            }
-        }
+        let walls: Vec<[f32; 4]> = free_or_wall_cells(self.layout, b'#')
+            .into_iter()
+            .map(|(r, col)| [r as f32 - 0.5, col as f32 - 0.5, r as f32 + 0.5, col as f32 + 0.5])
+            .collect();
+        c.disjoint_rects(&walls, [139, 90, 43]);
         c.disc(s[0], s[1], DRAW_RADIUS, [30, 160, 60]);
         c.into_rgba()
     }

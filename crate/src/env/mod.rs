@@ -200,7 +200,7 @@ pub fn make(kind: EnvKind) -> Box<dyn Environment> {
 }
 
 /// Checks a state vector's length and finiteness against an environment's names.
-pub(crate) fn check_state_shape(names: &[&str], state: &[f32]) -> Result<()> {
+pub fn check_state_shape(names: &[&str], state: &[f32]) -> Result<()> {
     if state.len() != names.len() {
         return Err(Error::InvalidState(format!(
             "expected {} values ({}), got {}",

@@ -1,7 +1,7 @@
 //! PushT: a circular pusher and a T-shaped block in a walled 512 × 512 arena, simulated with
 //! rapier2d (after the Diffusion Policy / DINO-WM environment).
 //!
-//! The pusher (radius 15) is a kinematic body driven by a PD controller toward
+//! The pusher (radius 15) is a velocity-driven body moved by a PD controller toward
 //! `target = pusher + 100 · action` (fixed for the step; acceleration = 100·(target − p) −
 //! 20·v), 10 physics substeps of 0.01 s per action. The T (crossbar 120 × 30, stem 30 × 90,
 //! mass 1) is dynamic, strongly damped, and comes to rest whenever the pusher is not touching
@@ -41,6 +41,9 @@ pub const KP: f32 = 100.0;
 pub const KV: f32 = 20.0;
 /// Pixels of target offset per unit of action.
 pub const ACTION_SCALE: f32 = 100.0;
+/// Mass of the pusher. Its velocity is re-imposed by the PD controller every substep, so it
+/// pushes firmly whatever its mass; a heavier one pierces a block pinned against a wall.
+pub const AGENT_MASS: f32 = 1.0;
 /// Physics time step (s).
 pub const DT: f32 = 0.01;
 /// Physics steps per action.
@@ -51,8 +54,8 @@ pub const BLOCK_DAMPING: f32 = 20.0;
 pub const SUCCESS_POS: f32 = 20.0;
 /// Success: angle tolerance.
 pub const SUCCESS_ANGLE: f32 = std::f32::consts::PI / 9.0;
-/// How far the contact solver may let the pusher sink into the block before it counts as
-/// overlapping (px).
+/// How far the contact solver may let the pusher sink into the block or a wall before it counts
+/// as overlapping (px).
 pub const PENETRATION_TOLERANCE: f32 = 2.0;
 /// Geodesic grid cell (px).
 pub const GRID_CELL: f32 = 8.0;
@@ -86,7 +89,7 @@ fn t_distance(bx: f32, by: f32, angle: f32, x: f32, y: f32) -> f32 {
 }
 
 fn agent_in_arena(x: f32, y: f32) -> bool {
-    let (lo, hi) = (WALL + AGENT_RADIUS, ARENA - WALL - AGENT_RADIUS);
+    let (lo, hi) = (WALL + AGENT_RADIUS - PENETRATION_TOLERANCE, ARENA - WALL - AGENT_RADIUS + PENETRATION_TOLERANCE);
     (lo..=hi).contains(&x) && (lo..=hi).contains(&y)
 }
 
@@ -110,6 +113,10 @@ fn build_world(s: &[f32]) -> (PhysicsWorld, RigidBodyHandle, RigidBodyHandle) {
     world.integration_parameters.length_unit = 100.0;
     world.integration_parameters.warmstart_coefficient = 0.0;
     world.integration_parameters.contact_recycling = false;
+    world.integration_parameters.num_solver_iterations = 8;
+    world.integration_parameters.normalized_prediction_distance = 0.1;
+    world.integration_parameters.contact_softness.natural_frequency = 200.0;
+    world.integration_parameters.static_contact_softness.natural_frequency = 400.0;
     let walls = world.insert_body(RigidBodyBuilder::fixed());
     let (mid, thick) = (ARENA / 2.0, 50.0);
     for (cx, cy, hx, hy) in [
@@ -121,11 +128,17 @@ fn build_world(s: &[f32]) -> (PhysicsWorld, RigidBodyHandle, RigidBodyHandle) {
         let c = ColliderBuilder::cuboid(hx, hy).translation(Vector::new(cx, cy));
         world.colliders.insert_with_parent(c, walls, &mut world.bodies);
     }
-    let agent_body = RigidBodyBuilder::kinematic_velocity_based()
+    // The pusher's velocity is set by the PD controller every substep, as for a kinematic body,
+    // but it is a dynamic body so that walls, and a block pinned against a wall, stop it
+    // instead of being pierced.
+    let agent_body = RigidBodyBuilder::dynamic()
         .translation(Vector::new(s[0], s[1]))
         .linvel(Vector::new(s[5], s[6]))
+        .lock_rotations()
+        .ccd_enabled(true)
         .can_sleep(false);
-    let (agent, _) = world.insert(agent_body, ColliderBuilder::ball(AGENT_RADIUS).friction(0.5));
+    let agent_collider = ColliderBuilder::ball(AGENT_RADIUS).mass(AGENT_MASS).friction(0.5);
+    let (agent, _) = world.insert(agent_body, agent_collider);
     let block_body = RigidBodyBuilder::dynamic()
         .translation(Vector::new(s[2], s[3]))
         .rotation(s[4])
@@ -163,8 +176,8 @@ impl PushTEnv {
             let bx = rng::uniform(rng, 120.0, 392.0);
             let by = rng::uniform(rng, 120.0, 392.0);
             let ang = rng::uniform(rng, -PI, PI);
-            let ax = rng::uniform(rng, WALL + AGENT_RADIUS, ARENA - WALL - AGENT_RADIUS);
-            let ay = rng::uniform(rng, WALL + AGENT_RADIUS, ARENA - WALL - AGENT_RADIUS);
+            let ax = rng::uniform(rng, WALL + AGENT_RADIUS + 1.0, ARENA - WALL - AGENT_RADIUS - 1.0);
+            let ay = rng::uniform(rng, WALL + AGENT_RADIUS + 1.0, ARENA - WALL - AGENT_RADIUS - 1.0);
             if block_in_arena(bx, by, ang) && t_distance(bx, by, ang, ax, ay) > AGENT_RADIUS + 5.0 {
                 return vec![ax, ay, bx, by, ang, 0.0, 0.0];
             }
@@ -177,7 +190,9 @@ impl PushTEnv {
 
     fn touching(&self) -> bool {
         let s = self.state();
-        t_distance(s[2], s[3], s[4], s[0], s[1]) <= AGENT_RADIUS + 1.0
+        // Wider than the solver's speculative-contact margin (0.02 · length unit = 2 px), so
+        // the block is never reset while a contact is acting on it.
+        t_distance(s[2], s[3], s[4], s[0], s[1]) <= AGENT_RADIUS + 4.0
     }
 }
 
@@ -200,28 +215,22 @@ impl Environment for PushTEnv {
         let a = self.action_space().check_and_clip(action)?;
         let p0 = self.world.bodies[self.agent].translation();
         let target = Vector::new(p0.x + ACTION_SCALE * a[0], p0.y + ACTION_SCALE * a[1]);
-        let (lo, hi) = (WALL + AGENT_RADIUS, ARENA - WALL - AGENT_RADIUS);
         for _ in 0..SUBSTEPS {
             let body = &mut self.world.bodies[self.agent];
             let (p, v) = (body.translation(), body.linvel());
             let acc = (target - p) * KP - v * KV;
-            let mut v = v + acc * DT;
-            // The pusher is kinematic, so walls do not stop it: stop it at their faces instead.
-            let next = p + v * DT;
-            if next.x < lo || next.x > hi {
-                v.x = (next.x.clamp(lo, hi) - p.x) / DT;
-            }
-            if next.y < lo || next.y > hi {
-                v.y = (next.y.clamp(lo, hi) - p.y) / DT;
-            }
+            let v = v + acc * DT;
             body.set_linvel(v, true);
+            let pose = *self.world.bodies[self.block].position();
             self.world.step();
-        }
-        if !self.touching() {
-            // Quasi-static pushing: a released block does not slide on.
-            let block = &mut self.world.bodies[self.block];
-            block.set_linvel(Vector::ZERO, false);
-            block.set_angvel(0.0, false);
+            if !self.touching() {
+                // Quasi-static pushing: the block moves only in substeps where it is pushed;
+                // otherwise it stays exactly where it was (not even the solver's rounding).
+                let block = &mut self.world.bodies[self.block];
+                block.set_position(pose, false);
+                block.set_linvel(Vector::ZERO, false);
+                block.set_angvel(0.0, false);
+            }
         }
         Ok(Step { state: self.state(), terminated: false, truncated: false, teleported: false })
     }
@@ -256,10 +265,15 @@ impl Environment for PushTEnv {
     fn render_state(&self, s: &[f32], size: usize) -> Vec<u8> {
         let mut c = Canvas::new(size, 0.0, 0.0, ARENA, [255, 255, 255]);
         let wall = [160, 160, 160];
-        c.rect(0.0, 0.0, ARENA, WALL, wall);
-        c.rect(0.0, ARENA - WALL, ARENA, ARENA, wall);
-        c.rect(0.0, WALL, WALL, ARENA - WALL, wall);
-        c.rect(ARENA - WALL, WALL, ARENA, ARENA - WALL, wall);
+        c.disjoint_rects(
+            &[
+                [0.0, 0.0, ARENA, WALL],
+                [0.0, ARENA - WALL, ARENA, ARENA],
+                [0.0, WALL, WALL, ARENA - WALL],
+                [ARENA - WALL, WALL, ARENA, ARENA - WALL],
+            ],
+            wall,
+        );
         c.boxes(&t_boxes(s[2], s[3], s[4]), [119, 136, 153]);
         c.disc(s[0], s[1], AGENT_RADIUS, [65, 105, 225]);
         c.into_rgba()

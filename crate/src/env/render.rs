@@ -100,6 +100,30 @@ impl Canvas {
         }
     }
 
+    /// The union of disjoint axis-aligned rectangles `(x0, y0, x1, y1)`: coverages add up
+    /// before one blend, so shared edges (a maze's wall cells) leave no seams.
+    pub fn disjoint_rects(&mut self, rects: &[[f32; 4]], color: Rgb) {
+        let mut cover = vec![0.0f32; self.size * self.size];
+        for &[x0, y0, x1, y1] in rects {
+            let (px0, px1) = ((x0 - self.x0) * self.scale, (x1 - self.x0) * self.scale);
+            let (py0, py1) = ((y0 - self.y0) * self.scale, (y1 - self.y0) * self.scale);
+            let (i0, i1) = self.span(x0, x1, self.x0);
+            let (j0, j1) = self.span(y0, y1, self.y0);
+            for j in j0..j1 {
+                let cy = (py1.min(j as f32 + 1.0) - py0.max(j as f32)).clamp(0.0, 1.0);
+                for i in i0..i1 {
+                    let cx = (px1.min(i as f32 + 1.0) - px0.max(i as f32)).clamp(0.0, 1.0);
+                    cover[j * self.size + i] += cx * cy;
+                }
+            }
+        }
+        for j in 0..self.size {
+            for i in 0..self.size {
+                self.blend(i, j, color, cover[j * self.size + i]);
+            }
+        }
+    }
+
     /// A filled disc of radius `r` (world units).
     pub fn disc(&mut self, cx: f32, cy: f32, r: f32, color: Rgb) {
         let (i0, i1) = self.span(cx - r - 1.0 / self.scale, cx + r + 1.0 / self.scale, self.x0);

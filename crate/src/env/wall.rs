@@ -139,12 +139,17 @@ impl Environment for WallEnv {
         let (x, y, door_y) = (s[0], s[1], s[2]);
         const BLACK: [u8; 3] = [0, 0, 0];
         let mut c = Canvas::new(size, 0.0, 0.0, ARENA, [255, 255, 255]);
-        c.rect(0.0, 0.0, ARENA, LO, BLACK);
-        c.rect(0.0, HI, ARENA, ARENA, BLACK);
-        c.rect(0.0, LO, LO, HI, BLACK);
-        c.rect(HI, LO, ARENA, HI, BLACK);
-        c.rect(WALL_X0, LO, WALL_X1, door_y - DOOR_HALF, BLACK);
-        c.rect(WALL_X0, door_y + DOOR_HALF, WALL_X1, HI, BLACK);
+        c.disjoint_rects(
+            &[
+                [0.0, 0.0, ARENA, LO],
+                [0.0, HI, ARENA, ARENA],
+                [0.0, LO, LO, HI],
+                [HI, LO, ARENA, HI],
+                [WALL_X0, LO, WALL_X1, door_y - DOOR_HALF],
+                [WALL_X0, door_y + DOOR_HALF, WALL_X1, HI],
+            ],
+            BLACK,
+        );
         c.gaussian(x, y, SIGMA, [255, 0, 0]);
         c.into_rgba()
     }

@@ -1,0 +1,125 @@
+//! Gymnasium-style contract of every environment: seeded resets and stepping are reproducible,
+//! and native and wasm builds produce bit-identical trajectories and pixels for a fixed seed
+//! (the fingerprints below were computed natively; the same test runs under wasm-pack).
+
+use sha2::{Digest, Sha256};
+use straightedge::env::{make, state_from_json, state_to_json, EnvKind};
+#[cfg(target_arch = "wasm32")]
+use wasm_bindgen_test::wasm_bindgen_test;
+
+/// sha256 of the states (f32 bits) and 64 px frames of `random_trajectory(seed 7, 40 steps)`,
+/// followed by 30 fixed rightward actions from the end state (so the teleport fires).
+fn fingerprint(kind: EnvKind) -> String {
+    let mut env = make(kind);
+    let traj = env.random_trajectory(7, 40).unwrap();
+    let mut h = Sha256::new();
+    for s in &traj.states {
+        s.iter().for_each(|v| h.update(v.to_bits().to_le_bytes()));
+        h.update(env.render_state(s, 64));
+    }
+    if matches!(kind, EnvKind::Umaze | EnvKind::Teleport) {
+        env.set_state(&[3.0, 2.0, 0.0, 0.0]).unwrap(); // the right arm
+    }
+    for k in 0..30 {
+        let t = k as f32 * 0.7;
+        let step = env.step([1.0, 0.5 * libm::sinf(t)]).unwrap();
+        h.update([step.teleported as u8]);
+        step.state.iter().for_each(|v| h.update(v.to_bits().to_le_bytes()));
+    }
+    h.update(env.render(64));
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+const FINGERPRINTS: [(EnvKind, &str); 5] = [
+    (EnvKind::Wall, "0f394186899fc501de97a2d381ba9b49820b0f882ac4ae27e1bc0cfe706ce087"),
+    (EnvKind::Umaze, "cd4078e945d492921d9dbdb2f3084cf362e15260d9e2db039bd98efbd289184d"),
+    (EnvKind::Medium, "75657abea13d81ed65eac6f4ba21f1ef6a71fcd91cd0d1716929578bbb57f062"),
+    (EnvKind::Teleport, "5afc9dee800bbdbe7ebb87cd6122112ca357219448f9171153e670e8a1e2054d"),
+    (EnvKind::Pusht, "6c058e624f6aa9223165345ad7dadb939b90d336ff837aa7c8c5357db53a4555"),
+];
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn native_and_wasm_trajectories_match_the_recorded_fingerprints() {
+    let got: Vec<(EnvKind, String)> = FINGERPRINTS.iter().map(|(k, _)| (*k, fingerprint(*k))).collect();
+    eprintln!("fingerprints: {got:?}");
+    for ((kind, want), (_, got)) in FINGERPRINTS.iter().zip(&got) {
+        assert_eq!(got, want, "{kind}: trajectory fingerprint differs (see 'fingerprints:' above)");
+    }
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn reset_with_the_same_seed_gives_the_same_state_and_pixels() {
+    for kind in EnvKind::ALL {
+        let mut a = make(kind);
+        let mut b = make(kind);
+        let (sa, sb) = (a.reset(42), b.reset(42));
+        assert_eq!(sa, sb, "{kind}");
+        assert_eq!(a.render(64), b.render(64), "{kind}");
+        let sc = a.reset(43);
+        assert_ne!(sa, sc, "{kind}: different seeds should give different states");
+    }
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn the_same_actions_give_the_same_trajectory() {
+    for kind in EnvKind::ALL {
+        let mut a = make(kind);
+        let mut b = make(kind);
+        let ta = a.random_trajectory(5, 60).unwrap();
+        let tb = b.random_trajectory(5, 60).unwrap();
+        assert_eq!(ta, tb, "{kind}");
+        // Replaying the recorded actions from the recorded start reproduces the states.
+        a.set_state(&ta.states[0]).unwrap();
+        for (t, act) in ta.actions.iter().enumerate() {
+            assert_eq!(a.step(*act).unwrap().state, ta.states[t + 1], "{kind} step {t}");
+        }
+    }
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn state_round_trips_through_set_state_and_json() {
+    for kind in EnvKind::ALL {
+        let mut env = make(kind);
+        let traj = env.random_trajectory(11, 30).unwrap();
+        let s = traj.states.last().unwrap().clone();
+        env.set_state(&s).unwrap();
+        assert_eq!(env.state(), s, "{kind}");
+        let json = state_to_json(env.as_ref(), &s).to_string();
+        assert_eq!(state_from_json(env.as_ref(), &json, None).unwrap(), s, "{kind}");
+        assert!(state_from_json(env.as_ref(), "{\"nonsense\": 1}", Some(&s)).is_err(), "{kind}");
+        assert!(state_from_json(env.as_ref(), "[1, 2]", None).is_err(), "{kind}");
+        assert!(env.set_state(&s[..s.len() - 1]).is_err(), "{kind}: short state accepted");
+    }
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn evaluation_pairs_are_reproducible_and_reachable() {
+    for kind in EnvKind::ALL {
+        let mut env = make(kind);
+        let p = env.sample_start_goal(3).unwrap();
+        assert_eq!(p, env.sample_start_goal(3).unwrap(), "{kind}");
+        env.set_state(&p.start).unwrap();
+        env.set_state(&p.goal).unwrap();
+        if kind == EnvKind::Wall {
+            let left = |s: &[f32]| s[0] < 32.5;
+            assert_ne!(left(&p.start), left(&p.goal), "wall pairs lie in different rooms");
+        }
+    }
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn steps_are_neither_terminated_nor_truncated() {
+    for kind in EnvKind::ALL {
+        let mut env = make(kind);
+        env.reset(1);
+        let step = env.step([0.5, -0.5]).unwrap();
+        assert!(!step.terminated && !step.truncated, "{kind}");
+        assert_eq!(env.state(), step.state, "{kind}");
+    }
+}
