@@ -213,8 +213,11 @@ pub fn rgba_to_rgb(rgba: &[u8]) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[cfg(target_arch = "wasm32")]
+    use wasm_bindgen_test::wasm_bindgen_test;
 
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn rect_edges_are_antialiased_by_area() {
         let mut c = Canvas::new(4, 0.0, 0.0, 4.0, [255, 255, 255]);
         c.rect(0.0, 0.0, 1.5, 4.0, [0, 0, 0]);
@@ -224,7 +227,8 @@ mod tests {
         assert_eq!(px[8], 255); // uncovered
     }
 
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn disc_is_drawn_where_it_is() {
         let mut c = Canvas::new(16, 0.0, 0.0, 16.0, [255, 255, 255]);
         c.disc(8.0, 8.0, 3.0, [0, 200, 0]);

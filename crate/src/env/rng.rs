@@ -83,8 +83,11 @@ pub fn wrap_angle(a: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[cfg(target_arch = "wasm32")]
+    use wasm_bindgen_test::wasm_bindgen_test;
 
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn von_mises_concentrates_around_its_mean() {
         let mut r = rng(7);
         let n = 20_000;
@@ -101,7 +104,8 @@ mod tests {
         assert!((resultant - 0.8934).abs() < 0.01, "resultant {resultant}");
     }
 
-    #[test]
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn truncated_normal_stays_in_range() {
         let mut r = rng(3);
         for _ in 0..10_000 {
