@@ -4,6 +4,8 @@
 
 pub mod env;
 pub mod error;
+pub mod model;
+pub mod train;
 
 #[cfg(target_arch = "wasm32")]
 pub mod wasm;

@@ -7,7 +7,10 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use straightedge::env::geodesic::{distance_map, Neighbors};
+use straightedge::env::render::rgba_to_rgb;
 use straightedge::env::{dataset, make, rng, state_from_json, EnvKind};
+use straightedge::model::weights::{self, DatasetInfo, Manifest, ManifestEntry};
+use straightedge::train::{self, LearningRates, TrainOptions, Trainer};
 
 #[derive(Parser)]
 #[command(name = "straightedge", version, about = "Temporal straightening for latent planning: environments, world models, planners")]
@@ -79,6 +82,111 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Train a world model (λ > 0: straightened; λ = 0: its unstraightened twin).
+    Train {
+        /// wall, umaze, medium, teleport or pusht.
+        #[arg(long)]
+        env: EnvKind,
+        /// Latent kind: global (one vector per frame).
+        #[arg(long, default_value = "global")]
+        latent: String,
+        /// Curvature weight λ.
+        #[arg(long)]
+        lambda: f32,
+        /// Curvature variant. With global latents (one token per frame) patch, mean and flatten
+        /// are the same cosine; agg needs spatial latents.
+        #[arg(long, default_value = "flatten")]
+        curv: String,
+        /// Total epochs (an epoch draws --windows random windows from every training episode).
+        #[arg(long, default_value_t = 20)]
+        epochs: usize,
+        /// Seed of initialisation and sampling.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Dataset from gen-data.
+        #[arg(long)]
+        data: PathBuf,
+        /// Output weights file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Continue from this checkpoint (same dataset).
+        #[arg(long)]
+        resume: Option<PathBuf>,
+        /// Where to write the per-epoch checkpoint (default: runs/<out stem>.ckpt).
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+        /// Samples per batch.
+        #[arg(long, default_value_t = 32)]
+        batch: usize,
+        /// Random windows per training episode per epoch.
+        #[arg(long, default_value_t = 4)]
+        windows: usize,
+        /// Weight of the variance (anti-collapse) hinge.
+        #[arg(long, default_value_t = 1.0)]
+        var_weight: f32,
+        /// Encoder learning rate.
+        #[arg(long, default_value_t = 3e-4)]
+        lr_encoder: f64,
+        /// Predictor and action-encoder learning rate.
+        #[arg(long, default_value_t = 5e-4)]
+        lr_predictor: f64,
+        /// Decoder learning rate.
+        #[arg(long, default_value_t = 3e-4)]
+        lr_decoder: f64,
+        /// Store the weights in f32 instead of f16.
+        #[arg(long)]
+        f32: bool,
+    },
+    /// Cosine similarity of successive latent velocities on held-out trajectories (Fig. 5).
+    Curvature {
+        /// wall, umaze, medium, teleport or pusht.
+        #[arg(long)]
+        env: EnvKind,
+        /// Weights file.
+        #[arg(long)]
+        model: PathBuf,
+        /// Seed of the held-out trajectories (salted, so they never coincide with gen-data's).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Number of trajectories.
+        #[arg(long, default_value_t = 100)]
+        trajectories: usize,
+        /// Env steps per trajectory.
+        #[arg(long, default_value_t = 50)]
+        steps: usize,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Rebuild weights/manifest.json from the weight files in a folder.
+    Manifest {
+        /// Folder of .safetensors model files.
+        #[arg(long, default_value = "weights")]
+        dir: PathBuf,
+    },
+}
+
+/// Salt that keeps held-out trajectories apart from any gen-data seed.
+const HELD_OUT_SALT: u64 = 0x6865_6c64_6f75_7421;
+
+fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+fn quantile(sorted: &[f32], q: f64) -> f32 {
+    if sorted.is_empty() {
+        return f32::NAN;
+    }
+    let pos = q * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    let w = (pos - lo as f64) as f32;
+    sorted[lo] * (1.0 - w) + sorted[hi] * w
 }
 
 fn parse_xy(s: &str) -> Result<[f32; 2]> {
@@ -158,6 +266,170 @@ fn run(cli: Cli) -> Result<()> {
                 "distances": rows,
             });
             println!("{}", serde_json::to_string(&out)?);
+        }
+        Command::Train {
+            env,
+            latent,
+            lambda,
+            curv,
+            epochs,
+            seed,
+            data,
+            out,
+            resume,
+            checkpoint,
+            batch,
+            windows,
+            var_weight,
+            lr_encoder,
+            lr_predictor,
+            lr_decoder,
+            f32,
+        } => {
+            if latent != "global" {
+                bail!("--latent {latent}: only global latents are available");
+            }
+            match curv.as_str() {
+                "patch" | "mean" | "flatten" => {}
+                "agg" => bail!("--curv agg needs spatial latents (a learned head over tokens); use flatten with global latents"),
+                other => bail!("--curv must be agg, patch, mean or flatten, got '{other}'"),
+            }
+            if !(lambda.is_finite() && lambda >= 0.0) {
+                bail!("--lambda must be a finite number >= 0, got {lambda}");
+            }
+            let bytes = std::fs::read(&data).with_context(|| format!("cannot read {}", data.display()))?;
+            let dataset = dataset::Dataset::from_safetensors(&bytes)?;
+            drop(bytes);
+            if dataset.env != env {
+                bail!("{} holds {} data, not {env}", data.display(), dataset.env);
+            }
+            let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "model".into());
+            let ckpt_path = checkpoint.unwrap_or_else(|| PathBuf::from("runs").join(format!("{stem}.ckpt")));
+            let log_path = ckpt_path.with_extension("jsonl");
+            let mut trainer = match &resume {
+                Some(path) => {
+                    let b = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+                    let t = Trainer::resume(&b, &dataset)?;
+                    eprintln!("resumed {} at epoch {} (step {})", path.display(), t.epoch, t.steps);
+                    t
+                }
+                None => {
+                    let options = TrainOptions {
+                        lambda,
+                        var_weight,
+                        epochs,
+                        batch,
+                        windows,
+                        seed,
+                        lr: LearningRates { encoder: lr_encoder, action_encoder: lr_predictor, predictor: lr_predictor, decoder: lr_decoder },
+                    };
+                    Trainer::new(straightedge::model::Config::global(env), &dataset, options)?
+                }
+            };
+            trainer.options.epochs = epochs;
+            let bar = ProgressBar::new(0);
+            bar.set_style(ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg}")?.progress_chars("=> "));
+            while trainer.epoch < trainer.options.epochs {
+                bar.set_prefix(format!("epoch {}/{}", trainer.epoch + 1, trainer.options.epochs));
+                bar.set_position(0);
+                let log = trainer.run_epoch(|i, n, l| {
+                    bar.set_length(n as u64);
+                    bar.set_position(i as u64);
+                    bar.set_message(format!("pred {:.4} curv {:.3} var {:.3} dec {:.4} std {:.3}", l.pred, l.curv, l.var, l.dec, l.std));
+                })?;
+                let line = serde_json::to_string(&log)?;
+                bar.println(&line);
+                write_atomic(&ckpt_path, &trainer.checkpoint()?)?;
+                let mut all = trainer.logs.iter().map(serde_json::to_string).collect::<Result<Vec<_>, _>>()?.join("\n");
+                all.push('\n');
+                write_atomic(&log_path, all.as_bytes())?;
+            }
+            bar.finish_and_clear();
+            let last = trainer.logs.last().context("no epoch was trained")?.clone();
+            let summary = serde_json::json!({
+                "latent": "global",
+                "variant": if trainer.options.lambda > 0.0 { "straight" } else { "plain" },
+                "lambda": trainer.options.lambda,
+                "curv": curv,
+                "dataset": DatasetInfo { seed: dataset.seed, episodes: dataset.episodes, steps: dataset.steps },
+                "train_seconds": last.seconds,
+                "epochs": trainer.epoch,
+                "val_pred_loss": last.val_pred,
+                "val_cosine": last.val_cos,
+                "latent_std": last.latent_std,
+                "options": trainer.options,
+            });
+            let dtype = if f32 { candle_core::DType::F32 } else { candle_core::DType::F16 };
+            let bytes = trainer.export(dtype, &summary)?;
+            write_atomic(&out, &bytes)?;
+            eprintln!("wrote {} ({} bytes)", out.display(), bytes.len());
+            println!("{summary}");
+        }
+        Command::Curvature { env, model, seed, trajectories, steps, json: _ } => {
+            let bytes = std::fs::read(&model).with_context(|| format!("cannot read {}", model.display()))?;
+            let wm = weights::load(&bytes, Some(env))?;
+            let mut sim = make(env);
+            let size = wm.cfg.image_size;
+            let mut frames = Vec::with_capacity(trajectories * (steps + 1) * size * size * 3);
+            for i in 0..trajectories {
+                let traj = sim.random_trajectory(rng::derive_seed(seed ^ HELD_OUT_SALT, i as u64), steps)?;
+                for s in &traj.states {
+                    frames.extend(rgba_to_rgb(&sim.render_state(s, size)));
+                }
+            }
+            let mut cos = train::trajectory_cosines(&wm, &frames, trajectories, steps + 1)?;
+            cos.sort_by(f32::total_cmp);
+            let mean = cos.iter().sum::<f32>() / cos.len().max(1) as f32;
+            let out = serde_json::json!({
+                "env": env.name(),
+                "model": model.display().to_string(),
+                "mean": mean,
+                "q25": quantile(&cos, 0.25),
+                "median": quantile(&cos, 0.5),
+                "q75": quantile(&cos, 0.75),
+                "trajectories": trajectories,
+                "pairs": cos.len(),
+            });
+            println!("{out}");
+        }
+        Command::Manifest { dir } => {
+            let mut models = Vec::new();
+            let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+                .with_context(|| format!("cannot read {}", dir.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "safetensors"))
+                .collect();
+            files.sort();
+            for path in files {
+                let bytes = std::fs::read(&path)?;
+                let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                let cfg = weights::read_config(&bytes, None).with_context(|| name.clone())?;
+                let training: serde_json::Value = serde_json::from_str(
+                    &weights::metadata_entry(&bytes, "training")?.with_context(|| format!("{name} has no training summary"))?,
+                )?;
+                let get = |k: &str| training.get(k).cloned().with_context(|| format!("{name}: training summary has no {k}"));
+                models.push(ManifestEntry {
+                    file: name.clone(),
+                    env: cfg.env,
+                    latent: serde_json::from_value(get("latent")?)?,
+                    variant: serde_json::from_value(get("variant")?)?,
+                    lambda: serde_json::from_value(get("lambda")?)?,
+                    config: cfg,
+                    dataset: serde_json::from_value(get("dataset")?)?,
+                    train_seconds: serde_json::from_value(get("train_seconds")?)?,
+                    epochs: serde_json::from_value(get("epochs")?)?,
+                    val_pred_loss: serde_json::from_value(get("val_pred_loss")?)?,
+                    val_cosine: serde_json::from_value(get("val_cosine")?)?,
+                    latent_std: serde_json::from_value(get("latent_std")?)?,
+                    sha256: weights::sha256_hex(&bytes),
+                    bytes: bytes.len(),
+                });
+            }
+            let path = dir.join("manifest.json");
+            let mut text = serde_json::to_string_pretty(&Manifest { models })?;
+            text.push('\n');
+            write_atomic(&path, text.as_bytes())?;
+            eprintln!("wrote {}", path.display());
         }
     }
     Ok(())

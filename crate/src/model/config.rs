@@ -1,0 +1,124 @@
+//! The world model's hyperparameters: serialisable, stored in every weights file's metadata,
+//! with a named preset per environment.
+
+use serde::{Deserialize, Serialize};
+
+use crate::env::EnvKind;
+use crate::{Error, Result};
+
+/// Everything needed to rebuild a world model's tensors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Config {
+    /// Environment the model was trained on.
+    pub env: EnvKind,
+    /// Side of the square RGB input frame (px).
+    pub image_size: usize,
+    /// Output channels of the encoder's stride-2 stages (each halves the resolution); the
+    /// last `res_stages` stages also have a residual 3×3 block.
+    pub channels: Vec<usize>,
+    /// How many of the last stages carry a residual block (the early, large-resolution stages
+    /// are left plain: they dominate the CPU cost).
+    pub res_stages: usize,
+    /// Width of the hidden layer of the encoder's projection head.
+    pub head_hidden: usize,
+    /// Size of the global latent z (after LayerNorm).
+    pub latent_dim: usize,
+    /// Env actions per model step (the frameskip).
+    pub frameskip: usize,
+    /// Size of one env action.
+    pub action_dim: usize,
+    /// Size of the action embedding (from a frameskip chunk of normalised actions).
+    pub action_emb: usize,
+    /// History length K of the predictor.
+    pub history: usize,
+    /// Predictor transformer width.
+    pub pred_dim: usize,
+    /// Predictor transformer depth.
+    pub pred_layers: usize,
+    /// Attention heads per predictor layer.
+    pub pred_heads: usize,
+    /// Hidden width of the predictor's MLP.
+    pub pred_mlp: usize,
+    /// Channels of the decoder's first (4 × 4) feature map; halved at each upsampling.
+    pub decoder_channels: usize,
+    /// Per-component mean of env actions in the training data (for normalisation).
+    pub action_mean: Vec<f32>,
+    /// Per-component std of env actions in the training data.
+    pub action_std: Vec<f32>,
+}
+
+impl Config {
+    /// The browser-sized preset: a 4-stage CNN on 64 × 64 frames to a 64-d latent and a
+    /// 2-layer, 64-wide predictor (sized for ≤ 30 ms GD plans in wasm). Action statistics are
+    /// placeholders until training measures them on the dataset.
+    pub fn global(env: EnvKind) -> Self {
+        Config {
+            env,
+            image_size: 64,
+            channels: vec![16, 32, 64, 64],
+            res_stages: 2,
+            head_hidden: 256,
+            latent_dim: 64,
+            frameskip: 5,
+            action_dim: 2,
+            action_emb: 10,
+            history: 3,
+            pred_dim: 64,
+            pred_layers: 2,
+            pred_heads: 4,
+            pred_mlp: 128,
+            decoder_channels: 64,
+            action_mean: vec![0.0; 2],
+            action_std: vec![1.0; 2],
+        }
+    }
+
+    /// Named presets: `wall-global`, `umaze-global`, … (one per env).
+    pub fn preset(name: &str) -> Result<Self> {
+        let (env, kind) = name
+            .rsplit_once('-')
+            .ok_or_else(|| Error::InvalidArgument(format!("unknown preset '{name}' (try umaze-global)")))?;
+        let env: EnvKind = env.parse()?;
+        match kind {
+            "global" => Ok(Self::global(env)),
+            _ => Err(Error::InvalidArgument(format!("unknown latent kind '{kind}' in preset '{name}' (available: global)"))),
+        }
+    }
+
+    /// Size of one action chunk fed to the action encoder.
+    pub fn chunk_dim(&self) -> usize {
+        self.frameskip * self.action_dim
+    }
+
+    /// Side of the encoder's last feature map.
+    pub fn final_side(&self) -> usize {
+        self.image_size >> self.channels.len()
+    }
+
+    /// Checks internal consistency (sizes that the layers below rely on).
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::InvalidArgument(format!("model config: {m}")));
+        if self.channels.is_empty() || self.res_stages > self.channels.len() {
+            return bad("channels must be non-empty and res_stages ≤ their count".into());
+        }
+        if self.image_size % (1 << self.channels.len()) != 0 || self.final_side() < 1 {
+            return bad(format!("image_size {} is not divisible by 2^{}", self.image_size, self.channels.len()));
+        }
+        if self.image_size != 64 {
+            return bad(format!("image_size {} is not supported by the decoder (64 only)", self.image_size));
+        }
+        if self.pred_heads == 0 || self.pred_dim % self.pred_heads != 0 {
+            return bad(format!("pred_dim {} is not divisible by pred_heads {}", self.pred_dim, self.pred_heads));
+        }
+        if self.action_mean.len() != self.action_dim || self.action_std.len() != self.action_dim {
+            return bad("action_mean/action_std must have action_dim entries".into());
+        }
+        if self.action_std.iter().any(|s| !(s.is_finite() && *s > 0.0)) || self.action_mean.iter().any(|m| !m.is_finite()) {
+            return bad("action statistics must be finite, std > 0".into());
+        }
+        if self.history == 0 || self.latent_dim == 0 || self.frameskip == 0 {
+            return bad("history, latent_dim and frameskip must be positive".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,184 @@
+//! The JEPA world model (candle): image encoder, action encoder, causal-transformer predictor,
+//! and a picture-only decoder; plus loading and saving self-describing weights.
+
+mod config;
+mod decoder;
+mod encoder;
+mod norm;
+mod predictor;
+pub mod weights;
+
+pub use config::Config;
+pub use decoder::Decoder;
+pub use encoder::Encoder;
+pub use predictor::{causal_mask, Predictor};
+
+use candle_core::{Device, Module, Result as CResult, Tensor, D};
+use candle_nn::{linear, Linear, VarBuilder};
+
+use norm::{layer_norm, LayerNorm};
+
+use crate::Result;
+
+/// The parameter groups, each with its own learning rate in training and its own prefix in
+/// weight files.
+pub const GROUPS: [&str; 4] = ["encoder", "action_encoder", "predictor", "decoder"];
+
+/// Action chunk (frameskip × action_dim normalised values) → embedding, then LayerNorm.
+pub struct ActionEncoder {
+    fc: Linear,
+    norm: LayerNorm,
+}
+
+impl ActionEncoder {
+    /// Builds (or loads) the action encoder.
+    pub fn new(cfg: &Config, vb: VarBuilder) -> CResult<Self> {
+        Ok(ActionEncoder { fc: linear(cfg.chunk_dim(), cfg.action_emb, vb.pp("fc"))?, norm: layer_norm(cfg.action_emb, 1e-5, vb.pp("norm"))? })
+    }
+}
+
+impl Module for ActionEncoder {
+    fn forward(&self, x: &Tensor) -> CResult<Tensor> {
+        self.norm.forward(&self.fc.forward(x)?)
+    }
+}
+
+/// A world model: the four parts and their config.
+pub struct WorldModel {
+    /// Hyperparameters (and the training data's action statistics).
+    pub cfg: Config,
+    /// Frame → latent.
+    pub encoder: Encoder,
+    /// Action chunk → embedding.
+    pub action_encoder: ActionEncoder,
+    /// Latent history + action embeddings → next latents.
+    pub predictor: Predictor,
+    /// Latent → frame (pictures only).
+    pub decoder: Decoder,
+}
+
+impl WorldModel {
+    /// Builds the model, taking each group's `VarBuilder` from `vb_for(group)`.
+    pub fn new(cfg: Config, vb_for: impl Fn(&str) -> VarBuilder<'static>) -> Result<Self> {
+        cfg.validate()?;
+        Ok(WorldModel {
+            encoder: Encoder::new(&cfg, vb_for("encoder"))?,
+            action_encoder: ActionEncoder::new(&cfg, vb_for("action_encoder"))?,
+            predictor: Predictor::new(&cfg, vb_for("predictor"))?,
+            decoder: Decoder::new(&cfg, vb_for("decoder"))?,
+            cfg,
+        })
+    }
+
+    /// The device the weights live on.
+    pub fn device(&self) -> Device {
+        Device::Cpu
+    }
+
+    /// RGB frames (`n` × S × S × 3 bytes, row-major) → `[n, 3, S, S]` floats in [0, 1].
+    pub fn frames_tensor(&self, rgb: &[u8], n: usize) -> Result<Tensor> {
+        let s = self.cfg.image_size;
+        if rgb.len() != n * s * s * 3 {
+            return Err(crate::Error::InvalidArgument(format!(
+                "expected {n} frames of {s}×{s}×3 = {} bytes, got {}",
+                n * s * s * 3,
+                rgb.len()
+            )));
+        }
+        let mut chw = vec![0f32; rgb.len()];
+        for f in 0..n {
+            let (src, dst) = (&rgb[f * s * s * 3..][..s * s * 3], &mut chw[f * s * s * 3..][..s * s * 3]);
+            for p in 0..s * s {
+                for c in 0..3 {
+                    dst[c * s * s + p] = f32::from(src[p * 3 + c]) / 255.0;
+                }
+            }
+        }
+        Ok(Tensor::from_vec(chw, (n, 3, s, s), &Device::Cpu)?)
+    }
+
+    /// Encodes `[n, 3, S, S]` frames to `[n, latent_dim]`.
+    pub fn encode(&self, frames: &Tensor) -> Result<Tensor> {
+        Ok(self.encoder.forward(frames)?)
+    }
+
+    /// Encodes RGB bytes of `n` frames.
+    pub fn encode_rgb(&self, rgb: &[u8], n: usize) -> Result<Tensor> {
+        self.encode(&self.frames_tensor(rgb, n)?)
+    }
+
+    /// Normalises raw env actions `[.., frameskip, action_dim]` flattened into chunks
+    /// `[.., frameskip · action_dim]` by the training data's statistics.
+    pub fn normalize_actions(&self, raw: &[f32]) -> Vec<f32> {
+        let d = self.cfg.action_dim;
+        raw.iter().enumerate().map(|(i, a)| (a - self.cfg.action_mean[i % d]) / self.cfg.action_std[i % d]).collect()
+    }
+
+    /// The inverse of [`normalize_actions`](Self::normalize_actions).
+    pub fn denormalize_actions(&self, norm: &[f32]) -> Vec<f32> {
+        let d = self.cfg.action_dim;
+        norm.iter().enumerate().map(|(i, a)| a * self.cfg.action_std[i % d] + self.cfg.action_mean[i % d]).collect()
+    }
+
+    /// One-step predictions: latents `[B, T, D]` and normalised chunks `[B, T, chunk]` →
+    /// predicted next latents `[B, T, D]` (teacher forcing, causal).
+    pub fn predict(&self, z: &Tensor, chunks: &Tensor) -> Result<Tensor> {
+        let a = self.action_encoder.forward(chunks)?;
+        Ok(self.predictor.forward(z, &a)?)
+    }
+
+    /// Autoregressive rollout from `z0` `[B, D]` under normalised chunks `[B, H, chunk]`:
+    /// returns `[B, H + 1, D]` (z0 first), each step predicted from the last K latents.
+    pub fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor> {
+        let (_, h, _) = chunks.dims3()?;
+        let k = self.cfg.history;
+        let a = self.action_encoder.forward(chunks)?;
+        let mut zs = vec![z0.unsqueeze(1)?];
+        for t in 0..h {
+            let lo = (t + 1).saturating_sub(k);
+            let hist = Tensor::cat(&zs[lo..=t], 1)?;
+            let act = a.narrow(1, lo, t + 1 - lo)?;
+            let pred = self.predictor.forward(&hist, &act)?;
+            zs.push(pred.narrow(1, t - lo, 1)?);
+        }
+        Ok(Tensor::cat(&zs, 1)?)
+    }
+
+    /// The decoder's output `[n, 3, S, S]` in [0, 1] for latents `[n, D]`.
+    pub fn decoder_forward(&self, z: &Tensor) -> Result<Tensor> {
+        Ok(self.decoder.forward(z)?)
+    }
+
+    /// Decodes latents `[n, D]` to RGB bytes (`n` × S × S × 3).
+    pub fn decode_rgb(&self, z: &Tensor) -> Result<Vec<u8>> {
+        let img = self.decoder_forward(z)?; // [n, 3, S, S]
+        let (n, _, s, _) = img.dims4()?;
+        let v: Vec<f32> = img.flatten_all()?.to_vec1()?;
+        let mut out = vec![0u8; n * s * s * 3];
+        for f in 0..n {
+            for c in 0..3 {
+                for p in 0..s * s {
+                    out[(f * s * s + p) * 3 + c] = (v[(f * 3 + c) * s * s + p] * 255.0 + 0.5).clamp(0.0, 255.0) as u8;
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Cosine similarity of successive velocities along dim 1 of `z` `[B, T, D]` (T ≥ 3): returns
+/// the per-pair cosines `[B, T − 2]` and a 0/1 mask of pairs whose velocities both have norm
+/// above `1e-6` (the paper's masking of near-zero velocities).
+pub fn velocity_cosines(z: &Tensor) -> Result<(Tensor, Tensor)> {
+    let t = z.dim(1)?;
+    let v = (z.narrow(1, 1, t - 1)? - z.narrow(1, 0, t - 1)?)?;
+    let (v0, v1) = (v.narrow(1, 0, t - 2)?, v.narrow(1, 1, t - 2)?);
+    // The epsilon keeps sqrt's gradient finite for a zero velocity (an agent resting against a
+    // wall gives identical frames); such pairs are masked anyway.
+    let n0 = (v0.sqr()?.sum(D::Minus1)? + 1e-12)?.sqrt()?;
+    let n1 = (v1.sqr()?.sum(D::Minus1)? + 1e-12)?.sqrt()?;
+    let dot = (&v0 * &v1)?.sum(D::Minus1)?;
+    let mask = n0.gt(1e-6)?.to_dtype(candle_core::DType::F32)?.mul(&n1.gt(1e-6)?.to_dtype(candle_core::DType::F32)?)?;
+    let cos = (dot / (n0 * n1)?)?;
+    Ok((cos, mask))
+}

@@ -1,0 +1,93 @@
+//! The predictor: a small pre-norm causal transformer over the last K frames (one token per
+//! frame: latent ⊕ action embedding), predicting every next latent in parallel (block-causal
+//! frame mask: frame t attends to frames ≤ t).
+
+use candle_core::{DType, Device, Module, Result, Tensor, D};
+use candle_nn::{linear, ops::softmax, Linear, VarBuilder};
+
+use super::norm::{layer_norm, LayerNorm};
+
+use super::Config;
+
+struct Block {
+    norm1: LayerNorm,
+    qkv: Linear,
+    proj: Linear,
+    norm2: LayerNorm,
+    fc1: Linear,
+    fc2: Linear,
+    heads: usize,
+}
+
+impl Block {
+    fn new(cfg: &Config, vb: VarBuilder) -> Result<Self> {
+        let d = cfg.pred_dim;
+        Ok(Block {
+            norm1: layer_norm(d, 1e-5, vb.pp("norm1"))?,
+            qkv: linear(d, 3 * d, vb.pp("qkv"))?,
+            proj: linear(d, d, vb.pp("proj"))?,
+            norm2: layer_norm(d, 1e-5, vb.pp("norm2"))?,
+            fc1: linear(d, cfg.pred_mlp, vb.pp("fc1"))?,
+            fc2: linear(cfg.pred_mlp, d, vb.pp("fc2"))?,
+            heads: cfg.pred_heads,
+        })
+    }
+
+    /// `x`: [B, T, d]; `mask`: [T, T] additive (0 or −∞).
+    fn forward(&self, x: &Tensor, mask: &Tensor) -> Result<Tensor> {
+        let (b, t, d) = x.dims3()?;
+        let hd = d / self.heads;
+        let qkv = self.qkv.forward(&self.norm1.forward(x)?)?.reshape((b, t, 3, self.heads, hd))?;
+        let q = qkv.narrow(2, 0, 1)?.squeeze(2)?.transpose(1, 2)?.contiguous()?; // [B, H, T, hd]
+        let k = qkv.narrow(2, 1, 1)?.squeeze(2)?.transpose(1, 2)?.contiguous()?;
+        let v = qkv.narrow(2, 2, 1)?.squeeze(2)?.transpose(1, 2)?.contiguous()?;
+        let att = (q.matmul(&k.t()?)? / (hd as f64).sqrt())?.broadcast_add(mask)?;
+        let y = softmax(&att, D::Minus1)?.matmul(&v)?.transpose(1, 2)?.reshape((b, t, d))?;
+        let x = (x + self.proj.forward(&y)?)?;
+        let h = self.fc2.forward(&self.fc1.forward(&self.norm2.forward(&x)?)?.gelu()?)?;
+        x + h
+    }
+}
+
+/// `[B, T, latent]` latents and `[B, T, action_emb]` action embeddings (T ≤ K) → `[B, T, latent]`
+/// predictions of the next latent at every position.
+pub struct Predictor {
+    input: Linear,
+    pos: Tensor,
+    blocks: Vec<Block>,
+    norm: LayerNorm,
+    out: Linear,
+}
+
+/// The additive block-causal mask for `t` frames of one token each.
+pub fn causal_mask(t: usize, device: &Device) -> Result<Tensor> {
+    let m: Vec<f32> = (0..t * t).map(|i| if i % t > i / t { f32::NEG_INFINITY } else { 0.0 }).collect();
+    Tensor::from_vec(m, (t, t), device)
+}
+
+impl Predictor {
+    /// Builds (or loads) the predictor.
+    pub fn new(cfg: &Config, vb: VarBuilder) -> Result<Self> {
+        let d = cfg.pred_dim;
+        let pos = vb.get_with_hints((cfg.history, d), "pos", candle_nn::Init::Randn { mean: 0.0, stdev: 0.02 })?;
+        Ok(Predictor {
+            input: linear(cfg.latent_dim + cfg.action_emb, d, vb.pp("input"))?,
+            pos,
+            blocks: (0..cfg.pred_layers).map(|i| Block::new(cfg, vb.pp(format!("block{i}")))).collect::<Result<Vec<_>>>()?,
+            norm: layer_norm(d, 1e-5, vb.pp("norm"))?,
+            out: linear(d, cfg.latent_dim, vb.pp("out"))?,
+        })
+    }
+
+    /// Predicts the next latent after each of the given frames.
+    pub fn forward(&self, z: &Tensor, a: &Tensor) -> Result<Tensor> {
+        let t = z.dim(1)?;
+        let x = self.input.forward(&Tensor::cat(&[z, a], D::Minus1)?)?;
+        let mut x = x.broadcast_add(&self.pos.narrow(0, 0, t)?)?;
+        let mask = causal_mask(t, z.device())?.to_dtype(DType::F32)?;
+        for b in &self.blocks {
+            x = b.forward(&x, &mask)?;
+        }
+        self.out.forward(&self.norm.forward(&x)?)
+    }
+}

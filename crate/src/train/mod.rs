@@ -1,0 +1,555 @@
+//! Training a world model with (λ > 0) or without (λ = 0) temporal straightening.
+//!
+//! A sample is 4 frames spaced by the frameskip and the 3 action chunks between them. The
+//! encoder embeds all 4; the predictor, given frames 0–2 and their chunks, predicts latents 1–3
+//! against a **stop-gradient** target: L_pred = MSE(ẑ, sg(z)). L_curv = 1 − cos(v_t, v_{t+1})
+//! over the sample's 3 latent velocities (pairs with a velocity norm ≤ 1e-6 masked). A VICReg
+//! variance hinge (weight `var_weight`, per-dimension std ≥ 1) guards against collapse, which the
+//! stop-gradient alone does not prevent. The decoder learns from detached latents only.
+//!
+//! Total = L_pred + λ·L_curv + var_weight·L_var + L_dec, with one AdamW per parameter group.
+//! An epoch draws `windows` random windows from every training episode (90% of the episodes;
+//! the last 10% are held out for validation, on fixed windows). The core does no I/O: the CLI
+//! writes the checkpoints and logs this module returns.
+
+pub mod adamw;
+
+use std::collections::HashMap;
+
+use candle_core::{DType, Device, Tensor, Var};
+use candle_nn::{VarBuilder, VarMap};
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use web_time::Instant;
+
+use crate::env::dataset::Dataset;
+use crate::env::rng::{self as erng};
+use crate::model::{velocity_cosines, weights, Config, WorldModel, GROUPS};
+use crate::{Error, Result};
+use adamw::{AdamW, AdamWParams};
+
+/// Frames per training sample (K = 3 history plus the last target).
+pub const WINDOW: usize = 4;
+
+/// Learning rates per parameter group.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LearningRates {
+    /// Image encoder.
+    pub encoder: f64,
+    /// Action encoder.
+    pub action_encoder: f64,
+    /// Predictor.
+    pub predictor: f64,
+    /// Decoder.
+    pub decoder: f64,
+}
+
+impl LearningRates {
+    fn of(&self, group: &str) -> f64 {
+        match group {
+            "encoder" => self.encoder,
+            "action_encoder" => self.action_encoder,
+            "predictor" => self.predictor,
+            _ => self.decoder,
+        }
+    }
+}
+
+/// What a training run does (stored in checkpoints, so a resume continues the same run).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainOptions {
+    /// Curvature weight λ (0 = unstraightened).
+    pub lambda: f32,
+    /// Weight of the variance hinge.
+    pub var_weight: f32,
+    /// Epochs to train in total.
+    pub epochs: usize,
+    /// Samples per batch.
+    pub batch: usize,
+    /// Random windows drawn per training episode per epoch.
+    pub windows: usize,
+    /// Seed of initialisation and sampling.
+    pub seed: u64,
+    /// Learning rates.
+    pub lr: LearningRates,
+}
+
+impl Default for TrainOptions {
+    /// The settings the shipped models use (recorded in the manifest): the paper's λ = 0.1,
+    /// batch 32; the paper's encoder lr (1e-5) is far too slow for our few thousand steps, so the
+    /// encoder trains at 3e-4 beside the predictor's 5e-4 (the same for both twins).
+    fn default() -> Self {
+        TrainOptions {
+            lambda: 0.1,
+            var_weight: 1.0,
+            epochs: 20,
+            batch: 32,
+            windows: 4,
+            seed: 0,
+            lr: LearningRates { encoder: 3e-4, action_encoder: 5e-4, predictor: 5e-4, decoder: 3e-4 },
+        }
+    }
+}
+
+/// Losses and metrics of one epoch (one JSON line of the training log).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpochLog {
+    /// 1-based epoch number.
+    pub epoch: usize,
+    /// Optimiser steps so far.
+    pub steps: usize,
+    /// Mean training L_pred.
+    pub train_pred: f32,
+    /// Mean training L_curv.
+    pub train_curv: f32,
+    /// Mean training variance hinge.
+    pub train_var: f32,
+    /// Mean training decoder loss.
+    pub train_dec: f32,
+    /// Validation L_pred.
+    pub val_pred: f32,
+    /// Validation L_curv.
+    pub val_curv: f32,
+    /// Validation mean cosine similarity of successive latent velocities.
+    pub val_cos: f32,
+    /// Validation latent std (mean over dims of the per-dim std): near 0 means collapse.
+    pub latent_std: f32,
+    /// Wall-clock seconds of training so far.
+    pub seconds: f64,
+}
+
+/// Losses of one batch.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BatchLosses {
+    /// L_pred.
+    pub pred: f32,
+    /// L_curv.
+    pub curv: f32,
+    /// Variance hinge.
+    pub var: f32,
+    /// Decoder MSE.
+    pub dec: f32,
+    /// Mean masked cosine.
+    pub cos: f32,
+    /// Latent std.
+    pub std: f32,
+}
+
+/// The loss terms of one batch, as scalar tensors.
+pub struct LossTerms {
+    /// MSE of predicted vs stop-gradient target latents.
+    pub pred: Tensor,
+    /// 1 − mean masked cosine of successive velocities.
+    pub curv: Tensor,
+    /// Variance hinge.
+    pub var: Tensor,
+    /// Decoder MSE on detached latents.
+    pub dec: Tensor,
+    /// Mean masked cosine.
+    pub mean_cos: Tensor,
+    /// Mean per-dimension latent std.
+    pub std: Tensor,
+}
+
+/// A training run in memory.
+pub struct Trainer<'a> {
+    data: &'a Dataset,
+    /// Run settings.
+    pub options: TrainOptions,
+    /// The model being trained.
+    pub model: WorldModel,
+    maps: Vec<(String, VarMap)>,
+    opts: Vec<AdamW>,
+    rng: ChaCha8Rng,
+    /// Epochs completed.
+    pub epoch: usize,
+    /// Optimiser steps taken.
+    pub steps: usize,
+    /// Training seconds before this process (from a checkpoint) plus this process's.
+    elapsed_before: f64,
+    started: Instant,
+    /// Logs of completed epochs.
+    pub logs: Vec<EpochLog>,
+    train_eps: Vec<usize>,
+    val_windows: Vec<(usize, usize)>,
+}
+
+fn span(cfg: &Config) -> usize {
+    (WINDOW - 1) * cfg.frameskip
+}
+
+/// Deterministic initialisation from the run seed (candle's CPU RNG cannot be seeded):
+/// LayerNorm gains 1, biases 0, positional embeddings N(0, 0.02²), other weights
+/// U(±1/√fan_in).
+fn init_vars(maps: &[(String, VarMap)], seed: u64) -> Result<()> {
+    let mut rng = erng::rng(erng::derive_seed(seed, 0x1417));
+    for (_, map) in maps {
+        let data = map.data().lock().map_err(|_| Error::Candle("var map lock poisoned".into()))?;
+        let mut names: Vec<&String> = data.keys().collect();
+        names.sort();
+        for name in names {
+            let var = &data[name];
+            let dims = var.dims().to_vec();
+            let n: usize = dims.iter().product();
+            let leaf = name.rsplit('.').next().unwrap_or("");
+            let parent = name.rsplit('.').nth(1).unwrap_or("");
+            let values: Vec<f32> = if leaf == "pos" {
+                (0..n).map(|_| 0.02 * erng::normal(&mut rng) as f32).collect()
+            } else if dims.len() == 1 && parent.starts_with("norm") && leaf == "weight" {
+                vec![1.0; n]
+            } else if dims.len() == 1 {
+                vec![0.0; n]
+            } else {
+                let fan_in: usize = dims[1..].iter().product();
+                let bound = 1.0 / (fan_in as f32).sqrt();
+                (0..n).map(|_| erng::uniform(&mut rng, -bound, bound)).collect()
+            };
+            var.set(&Tensor::from_vec(values, dims, &Device::Cpu)?)?;
+        }
+    }
+    Ok(())
+}
+
+/// Mean and std of the dataset's actions per component (from the training episodes only).
+fn action_stats(data: &Dataset, eps: &[usize]) -> (Vec<f32>, Vec<f32>) {
+    let (mut s, mut s2, mut n) = ([0f64; 2], [0f64; 2], 0f64);
+    for &e in eps {
+        for t in 0..data.steps {
+            let a = data.action(e, t);
+            for k in 0..2 {
+                s[k] += a[k] as f64;
+                s2[k] += (a[k] as f64).powi(2);
+            }
+            n += 1.0;
+        }
+    }
+    let mean: Vec<f32> = s.iter().map(|v| (v / n) as f32).collect();
+    let std: Vec<f32> = (0..2).map(|k| ((s2[k] / n - (s[k] / n).powi(2)).max(1e-8).sqrt()) as f32).collect();
+    (mean, std)
+}
+
+impl<'a> Trainer<'a> {
+    /// A new run on `data` with the given architecture (action statistics are measured here).
+    pub fn new(mut cfg: Config, data: &'a Dataset, options: TrainOptions) -> Result<Self> {
+        if data.env != cfg.env {
+            return Err(Error::InvalidArgument(format!("dataset is for {}, the model for {}", data.env, cfg.env)));
+        }
+        if data.image_size != cfg.image_size {
+            return Err(Error::InvalidArgument(format!("dataset frames are {} px, the model takes {}", data.image_size, cfg.image_size)));
+        }
+        if data.steps < span(&cfg) {
+            return Err(Error::InvalidArgument(format!("episodes of {} steps are shorter than a window ({})", data.steps, span(&cfg))));
+        }
+        if options.batch == 0 || options.windows == 0 {
+            return Err(Error::InvalidArgument("batch and windows must be at least 1".into()));
+        }
+        let n_val = (data.episodes / 10).max(1);
+        if data.episodes < n_val + 1 {
+            return Err(Error::InvalidArgument("need at least 2 episodes (one held out)".into()));
+        }
+        let train_eps: Vec<usize> = (0..data.episodes - n_val).collect();
+        let (mean, std) = action_stats(data, &train_eps);
+        cfg.action_mean = mean;
+        cfg.action_std = std;
+        let maps: Vec<(String, VarMap)> = GROUPS.iter().map(|g| (g.to_string(), VarMap::new())).collect();
+        let vbs: HashMap<String, VarBuilder<'static>> =
+            maps.iter().map(|(g, m)| (g.clone(), VarBuilder::from_varmap(m, DType::F32, &Device::Cpu).pp(g))).collect();
+        let model = WorldModel::new(cfg, |g| vbs[g].clone())?;
+        init_vars(&maps, options.seed)?;
+        let opts = maps
+            .iter()
+            .map(|(g, m)| {
+                let vars: Vec<(String, Var)> =
+                    m.data().lock().map_err(|_| Error::Candle("lock".into()))?.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+                AdamW::new(vars, AdamWParams::with_lr(options.lr.of(g)))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let cfg = &model.cfg;
+        let last = data.steps - span(cfg);
+        let val_windows = (data.episodes - n_val..data.episodes)
+            .flat_map(|e| (0..4).map(move |k| (e, k * last / 3)))
+            .collect();
+        Ok(Trainer {
+            data,
+            rng: ChaCha8Rng::seed_from_u64(erng::derive_seed(options.seed, 0x5a3)),
+            options,
+            model,
+            maps,
+            opts,
+            epoch: 0,
+            steps: 0,
+            elapsed_before: 0.0,
+            started: Instant::now(),
+            logs: Vec::new(),
+            train_eps,
+            val_windows,
+        })
+    }
+
+    /// Training seconds so far, across resumes.
+    pub fn seconds(&self) -> f64 {
+        self.elapsed_before + self.started.elapsed().as_secs_f64()
+    }
+
+    /// Frames `[B·4, 3, S, S]` and normalised chunks `[B, 3, chunk]` for windows (episode, t0).
+    fn batch(&self, windows: &[(usize, usize)]) -> Result<(Tensor, Tensor)> {
+        let cfg = &self.model.cfg;
+        let fs = cfg.frameskip;
+        let mut rgb = Vec::with_capacity(windows.len() * WINDOW * self.data.frame_len());
+        let mut raw = Vec::with_capacity(windows.len() * (WINDOW - 1) * cfg.chunk_dim());
+        for &(e, t0) in windows {
+            for k in 0..WINDOW {
+                rgb.extend_from_slice(self.data.frame(e, t0 + k * fs));
+            }
+            for t in t0..t0 + (WINDOW - 1) * fs {
+                raw.extend(self.data.action(e, t));
+            }
+        }
+        let frames = self.model.frames_tensor(&rgb, windows.len() * WINDOW)?;
+        let chunks = Tensor::from_vec(self.model.normalize_actions(&raw), (windows.len(), WINDOW - 1, cfg.chunk_dim()), &Device::Cpu)?;
+        Ok((frames, chunks))
+    }
+
+    /// The four loss terms on one batch, as tensors (so each can be differentiated alone).
+    pub fn loss_terms(&self, frames: &Tensor, chunks: &Tensor) -> Result<LossTerms> {
+        let cfg = &self.model.cfg;
+        let b = chunks.dim(0)?;
+        let z = self.model.encode(frames)?.reshape((b, WINDOW, cfg.latent_dim))?;
+        let pred = self.model.predict(&z.narrow(1, 0, WINDOW - 1)?, chunks)?;
+        let target = z.narrow(1, 1, WINDOW - 1)?.detach();
+        let pred_loss = (pred - target)?.sqr()?.mean_all()?;
+        let (cos, mask) = velocity_cosines(&z)?;
+        let n_pairs = mask.sum_all()?.to_scalar::<f32>()?;
+        let mean_cos = ((&cos * &mask)?.sum_all()? / f64::from(n_pairs.max(1.0)))?;
+        let curv = mean_cos.affine(-1.0, 1.0)?;
+        let flat = z.reshape((b * WINDOW, cfg.latent_dim))?;
+        let centred = flat.broadcast_sub(&flat.mean_keepdim(0)?)?;
+        let std = (centred.sqr()?.mean(0)? + 1e-4)?.sqrt()?;
+        let var = std.affine(-1.0, 1.0)?.relu()?.mean_all()?;
+        let first: Vec<u32> = (0..b as u32).map(|i| i * WINDOW as u32).collect();
+        let idx = Tensor::from_vec(first, b, &Device::Cpu)?;
+        let recon = self.model.decoder_forward(&flat.index_select(&idx, 0)?.detach())?;
+        let dec = (recon - frames.index_select(&idx, 0)?.detach())?.sqr()?.mean_all()?;
+        Ok(LossTerms { pred: pred_loss, curv, var, dec, mean_cos, std: std.mean_all()? })
+    }
+
+    /// Forward pass and losses on one batch; returns the total loss tensor and the numbers.
+    fn losses(&self, frames: &Tensor, chunks: &Tensor, train: bool) -> Result<(Tensor, BatchLosses)> {
+        let t = self.loss_terms(frames, chunks)?;
+        let numbers = BatchLosses {
+            pred: t.pred.to_scalar()?,
+            curv: t.curv.to_scalar()?,
+            var: t.var.to_scalar()?,
+            dec: t.dec.to_scalar()?,
+            cos: t.mean_cos.to_scalar()?,
+            std: t.std.to_scalar()?,
+        };
+        let mut total = (&t.pred + &t.dec)?;
+        if train && self.options.lambda > 0.0 {
+            total = (total + (t.curv * f64::from(self.options.lambda))?)?;
+        }
+        if train && self.options.var_weight > 0.0 {
+            total = (total + (t.var * f64::from(self.options.var_weight))?)?;
+        }
+        Ok((total, numbers))
+    }
+
+    /// Trains one epoch, calling `on_step(step_in_epoch, steps_in_epoch, losses)` after each
+    /// batch, then validates; returns the epoch's log line.
+    pub fn run_epoch(&mut self, mut on_step: impl FnMut(usize, usize, &BatchLosses)) -> Result<EpochLog> {
+        let last = self.data.steps - span(&self.model.cfg);
+        let mut windows: Vec<(usize, usize)> = Vec::new();
+        for &e in &self.train_eps {
+            for _ in 0..self.options.windows {
+                windows.push((e, rand::Rng::random_range(&mut self.rng, 0..=last)));
+            }
+        }
+        windows.shuffle(&mut self.rng);
+        let batches: Vec<&[(usize, usize)]> = windows.chunks(self.options.batch).filter(|c| c.len() == self.options.batch).collect();
+        let mut sum = BatchLosses::default();
+        for (i, w) in batches.iter().enumerate() {
+            let (frames, chunks) = self.batch(w)?;
+            let (total, l) = self.losses(&frames, &chunks, true)?;
+            let grads = total.backward()?;
+            for opt in &mut self.opts {
+                opt.step(&grads)?;
+            }
+            self.steps += 1;
+            sum.pred += l.pred;
+            sum.curv += l.curv;
+            sum.var += l.var;
+            sum.dec += l.dec;
+            on_step(i + 1, batches.len(), &l);
+        }
+        let n = batches.len().max(1) as f32;
+        let val = self.validate()?;
+        self.epoch += 1;
+        let log = EpochLog {
+            epoch: self.epoch,
+            steps: self.steps,
+            train_pred: sum.pred / n,
+            train_curv: sum.curv / n,
+            train_var: sum.var / n,
+            train_dec: sum.dec / n,
+            val_pred: val.pred,
+            val_curv: val.curv,
+            val_cos: val.cos,
+            latent_std: val.std,
+            seconds: self.seconds(),
+        };
+        self.logs.push(log.clone());
+        Ok(log)
+    }
+
+    /// Losses on the held-out episodes' fixed windows (batches of 64, averaged by size).
+    pub fn validate(&self) -> Result<BatchLosses> {
+        let mut acc = BatchLosses::default();
+        let mut n = 0f32;
+        for w in self.val_windows.chunks(64) {
+            let (frames, chunks) = self.batch(w)?;
+            let (_, l) = self.losses(&frames, &chunks, false)?;
+            let k = w.len() as f32;
+            acc.pred += l.pred * k;
+            acc.curv += l.curv * k;
+            acc.var += l.var * k;
+            acc.dec += l.dec * k;
+            acc.cos += l.cos * k;
+            acc.std += l.std * k;
+            n += k;
+        }
+        Ok(BatchLosses { pred: acc.pred / n, curv: acc.curv / n, var: acc.var / n, dec: acc.dec / n, cos: acc.cos / n, std: acc.std / n })
+    }
+
+    fn named_vars(&self) -> Result<HashMap<String, Tensor>> {
+        let mut out = HashMap::new();
+        for (_, m) in &self.maps {
+            for (k, v) in m.data().lock().map_err(|_| Error::Candle("lock".into()))?.iter() {
+                out.insert(k.clone(), v.as_tensor().clone());
+            }
+        }
+        Ok(out)
+    }
+
+    /// The trained model as a shipped weights file (f16 or f32), with the run's summary in the
+    /// metadata (`training`) so the manifest can be rebuilt from the files alone.
+    pub fn export(&self, dtype: DType, summary: &serde_json::Value) -> Result<Vec<u8>> {
+        weights::to_safetensors(&self.named_vars()?, &self.model.cfg, dtype, &[("training", summary.to_string())])
+    }
+
+    /// Everything needed to continue bit for bit: weights (f32), optimiser moments, the
+    /// sampling RNG's position, counters and logs.
+    pub fn checkpoint(&self) -> Result<Vec<u8>> {
+        let mut tensors = self.named_vars()?;
+        for ((g, _), opt) in self.maps.iter().zip(&self.opts) {
+            tensors.extend(opt.state(&format!("adam.{g}")));
+        }
+        let meta = serde_json::json!({
+            "config": self.model.cfg,
+            "options": self.options,
+            "epoch": self.epoch,
+            "steps": self.steps,
+            "opt_t": self.opts.iter().map(|o| o.t).collect::<Vec<_>>(),
+            "rng_seed": self.rng.get_seed().to_vec(),
+            "rng_stream": self.rng.get_stream(),
+            "rng_word_pos": self.rng.get_word_pos().to_string(),
+            "seconds": self.seconds(),
+            "logs": self.logs,
+        });
+        let st: Vec<(String, Tensor)> = tensors.into_iter().collect();
+        let m = HashMap::from([("format".to_string(), CHECKPOINT_FORMAT.to_string()), ("state".to_string(), meta.to_string())]);
+        safetensors::serialize(st.iter().map(|(n, t)| (n.as_str(), t)), Some(m)).map_err(|e| Error::InvalidFile(e.to_string()))
+    }
+
+    /// Continues a run from [`checkpoint`](Self::checkpoint) bytes on the same dataset.
+    pub fn resume(bytes: &[u8], data: &'a Dataset) -> Result<Self> {
+        let bad = |m: String| Error::InvalidFile(format!("checkpoint: {m}"));
+        let (_, meta) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| bad(e.to_string()))?;
+        let meta = meta.metadata().clone().ok_or_else(|| bad("no metadata".into()))?;
+        if meta.get("format").map(String::as_str) != Some(CHECKPOINT_FORMAT) {
+            return Err(bad(format!("format is not {CHECKPOINT_FORMAT}")));
+        }
+        let state: serde_json::Value = serde_json::from_str(meta.get("state").ok_or_else(|| bad("no state".into()))?)
+            .map_err(|e| bad(e.to_string()))?;
+        let field = |k: &str| state.get(k).cloned().ok_or_else(|| bad(format!("state has no {k}")));
+        let from = |k: &str| -> Result<serde_json::Value> { field(k) };
+        let cfg: Config = serde_json::from_value(from("config")?).map_err(|e| bad(e.to_string()))?;
+        let options: TrainOptions = serde_json::from_value(from("options")?).map_err(|e| bad(e.to_string()))?;
+        let mut t = Trainer::new(cfg.clone(), data, options)?;
+        if t.model.cfg != cfg {
+            return Err(bad("the dataset's action statistics differ from the checkpoint's: not the same dataset".into()));
+        }
+        let tensors: HashMap<String, Tensor> = candle_core::safetensors::load_buffer(bytes, &Device::Cpu)?;
+        for (_, m) in &t.maps {
+            for (k, v) in m.data().lock().map_err(|_| Error::Candle("lock".into()))?.iter() {
+                v.set(tensors.get(k).ok_or_else(|| bad(format!("no tensor {k}")))?)?;
+            }
+        }
+        let opt_t: Vec<usize> = serde_json::from_value(from("opt_t")?).map_err(|e| bad(e.to_string()))?;
+        for (i, (g, _)) in t.maps.iter().enumerate() {
+            t.opts[i].load_state(&tensors, &format!("adam.{g}"), *opt_t.get(i).ok_or_else(|| bad("opt_t too short".into()))?)?;
+        }
+        let seed: Vec<u8> = serde_json::from_value(from("rng_seed")?).map_err(|e| bad(e.to_string()))?;
+        let seed: [u8; 32] = seed.try_into().map_err(|_| bad("rng seed is not 32 bytes".into()))?;
+        let mut rng = ChaCha8Rng::from_seed(seed);
+        rng.set_stream(from("rng_stream")?.as_u64().ok_or_else(|| bad("rng_stream".into()))?);
+        let pos: u128 = from("rng_word_pos")?.as_str().and_then(|s| s.parse().ok()).ok_or_else(|| bad("rng_word_pos".into()))?;
+        rng.set_word_pos(pos);
+        t.rng = rng;
+        t.epoch = from("epoch")?.as_u64().ok_or_else(|| bad("epoch".into()))? as usize;
+        t.steps = from("steps")?.as_u64().ok_or_else(|| bad("steps".into()))? as usize;
+        t.elapsed_before = from("seconds")?.as_f64().unwrap_or(0.0);
+        t.logs = serde_json::from_value(from("logs")?).map_err(|e| bad(e.to_string()))?;
+        Ok(t)
+    }
+
+    /// Every trainable tensor by name (as in weight files).
+    pub fn vars(&self) -> Result<HashMap<String, Tensor>> {
+        self.named_vars()
+    }
+
+    /// The frames `[B·4, 3, S, S]` and normalised chunks `[B, 3, chunk]` of some windows
+    /// (episode, first env step).
+    pub fn batch_for(&self, windows: &[(usize, usize)]) -> Result<(Tensor, Tensor)> {
+        self.batch(windows)
+    }
+
+    /// The total training loss on a batch (what `run_epoch` differentiates).
+    pub fn loss_on(&self, frames: &Tensor, chunks: &Tensor) -> Result<Tensor> {
+        Ok(self.losses(frames, chunks, true)?.0)
+    }
+}
+
+/// The `format` metadata value of checkpoints.
+pub const CHECKPOINT_FORMAT: &str = "straightedge-checkpoint-v1";
+
+/// Cosine similarity of successive latent velocities along trajectories (the paper's Fig. 5):
+/// every frameskip-th frame of each trajectory is encoded, and each consecutive velocity pair
+/// with both norms above 1e-6 contributes one cosine. `frames` holds `n` trajectories of `t`
+/// frames each (RGB bytes).
+pub fn trajectory_cosines(model: &WorldModel, frames: &[u8], n: usize, t: usize) -> Result<Vec<f32>> {
+    let mut out = Vec::new();
+    let s = model.cfg.image_size;
+    let per = s * s * 3;
+    for i in 0..n {
+        let traj = &frames[i * t * per..][..t * per];
+        let picked: Vec<u8> = (0..t).step_by(model.cfg.frameskip).flat_map(|k| traj[k * per..][..per].iter().copied()).collect();
+        let m = picked.len() / per;
+        if m < 3 {
+            continue;
+        }
+        let z = model.encode_rgb(&picked, m)?.unsqueeze(0)?;
+        let (cos, mask) = velocity_cosines(&z)?;
+        let (cos, mask): (Vec<f32>, Vec<f32>) = (cos.flatten_all()?.to_vec1()?, mask.flatten_all()?.to_vec1()?);
+        out.extend(cos.iter().zip(&mask).filter(|(_, &k)| k > 0.0).map(|(c, _)| *c));
+    }
+    Ok(out)
+}
+
+/// Mean of latent trajectories' per-dimension std, for collapse checks outside training.
+pub fn latent_std(z: &Tensor) -> Result<f32> {
+    let c = z.broadcast_sub(&z.mean_keepdim(0)?)?;
+    Ok(c.sqr()?.mean(0)?.sqrt()?.mean_all()?.to_scalar()?)
+}
+

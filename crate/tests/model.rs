@@ -1,0 +1,239 @@
+//! The world model and its training: losses fall and straightening straightens on a tiny run,
+//! the stop-gradient and the detached decoder hold, resume is bit-for-bit, latents agree natively
+//! and in wasm, and bad weight bytes are refused with a message instead of a panic.
+
+use std::collections::HashMap;
+
+use candle_core::{DType, Device, Tensor, Var};
+use straightedge::env::dataset::{self, Dataset};
+use straightedge::env::EnvKind;
+use straightedge::model::{weights, Config};
+use straightedge::train::adamw::{AdamW, AdamWParams};
+use straightedge::train::{TrainOptions, Trainer};
+#[cfg(target_arch = "wasm32")]
+use wasm_bindgen_test::wasm_bindgen_test;
+
+/// A model small enough to train in seconds.
+fn tiny(env: EnvKind) -> Config {
+    Config {
+        channels: vec![4, 8, 8, 8],
+        res_stages: 1,
+        head_hidden: 32,
+        latent_dim: 16,
+        pred_dim: 16,
+        pred_layers: 1,
+        pred_heads: 2,
+        pred_mlp: 32,
+        decoder_channels: 16,
+        ..Config::global(env)
+    }
+}
+
+fn tiny_data() -> Dataset {
+    dataset::generate(EnvKind::Wall, 44, 24, 1, 64, |_| {}).unwrap()
+}
+
+fn options(lambda: f32) -> TrainOptions {
+    TrainOptions { lambda, epochs: 1, batch: 8, windows: 2, seed: 3, ..TrainOptions::default() }
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn tiny_training_lowers_the_loss_and_straightening_raises_the_cosine() {
+    let data = tiny_data();
+    let mut logs = Vec::new();
+    for lambda in [0.0, 1.0] {
+        let mut t = Trainer::new(tiny(EnvKind::Wall), &data, options(lambda)).unwrap();
+        let first = t.validate().unwrap();
+        for _ in 0..12 {
+            t.run_epoch(|_, _, _| {}).unwrap();
+        }
+        let last = t.logs.last().unwrap().clone();
+        assert!(last.val_pred < first.pred, "λ={lambda}: val L_pred {} did not fall below {}", last.val_pred, first.pred);
+        assert!(t.logs[11].train_dec < t.logs[0].train_dec, "λ={lambda}: decoder loss did not fall");
+        assert!(last.latent_std > 0.05, "λ={lambda}: latents collapsed (std {})", last.latent_std);
+        logs.push(last);
+    }
+    assert!(
+        logs[1].val_cos > logs[0].val_cos + 0.05,
+        "straightened val cosine {} is not above the plain twin's {}",
+        logs[1].val_cos,
+        logs[0].val_cos
+    );
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn stop_gradient_target_sends_gradient_only_through_the_predicted_branch() {
+    let data = tiny_data();
+    let t = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { var_weight: 0.0, ..options(0.0) }).unwrap();
+    let (frames, chunks) = t.batch_for(&[(0, 0), (1, 3)]).unwrap();
+    let frames = Var::from_tensor(&frames).unwrap();
+    let terms = t.loss_terms(frames.as_tensor(), &chunks).unwrap();
+    let grads = terms.pred.backward().unwrap();
+    let g = grads.get(frames.as_tensor()).expect("frames get a gradient").clone();
+    // Window layout: 4 frames per sample. Frame 3 is only ever a (stop-gradient) target.
+    let per_frame: Vec<f32> = g.sqr().unwrap().flatten_from(1).unwrap().sum(1).unwrap().to_vec1().unwrap();
+    for s in 0..2 {
+        assert_eq!(per_frame[s * 4 + 3], 0.0, "target frame of sample {s} received gradient");
+        assert!(per_frame[s * 4 + 1] > 0.0, "history frame of sample {s} received none");
+    }
+    // Without the stop-gradient the target frame would be reached: the test can fail.
+    let z = t.model.encode(frames.as_tensor()).unwrap().reshape((2, 4, 16)).unwrap();
+    let pred = t.model.predict(&z.narrow(1, 0, 3).unwrap(), &chunks).unwrap();
+    let no_sg = (pred - z.narrow(1, 1, 3).unwrap()).unwrap().sqr().unwrap().mean_all().unwrap();
+    let g2 = no_sg.backward().unwrap().get(frames.as_tensor()).unwrap().clone();
+    let f3: f32 = g2.narrow(0, 3, 1).unwrap().sqr().unwrap().sum_all().unwrap().to_scalar().unwrap();
+    assert!(f3 > 0.0);
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn decoder_loss_sends_no_gradient_into_the_encoder() {
+    let data = tiny_data();
+    let t = Trainer::new(tiny(EnvKind::Wall), &data, options(0.1)).unwrap();
+    let (frames, chunks) = t.batch_for(&[(2, 0), (3, 1), (4, 2)]).unwrap();
+    let grads = t.loss_terms(&frames, &chunks).unwrap().dec.backward().unwrap();
+    let vars = t.vars().unwrap();
+    let mut decoder_grads = 0;
+    for (name, v) in &vars {
+        let g = grads.get(v).map(|g| g.sqr().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap()).unwrap_or(0.0);
+        if name.starts_with("encoder.") {
+            assert_eq!(g, 0.0, "{name} got gradient from the decoder loss");
+        }
+        if name.starts_with("decoder.") && g > 0.0 {
+            decoder_grads += 1;
+        }
+    }
+    assert!(decoder_grads > 4, "the decoder itself is not trained by its loss");
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn resume_continues_bit_for_bit() {
+    let data = tiny_data();
+    let mut straight = Trainer::new(tiny(EnvKind::Wall), &data, options(0.1)).unwrap();
+    straight.run_epoch(|_, _, _| {}).unwrap();
+    straight.run_epoch(|_, _, _| {}).unwrap();
+    let mut first = Trainer::new(tiny(EnvKind::Wall), &data, options(0.1)).unwrap();
+    first.run_epoch(|_, _, _| {}).unwrap();
+    let ckpt = first.checkpoint().unwrap();
+    drop(first);
+    let mut resumed = Trainer::resume(&ckpt, &data).unwrap();
+    assert_eq!(resumed.epoch, 1);
+    resumed.run_epoch(|_, _, _| {}).unwrap();
+    let (a, b) = (straight.vars().unwrap(), resumed.vars().unwrap());
+    assert_eq!(a.len(), b.len());
+    for (name, ta) in &a {
+        let va: Vec<f32> = ta.flatten_all().unwrap().to_vec1().unwrap();
+        let vb: Vec<f32> = b[name].flatten_all().unwrap().to_vec1().unwrap();
+        assert!(va == vb, "{name} differs after resume");
+    }
+    assert_eq!(straight.logs.last().unwrap().val_pred, resumed.logs.last().unwrap().val_pred);
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn adamw_matches_candles_update_rule() {
+    use candle_nn::Optimizer;
+    let x = Tensor::new(&[[1.0f32, -2.0], [0.5, 3.0]], &Device::Cpu).unwrap();
+    let ours = Var::from_tensor(&x).unwrap();
+    let theirs = Var::from_tensor(&x).unwrap();
+    let p = AdamWParams::with_lr(0.05);
+    let mut a = AdamW::new(vec![("w".into(), ours.clone())], p).unwrap();
+    let mut b = candle_nn::AdamW::new(
+        vec![theirs.clone()],
+        candle_nn::ParamsAdamW { lr: p.lr, beta1: p.beta1, beta2: p.beta2, eps: p.eps, weight_decay: p.weight_decay },
+    )
+    .unwrap();
+    for _ in 0..20 {
+        let la = ours.as_tensor().sqr().unwrap().sum_all().unwrap();
+        a.step(&la.backward().unwrap()).unwrap();
+        let lb = theirs.as_tensor().sqr().unwrap().sum_all().unwrap();
+        b.backward_step(&lb).unwrap();
+    }
+    let (va, vb): (Vec<f32>, Vec<f32>) =
+        (ours.flatten_all().unwrap().to_vec1().unwrap(), theirs.flatten_all().unwrap().to_vec1().unwrap());
+    for (p, q) in va.iter().zip(&vb) {
+        assert!((p - q).abs() < 1e-6, "{va:?} vs {vb:?}");
+    }
+}
+
+/// A small model file from a seeded initialisation (identical on every target).
+fn seeded_model_file() -> Vec<u8> {
+    let data = dataset::generate(EnvKind::Umaze, 12, 16, 2, 64, |_| {}).unwrap();
+    let t = Trainer::new(tiny(EnvKind::Umaze), &data, options(0.1)).unwrap();
+    t.export(DType::F32, &serde_json::json!({})).unwrap()
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn the_same_weights_give_the_same_latents_natively_and_in_wasm() {
+    let bytes = seeded_model_file();
+    let model = weights::load(&bytes, Some(EnvKind::Umaze)).unwrap();
+    let mut env = straightedge::env::make(EnvKind::Umaze);
+    env.set_state(&[1.3, 2.9, 0.0, 0.0]).unwrap();
+    let rgb = straightedge::env::render::rgba_to_rgb(&env.render(64));
+    let z: Vec<f32> = model.encode_rgb(&rgb, 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    // Recorded natively; the wasm build must reproduce them within 1e-5.
+    const EXPECTED: [f32; 16] = [
+        0.01685582, 0.24918383, 1.1012671, -0.13905106, -0.36211678, -0.613931, -0.094130665, -0.6449609, -0.188965,
+        0.18984817, -0.27891466, -0.10138391, -0.08454992, 1.3785375, -0.207922, -0.2197666,
+    ];
+    let worst = z.iter().zip(EXPECTED).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(worst <= 1e-5, "latents {z:?} differ from the recorded ones by {worst}");
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn bad_weight_bytes_are_refused_with_a_message() {
+    let bytes = seeded_model_file();
+    assert!(weights::load(&bytes, Some(EnvKind::Umaze)).is_ok());
+    let msg = |b: &[u8], env| weights::load(b, env).err().map(|e| e.to_string()).unwrap_or_default();
+    // Truncated anywhere.
+    for cut in [0, 7, 100, bytes.len() / 2, bytes.len() - 1] {
+        assert!(msg(&bytes[..cut], None).contains("weights"), "cut at {cut}: {}", msg(&bytes[..cut], None));
+    }
+    // Corrupted header.
+    let mut bad = bytes.clone();
+    bad[12] ^= 0xff;
+    bad[20] = b'{';
+    assert!(weights::load(&bad, None).is_err());
+    // Wrong environment.
+    assert!(msg(&bytes, Some(EnvKind::Wall)).contains("this model is for umaze, not wall"));
+    // A config that does not match the tensors.
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let tensors: HashMap<String, Tensor> = st
+        .tensors()
+        .into_iter()
+        .map(|(n, v)| (n, Tensor::from_raw_buffer(v.data(), DType::F32, v.shape(), &Device::Cpu).unwrap()))
+        .collect();
+    let wrong = Config { latent_dim: 24, ..weights::read_config(&bytes, None).unwrap() };
+    let mismatched = weights::to_safetensors(&tensors, &wrong, DType::F32, &[]).unwrap();
+    let m = msg(&mismatched, None);
+    assert!(m.contains("do not match their config"), "{m}");
+    // Not a model file at all.
+    assert!(msg(b"hello world, not safetensors", None).contains("not a safetensors file"));
+    // A sha256 that does not match names the file.
+    let e = weights::verify_sha256("umaze-global-straight.safetensors", &bytes, "00").unwrap_err().to_string();
+    assert!(e.contains("umaze-global-straight.safetensors") && e.contains("does not match"));
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn every_trainable_group_changes_in_one_step() {
+    let data = tiny_data();
+    let mut t = Trainer::new(tiny(EnvKind::Wall), &data, options(0.1)).unwrap();
+    let before = t.vars().unwrap();
+    let before: HashMap<String, Vec<f32>> =
+        before.iter().map(|(k, v)| (k.clone(), v.flatten_all().unwrap().to_vec1().unwrap())).collect();
+    t.run_epoch(|_, _, _| {}).unwrap();
+    let after = t.vars().unwrap();
+    for group in ["encoder.", "action_encoder.", "predictor.", "decoder."] {
+        let changed = after
+            .iter()
+            .filter(|(k, _)| k.starts_with(group))
+            .any(|(k, v)| v.flatten_all().unwrap().to_vec1::<f32>().unwrap() != before[k]);
+        assert!(changed, "no {group}* parameter changed after an epoch");
+    }
+}
