@@ -48,15 +48,17 @@ pub struct Config {
 }
 
 impl Config {
-    /// The browser-sized preset: a 4-stage CNN on 64 × 64 frames to a 64-d latent and a
-    /// 2-layer, 64-wide predictor (sized for ≤ 30 ms GD plans in wasm). Action statistics are
-    /// placeholders until training measures them on the dataset.
+    /// The browser-sized preset: a 4-stage CNN (8→16→32→64 channels, a residual block on the
+    /// 4 × 4 stage; ≈3.4 M multiply-adds a frame, so a 1,600-cell heatmap grid encodes in about a
+    /// second in wasm) on 64 × 64 frames to a 64-d latent, and a 2-layer, 64-wide predictor (sized
+    /// for ≤ 30 ms GD plans in wasm). Action statistics are placeholders until training measures
+    /// them on the dataset.
     pub fn global(env: EnvKind) -> Self {
         Config {
             env,
             image_size: 64,
-            channels: vec![16, 32, 64, 64],
-            res_stages: 2,
+            channels: vec![8, 16, 32, 64],
+            res_stages: 1,
             head_hidden: 256,
             latent_dim: 64,
             frameskip: 5,

@@ -32,6 +32,8 @@ use adamw::{AdamW, AdamWParams};
 
 /// Frames per training sample (K = 3 history plus the last target).
 pub const WINDOW: usize = 4;
+/// Samples per batch whose first frame trains the decoder.
+pub const DECODED: usize = 8;
 
 /// Learning rates per parameter group.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -77,16 +79,17 @@ pub struct TrainOptions {
 }
 
 impl Default for TrainOptions {
-    /// The settings the shipped models use (recorded in the manifest): the paper's λ = 0.1,
-    /// batch 32; the paper's encoder lr (1e-5) is far too slow for our few thousand steps, so the
-    /// encoder trains at 3e-4 beside the predictor's 5e-4 (the same for both twins).
+    /// The settings the shipped straightened models use (recorded in each file): λ = 1 (the
+    /// paper's 0.1 barely straightened in our ~1,000-step budget on Wall's validation split),
+    /// batch 32; the paper's encoder lr (1e-5) is far too slow for so few steps, so the encoder
+    /// trains at 3e-4 beside the predictor's 5e-4 (the same for both twins).
     fn default() -> Self {
         TrainOptions {
-            lambda: 0.1,
+            lambda: 1.0,
             var_weight: 1.0,
-            epochs: 20,
+            epochs: 10,
             batch: 32,
-            windows: 4,
+            windows: 2,
             seed: 0,
             lr: LearningRates { encoder: 3e-4, action_encoder: 5e-4, predictor: 5e-4, decoder: 3e-4 },
         }
@@ -328,8 +331,11 @@ impl<'a> Trainer<'a> {
         let centred = flat.broadcast_sub(&flat.mean_keepdim(0)?)?;
         let std = (centred.sqr()?.mean(0)? + 1e-4)?.sqrt()?;
         let var = std.affine(-1.0, 1.0)?.relu()?.mean_all()?;
-        let first: Vec<u32> = (0..b as u32).map(|i| i * WINDOW as u32).collect();
-        let idx = Tensor::from_vec(first, b, &Device::Cpu)?;
+        // The decoder learns from the first frame of (at most) DECODED samples per batch: it is
+        // for pictures only, and at 64 × 64 it would otherwise cost half as much as the encoder.
+        let nd = b.min(DECODED);
+        let first: Vec<u32> = (0..nd as u32).map(|i| i * WINDOW as u32).collect();
+        let idx = Tensor::from_vec(first, nd, &Device::Cpu)?;
         let recon = self.model.decoder_forward(&flat.index_select(&idx, 0)?.detach())?;
         let dec = (recon - frames.index_select(&idx, 0)?.detach())?.sqr()?.mean_all()?;
         Ok(LossTerms { pred: pred_loss, curv, var, dec, mean_cos, std: std.mean_all()? })

@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# Regenerates the shipped weights: for each environment, generates the dataset (if missing) and
+# trains the straightened model and its unstraightened twin (same data, seed, architecture and
+# budget; only λ differs), resuming from runs/*.ckpt after an interruption, then rebuilds
+# weights/manifest.json. Usage: scripts/train-all.sh [ENV ...]   (default: all five)
+# λ = 1 for the straightened models: on the validation split of Wall it straightened within a few
+# hundred steps where the paper's 0.1 barely moved (see README). About 11 minutes per model here. Run it in the background; rerun to resume.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+cargo build --release --features cli
+BIN="$ROOT/target/release/straightedge"
+mkdir -p data runs weights
+
+# env: episodes steps data-seed epochs windows λ
+declare -A SPEC=(
+  [wall]="1920 50 0 10 2 1.0"
+  [umaze]="2000 100 0 10 2 1.0"
+  [medium]="4000 100 0 10 1 1.0"
+  [teleport]="2000 100 0 10 2 1.0"
+  [pusht]="3000 100 0 10 1 1.0"
+)
+
+for env in "${@:-wall umaze medium teleport pusht}"; do
+  for e in $env; do
+    read -r episodes steps dseed epochs windows lambda <<<"${SPEC[$e]}"
+    data="data/$e-$episodes.safetensors"
+    if [ ! -f "$data" ]; then
+      "$BIN" gen-data --env "$e" --episodes "$episodes" --steps "$steps" --seed "$dseed" --out "$data"
+    fi
+    for variant in straight plain; do
+      name="$e-global-$variant"
+      l=$lambda; [ "$variant" = plain ] && l=0
+      resume=(); [ -f "runs/$name.ckpt" ] && resume=(--resume "runs/$name.ckpt")
+      if [ -f "weights/$name.safetensors" ] && [ -z "${FORCE:-}" ]; then
+        echo "weights/$name.safetensors exists (FORCE=1 to retrain)"; continue
+      fi
+      "$BIN" train --env "$e" --lambda "$l" --epochs "$epochs" --windows "$windows" --seed 0 \
+        --data "$data" --out "weights/$name.safetensors" --checkpoint "runs/$name.ckpt" "${resume[@]}"
+      "$BIN" manifest --dir weights
+    done
+  done
+done
