@@ -13,11 +13,13 @@ use wasm_bindgen_test::wasm_bindgen_test;
 const STEPS: usize = 10_000;
 
 fn random_action(r: &mut Rng) -> [f32; 2] {
-    let pick = |r: &mut Rng| match rng::index(r, 10) {
-        0 => 1e9,
-        1 => -1e9,
-        2 => 3.0,
-        3 => -3.0,
+    let pick = |r: &mut Rng| match rng::index(r, 24) {
+        0 | 1 => 1e9,
+        2 | 3 => -1e9,
+        4 | 5 => 3.0,
+        6 | 7 => -3.0,
+        8 => f32::NAN,
+        9 => f32::INFINITY,
         _ => rng::uniform(r, -2.5, 2.5),
     };
     [pick(r), pick(r)]
@@ -35,7 +37,16 @@ fn agent_never_passes_through_a_wall_or_leaves_the_arena() {
                 env.reset(t as u64);
             }
             let before = env.state();
-            let s = env.step(random_action(&mut r)).unwrap().state;
+            let action = random_action(&mut r);
+            let s = match env.step(action) {
+                Ok(step) => step.state,
+                Err(e) => {
+                    assert!(action.iter().any(|v| !v.is_finite()), "{kind} step {t}: finite action {action:?} refused: {e}");
+                    assert_eq!(env.state(), before, "{kind} step {t}: a refused action changed the state");
+                    continue;
+                }
+            };
+            assert!(action.iter().all(|v| v.is_finite()), "{kind} step {t}: non-finite action {action:?} accepted");
             assert!(env.is_free(&s, s[0], s[1]), "{kind} step {t}: agent at ({}, {}) is in a wall: {s:?}", s[0], s[1]);
             if kind == EnvKind::Wall {
                 // Crossing the wall's band is only possible through the door.

@@ -87,17 +87,7 @@ impl Canvas {
 
     /// An axis-aligned rectangle, with exact area coverage at its edges.
     pub fn rect(&mut self, x0: f32, y0: f32, x1: f32, y1: f32, color: Rgb) {
-        let (px0, px1) = ((x0 - self.x0) * self.scale, (x1 - self.x0) * self.scale);
-        let (py0, py1) = ((y0 - self.y0) * self.scale, (y1 - self.y0) * self.scale);
-        let (i0, i1) = self.span(x0, x1, self.x0);
-        let (j0, j1) = self.span(y0, y1, self.y0);
-        for j in j0..j1 {
-            let cy = (py1.min(j as f32 + 1.0) - py0.max(j as f32)).clamp(0.0, 1.0);
-            for i in i0..i1 {
-                let cx = (px1.min(i as f32 + 1.0) - px0.max(i as f32)).clamp(0.0, 1.0);
-                self.blend(i, j, color, cx * cy);
-            }
-        }
+        self.disjoint_rects(&[[x0, y0, x1, y1]], color);
     }
 
     /// The union of disjoint axis-aligned rectangles `(x0, y0, x1, y1)`: coverages add up

@@ -65,8 +65,10 @@ impl AdamW {
             let update = ((&m / c1)? / ((&v / c2)?.sqrt()? + p.eps)?)?;
             let next = ((var.as_tensor() * (1.0 - p.lr * p.weight_decay))? - (update * p.lr)?)?;
             var.set(&next)?;
-            self.m[i] = m;
-            self.v[i] = v;
+            // Detached, or each moment would keep the whole step's autograd graph alive
+            // (gradients carry their history), and memory would grow every step.
+            self.m[i] = m.detach();
+            self.v[i] = v.detach();
         }
         Ok(())
     }
