@@ -124,6 +124,9 @@ enum Command {
         /// Weight of the variance (anti-collapse) hinge.
         #[arg(long, default_value_t = 1.0)]
         var_weight: f32,
+        /// Per-dimension latent std below which the hinge acts.
+        #[arg(long, default_value_t = 1.0)]
+        var_target: f32,
         /// Encoder learning rate.
         #[arg(long, default_value_t = 3e-4)]
         lr_encoder: f64,
@@ -281,6 +284,7 @@ fn run(cli: Cli) -> Result<()> {
             batch,
             windows,
             var_weight,
+            var_target,
             lr_encoder,
             lr_predictor,
             lr_decoder,
@@ -317,6 +321,7 @@ fn run(cli: Cli) -> Result<()> {
                     let options = TrainOptions {
                         lambda,
                         var_weight,
+                        var_target,
                         epochs,
                         batch,
                         windows,

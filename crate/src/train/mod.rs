@@ -66,6 +66,11 @@ pub struct TrainOptions {
     pub lambda: f32,
     /// Weight of the variance hinge.
     pub var_weight: f32,
+    /// The per-dimension std below which the hinge acts. With a LayerNorm'd latent a target
+    /// of 1 demands an isotropic spread over every dimension, which fights straightening;
+    /// a lower one only forbids collapse.
+    #[serde(default = "one")]
+    pub var_target: f32,
     /// Epochs to train in total.
     pub epochs: usize,
     /// Samples per batch.
@@ -78,6 +83,10 @@ pub struct TrainOptions {
     pub lr: LearningRates,
 }
 
+fn one() -> f32 {
+    1.0
+}
+
 impl Default for TrainOptions {
     /// The settings the shipped straightened models use (recorded in each file): λ = 1 (the
     /// paper's 0.1 barely straightened in our ~1,000-step budget on Wall's validation split),
@@ -87,6 +96,7 @@ impl Default for TrainOptions {
         TrainOptions {
             lambda: 1.0,
             var_weight: 1.0,
+            var_target: 1.0,
             epochs: 10,
             batch: 32,
             windows: 2,
@@ -330,7 +340,7 @@ impl<'a> Trainer<'a> {
         let flat = z.reshape((b * WINDOW, cfg.latent_dim))?;
         let centred = flat.broadcast_sub(&flat.mean_keepdim(0)?)?;
         let std = (centred.sqr()?.mean(0)? + 1e-4)?.sqrt()?;
-        let var = std.affine(-1.0, 1.0)?.relu()?.mean_all()?;
+        let var = std.affine(-1.0, f64::from(self.options.var_target))?.relu()?.mean_all()?;
         // The decoder learns from the first frame of (at most) DECODED samples per batch: it is
         // for pictures only, and at 64 × 64 it would otherwise cost half as much as the encoder.
         let nd = b.min(DECODED);
