@@ -38,3 +38,28 @@ test("bad input throws a named Error and the env keeps working", () => {
   assert.equal(map.distances.length, 40 * 40);
   env.free();
 });
+
+test("a shipped model loads from bytes, encodes, and refuses bad bytes", async () => {
+  const { readFileSync } = await import("node:fs");
+  const { join } = await import("node:path");
+  const { ROOT } = await import("./helpers.mjs");
+  const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+  const entry = manifest.models.find((m) => m.env === "wall" && m.variant === "straight");
+  const bytes = readFileSync(join(ROOT, "weights", entry.file));
+  const model = se.Model.fromManifest(bytes, entry);
+  const env = new se.Env("wall");
+  const z = model.encodeState(env, env.reset(0));
+  assert.equal(z.length, model.latentDim);
+  assert.ok(z.every(Number.isFinite));
+  // The same state always encodes to the same latent; a different one to a different latent.
+  assert.deepEqual(Array.from(model.encodeState(env, env.state())), Array.from(z));
+  assert.notDeepEqual(Array.from(model.encodeState(env, env.reset(5))), Array.from(z));
+  const tampered = Uint8Array.from(bytes);
+  tampered[tampered.length - 1] ^= 1;
+  assert.throws(() => se.Model.fromManifest(tampered, entry), new RegExp(`${entry.file}.*sha256`));
+  assert.throws(() => new se.Model(bytes.subarray(0, 100), "wall"), /weights/);
+  assert.throws(() => new se.Model(bytes, "umaze"), /this model is for wall, not umaze/);
+  assert.throws(() => model.encodeState(new se.Env("umaze"), [1, 1, 0, 0]), /this model is for wall/);
+  model.free();
+  env.free();
+});

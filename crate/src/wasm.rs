@@ -7,7 +7,10 @@ use serde::Serialize;
 use wasm_bindgen::prelude::*;
 
 use crate::env::geodesic::{distance_map, Neighbors};
+use crate::env::render::rgba_to_rgb;
 use crate::env::{self, check_state_shape, EnvKind, Environment};
+use crate::model::weights::{self, ManifestEntry};
+use crate::model::WorldModel;
 
 fn js<T: Serialize + ?Sized>(value: &T) -> Result<JsValue, JsError> {
     value
@@ -150,5 +153,60 @@ impl Env {
         let map = distance_map(self.0.as_ref(), &self.0.state(), [gx, gy], Neighbors::from_count(neighbors).map_err(err)?)
             .map_err(err)?;
         js(&map)
+    }
+}
+
+/// A world model loaded from the bytes of a weights file.
+#[wasm_bindgen]
+pub struct Model(WorldModel);
+
+#[wasm_bindgen]
+impl Model {
+    /// Loads a model file for the named environment (refuses other envs' models, truncated or
+    /// corrupted bytes, and tensors that do not match the file's config).
+    #[wasm_bindgen(constructor)]
+    pub fn new(bytes: Vec<u8>, env_name: &str) -> Result<Model, JsError> {
+        console_error_panic_hook::set_once();
+        let env: EnvKind = env_name.parse().map_err(err)?;
+        Ok(Model(weights::load(&bytes, Some(env)).map_err(err)?))
+    }
+
+    /// Loads a model as `weights/manifest.json` lists it (`entry` is one element of its
+    /// `models`): the sha256, size and config must match, or the error names the file.
+    #[wasm_bindgen(js_name = fromManifest)]
+    pub fn from_manifest(bytes: Vec<u8>, entry: JsValue) -> Result<Model, JsError> {
+        console_error_panic_hook::set_once();
+        let entry: ManifestEntry =
+            serde_wasm_bindgen::from_value(entry).map_err(|e| JsError::new(&format!("manifest entry: {e}")))?;
+        Ok(Model(weights::load_listed(&bytes, &entry).map_err(err)?))
+    }
+
+    /// The model's config (as stored in the file).
+    pub fn config(&self) -> Result<JsValue, JsError> {
+        js(&self.0.cfg)
+    }
+
+    /// Latent size.
+    #[wasm_bindgen(getter, js_name = latentDim)]
+    pub fn latent_dim(&self) -> usize {
+        self.0.cfg.latent_dim
+    }
+
+    /// Encodes `n` RGB frames (n × S × S × 3 bytes, S = the config's image size) to n latents
+    /// (row-major).
+    pub fn encode(&self, rgb: Vec<u8>, n: usize) -> Result<Vec<f32>, JsError> {
+        let z = self.0.encode_rgb(&rgb, n).map_err(err)?;
+        z.flatten_all().and_then(|t| t.to_vec1()).map_err(|e| JsError::new(&e.to_string()))
+    }
+
+    /// Renders `state` of `env` at the model's input size and encodes it.
+    #[wasm_bindgen(js_name = encodeState)]
+    pub fn encode_state(&self, env: &Env, state: Vec<f32>) -> Result<Vec<f32>, JsError> {
+        if env.0.kind() != self.0.cfg.env {
+            return Err(JsError::new(&format!("this model is for {}, not {}", self.0.cfg.env, env.0.kind())));
+        }
+        check_state_shape(env.0.state_names(), &state).map_err(err)?;
+        let rgb = rgba_to_rgb(&env.0.render_state(&state, self.0.cfg.image_size));
+        self.encode(rgb, 1)
     }
 }

@@ -237,3 +237,55 @@ fn every_trainable_group_changes_in_one_step() {
         assert!(changed, "no {group}* parameter changed after an epoch");
     }
 }
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn manifest_listed_loading_checks_hash_size_and_config() {
+    let bytes = seeded_model_file();
+    let cfg = weights::read_config(&bytes, None).unwrap();
+    let entry = weights::ManifestEntry {
+        file: "umaze-global-straight.safetensors".into(),
+        env: EnvKind::Umaze,
+        latent: "global".into(),
+        variant: "straight".into(),
+        lambda: 0.1,
+        config: cfg.clone(),
+        dataset: weights::DatasetInfo { seed: 2, episodes: 12, steps: 16 },
+        train_seconds: 0.0,
+        epochs: 0,
+        val_pred_loss: 0.0,
+        val_cosine: 0.0,
+        latent_std: 0.0,
+        sha256: weights::sha256_hex(&bytes),
+        bytes: bytes.len(),
+    };
+    assert!(weights::load_listed(&bytes, &entry).is_ok());
+    let mut tampered = bytes.clone();
+    let last = tampered.len() - 1;
+    tampered[last] ^= 1;
+    let e = weights::load_listed(&tampered, &entry).err().unwrap().to_string();
+    assert!(e.contains("umaze-global-straight.safetensors") && e.contains("sha256"), "{e}");
+    let wrong_env = weights::ManifestEntry { env: EnvKind::Medium, ..entry.clone() };
+    assert!(weights::load_listed(&bytes, &wrong_env).err().unwrap().to_string().contains("not medium"));
+    let wrong_cfg = weights::ManifestEntry { config: Config { pred_mlp: 64, ..cfg }, ..entry };
+    assert!(weights::load_listed(&bytes, &wrong_cfg).err().unwrap().to_string().contains("differs from the manifest"));
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn shipped_weights_match_the_manifest_and_load() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights");
+    let manifest: weights::Manifest =
+        serde_json::from_str(&std::fs::read_to_string(format!("{dir}/manifest.json")).unwrap()).unwrap();
+    assert!(!manifest.models.is_empty());
+    for entry in &manifest.models {
+        let bytes = std::fs::read(format!("{dir}/{}", entry.file)).unwrap();
+        let model = weights::load_listed(&bytes, entry).unwrap();
+        assert!(bytes.len() <= 2_000_000, "{} is {} bytes (> 2 MB)", entry.file, bytes.len());
+        assert_eq!(entry.variant == "straight", entry.lambda > 0.0, "{}", entry.file);
+        assert!(entry.latent_std > 0.1, "{}: collapsed latents (std {})", entry.file, entry.latent_std);
+        let expected = format!("{}-{}-{}.safetensors", entry.env, entry.latent, entry.variant);
+        assert_eq!(entry.file, expected);
+        drop(model);
+    }
+}

@@ -148,6 +148,20 @@ pub fn load(bytes: &[u8], expect_env: Option<EnvKind>) -> Result<WorldModel> {
     WorldModel::new(cfg, |g| vb.pp(g)).map_err(|e| Error::InvalidFile(format!("weights do not match their config: {e}")))
 }
 
+/// Loads a shipped model as the manifest lists it: the bytes must have the listed sha256 and
+/// size, and the file's own config must equal the listed one (env included).
+pub fn load_listed(bytes: &[u8], entry: &ManifestEntry) -> Result<WorldModel> {
+    verify_sha256(&entry.file, bytes, &entry.sha256)?;
+    if bytes.len() != entry.bytes {
+        return Err(Error::InvalidFile(format!("{}: {} bytes, the manifest says {}", entry.file, bytes.len(), entry.bytes)));
+    }
+    let model = load(bytes, Some(entry.env)).map_err(|e| Error::InvalidFile(format!("{}: {e}", entry.file)))?;
+    if model.cfg != entry.config {
+        return Err(Error::InvalidFile(format!("{}: the file's config differs from the manifest's", entry.file)));
+    }
+    Ok(model)
+}
+
 /// The tensor names a config's model has (built once on zeros).
 fn expected_names(cfg: &Config) -> Result<Vec<String>> {
     let map = candle_nn::VarMap::new();
