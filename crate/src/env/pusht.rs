@@ -189,10 +189,11 @@ impl PushTEnv {
     }
 
     fn touching(&self) -> bool {
-        let s = self.state();
+        let (a, b) = (self.world.bodies[self.agent].translation(), &self.world.bodies[self.block]);
+        let (p, angle) = (b.translation(), angle_of(b.rotation()));
         // Wider than the solver's speculative-contact margin (0.02 · length unit = 2 px), so
         // the block is never reset while a contact is acting on it.
-        t_distance(s[2], s[3], s[4], s[0], s[1]) <= AGENT_RADIUS + 4.0
+        t_distance(p.x, p.y, angle, a.x, a.y) <= AGENT_RADIUS + 4.0
     }
 }
 

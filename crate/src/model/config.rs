@@ -49,8 +49,8 @@ pub struct Config {
 
 impl Config {
     /// The browser-sized preset: a 4-stage CNN (8→16→32→64 channels, a residual block on the
-    /// 4 × 4 stage; ≈3.4 M multiply-adds a frame, so a 1,600-cell heatmap grid encodes in about a
-    /// second in wasm) on 64 × 64 frames to a 64-d latent, and a 2-layer, 64-wide predictor (sized
+    /// 4 × 4 stage; ≈3.4 M multiply-adds a frame by count, chosen for the planner issue's
+    /// grid-encode target, not yet benchmarked) on 64 × 64 frames to a 64-d latent, and a 2-layer, 64-wide predictor (sized
     /// for ≤ 30 ms GD plans in wasm). Action statistics are placeholders until training measures
     /// them on the dataset.
     pub fn global(env: EnvKind) -> Self {

@@ -70,11 +70,6 @@ impl WorldModel {
         })
     }
 
-    /// The device the weights live on.
-    pub fn device(&self) -> Device {
-        Device::Cpu
-    }
-
     /// RGB frames (`n` × S × S × 3 bytes, row-major) → `[n, 3, S, S]` floats in [0, 1].
     pub fn frames_tensor(&self, rgb: &[u8], n: usize) -> Result<Tensor> {
         let s = self.cfg.image_size;

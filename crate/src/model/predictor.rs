@@ -2,7 +2,7 @@
 //! frame: latent ⊕ action embedding), predicting every next latent in parallel (block-causal
 //! frame mask: frame t attends to frames ≤ t).
 
-use candle_core::{DType, Device, Module, Result, Tensor, D};
+use candle_core::{Device, Module, Result, Tensor, D};
 use candle_nn::{linear, ops::softmax, Linear, VarBuilder};
 
 use super::norm::{layer_norm, LayerNorm};
@@ -84,7 +84,7 @@ impl Predictor {
         let t = z.dim(1)?;
         let x = self.input.forward(&Tensor::cat(&[z, a], D::Minus1)?)?;
         let mut x = x.broadcast_add(&self.pos.narrow(0, 0, t)?)?;
-        let mask = causal_mask(t, z.device())?.to_dtype(DType::F32)?;
+        let mask = causal_mask(t, z.device())?;
         for b in &self.blocks {
             x = b.forward(&x, &mask)?;
         }

@@ -562,10 +562,3 @@ pub fn trajectory_cosines(model: &WorldModel, frames: &[u8], n: usize, t: usize)
     }
     Ok(out)
 }
-
-/// Mean of latent trajectories' per-dimension std, for collapse checks outside training.
-pub fn latent_std(z: &Tensor) -> Result<f32> {
-    let c = z.broadcast_sub(&z.mean_keepdim(0)?)?;
-    Ok(c.sqr()?.mean(0)?.sqrt()?.mean_all()?.to_scalar()?)
-}
-
