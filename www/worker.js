@@ -1,0 +1,462 @@
+// The module Worker that hosts the wasm package, the environments and the models. Every
+// simulation, plan and heatmap runs here so the page stays responsive.
+//
+// Protocol (as in candle's workers): messages in are `{ id, command, ...args }`; messages out
+// are `{ id, status, ... }` for progress, `{ id, error }` on failure and
+// `{ id, status: "complete", output }` when done. Big arrays travel as transferables.
+import init, * as se from "./pkg/straightedge.js";
+
+const ready = init({ module_or_path: new URL("./pkg/straightedge_bg.wasm", import.meta.url) });
+let wasm = null;
+ready.then((w) => (wasm = w));
+const envs = new Map(); // name → Env
+const models = new Map(); // `${env}/${variant}` → { model, entry }
+const manifests = new Map(); // weights base URL → manifest
+const CACHE = "straightedge-weights-v1";
+/** Side of the frames rendered for playback (the page scales them). */
+const FRAME = 192;
+/** Most frames sent back for one playback (longer runs are subsampled). */
+const MAX_FRAMES = 240;
+/** Most optimisation iterates turned into simulated paths for the iteration slider. */
+const MAX_ITERATES = 60;
+
+function env(name) {
+  if (!envs.has(name)) envs.set(name, new se.Env(name));
+  return envs.get(name);
+}
+
+function model(envName, variant) {
+  const m = models.get(`${envName}/${variant}`);
+  if (!m) throw new Error(`the ${variant === "straight" ? "straightened" : "unstraightened"} ${envName} model is not loaded`);
+  return m.model;
+}
+
+// ── Weights: manifest, streaming fetch with progress, sha256 check, Cache API ──
+
+async function manifest(base) {
+  if (!manifests.has(base)) {
+    const res = await fetch(new URL("manifest.json", base), { cache: "no-cache" });
+    if (!res.ok) throw new Error(`cannot read ${new URL("manifest.json", base)}: HTTP ${res.status}`);
+    manifests.set(base, await res.json());
+  }
+  return manifests.get(base);
+}
+
+function hex(buf) {
+  return Array.from(new Uint8Array(buf), (b) => b.toString(16).padStart(2, "0")).join("");
+}
+
+async function sha256(bytes) {
+  if (globalThis.crypto?.subtle) return hex(await crypto.subtle.digest("SHA-256", bytes));
+  return sha256Fallback(bytes); // plain-http origins have no crypto.subtle
+}
+
+async function openCache() {
+  try {
+    return globalThis.caches ? await caches.open(CACHE) : null;
+  } catch {
+    return null; // opaque origins and some private modes refuse the Cache API
+  }
+}
+
+/** The bytes of one listed weights file, from the cache or the network, checked against the manifest. */
+async function weightBytes(base, entry, progress) {
+  const url = new URL(entry.file, base).href;
+  const key = `${url}?sha256=${entry.sha256}`;
+  const cache = await openCache();
+  let bytes = null;
+  let cached = false;
+  const hit = await cache?.match(key);
+  if (hit) {
+    bytes = new Uint8Array(await hit.arrayBuffer());
+    cached = true;
+    progress({ file: entry.file, loaded: bytes.length, total: bytes.length, cached });
+  } else {
+    const res = await fetch(url);
+    if (!res.ok) throw new Error(`cannot download ${entry.file}: HTTP ${res.status}`);
+    const total = Number(res.headers.get("content-length")) || entry.bytes || 0;
+    const chunks = [];
+    let loaded = 0;
+    const reader = res.body.getReader();
+    for (;;) {
+      const { done, value } = await reader.read();
+      if (done) break;
+      chunks.push(value);
+      loaded += value.length;
+      progress({ file: entry.file, loaded, total, cached });
+    }
+    bytes = new Uint8Array(loaded);
+    let at = 0;
+    for (const c of chunks) {
+      bytes.set(c, at);
+      at += c.length;
+    }
+  }
+  const digest = await sha256(bytes);
+  if (digest !== entry.sha256) {
+    if (cached) await cache.delete(key);
+    throw new Error(
+      `${entry.file}: sha256 ${digest.slice(0, 12)}… does not match the manifest's ${String(entry.sha256).slice(0, 12)}… — refusing to load it`,
+    );
+  }
+  if (!cached && cache) {
+    try {
+      await cache.put(key, new Response(bytes, { headers: { "content-type": "application/octet-stream" } }));
+    } catch {
+      /* quota: the next visit downloads again */
+    }
+  }
+  return { bytes, cached };
+}
+
+async function loadModels({ env: envName, variants, weights }, progress) {
+  const list = await manifest(weights);
+  const out = [];
+  const missing = [];
+  for (const variant of variants) {
+    const entry = list.models.find((m) => m.env === envName && m.variant === variant);
+    if (!entry) {
+      missing.push(`${envName}-global-${variant}.safetensors`);
+      continue;
+    }
+    const key = `${envName}/${variant}`;
+    if (!models.has(key) || models.get(key).entry.sha256 !== entry.sha256) {
+      const { bytes, cached } = await weightBytes(weights, entry, (p) => progress({ ...p, variant }));
+      models.get(key)?.model.free();
+      models.set(key, { model: se.Model.fromManifest(bytes, entry), entry, cached });
+    }
+    const { model: m, cached } = models.get(key);
+    out.push({ variant, latentDim: m.latentDim, lambda: entry.lambda, file: entry.file, cached: !!cached });
+  }
+  return { loaded: out, missing };
+}
+
+// ── Planning ──
+
+function xyPath(states, stride, n) {
+  const xy = new Float32Array(n * 2);
+  for (let t = 0; t < n; t++) {
+    xy[2 * t] = states[t * stride];
+    xy[2 * t + 1] = states[t * stride + 1];
+  }
+  return xy;
+}
+
+function renderFrames(e, states, stride) {
+  const n = states.length / stride;
+  const keep = [];
+  const every = Math.max(1, Math.ceil(n / MAX_FRAMES));
+  for (let t = 0; t < n; t += every) keep.push(t);
+  if (keep[keep.length - 1] !== n - 1) keep.push(n - 1);
+  const frames = new Uint8Array(keep.length * FRAME * FRAME * 4);
+  keep.forEach((t, k) => frames.set(e.renderState(states.subarray(t * stride, (t + 1) * stride), FRAME), k * FRAME * FRAME * 4));
+  return { frames, frameIndex: Int32Array.from(keep), frameSize: FRAME };
+}
+
+/** Projects latent rows onto their top two principal components (power iteration, deflation). */
+function pca2(z, n, d) {
+  const mean = new Float64Array(d);
+  for (let t = 0; t < n; t++) for (let k = 0; k < d; k++) mean[k] += z[t * d + k] / n;
+  const x = Array.from({ length: n }, (_, t) => Float64Array.from({ length: d }, (_, k) => z[t * d + k] - mean[k]));
+  const cov = Array.from({ length: d }, () => new Float64Array(d));
+  for (const row of x) for (let a = 0; a < d; a++) for (let b = 0; b < d; b++) cov[a][b] += row[a] * row[b];
+  const comps = [];
+  const variances = [];
+  let total = 0;
+  for (let a = 0; a < d; a++) total += cov[a][a];
+  for (let c = 0; c < 2; c++) {
+    let v = Float64Array.from({ length: d }, (_, k) => Math.sin(k + 1 + c));
+    let lambda = 0;
+    for (let it = 0; it < 200; it++) {
+      const w = new Float64Array(d);
+      for (let a = 0; a < d; a++) for (let b = 0; b < d; b++) w[a] += cov[a][b] * v[b];
+      lambda = Math.hypot(...w);
+      if (lambda < 1e-12) break;
+      v = w.map((q) => q / lambda);
+    }
+    comps.push(v);
+    variances.push(lambda);
+    for (let a = 0; a < d; a++) for (let b = 0; b < d; b++) cov[a][b] -= lambda * v[a] * v[b];
+  }
+  const points = new Float32Array(n * 2);
+  x.forEach((row, t) => {
+    for (let c = 0; c < 2; c++) points[2 * t + c] = row.reduce((s, q, k) => s + q * comps[c][k], 0);
+  });
+  // Straightness of the latent path: mean cosine of successive velocities (as in training).
+  let cos = 0;
+  let pairs = 0;
+  for (let t = 1; t + 1 < n; t++) {
+    let dot = 0, na = 0, nb = 0;
+    for (let k = 0; k < d; k++) {
+      const va = z[t * d + k] - z[(t - 1) * d + k];
+      const vb = z[(t + 1) * d + k] - z[t * d + k];
+      dot += va * vb;
+      na += va * va;
+      nb += vb * vb;
+    }
+    if (na > 1e-10 && nb > 1e-10) {
+      cos += dot / Math.sqrt(na * nb);
+      pairs++;
+    }
+  }
+  return { points, explained: total > 0 ? variances.map((v) => v / total) : [0, 0], meanCosine: pairs ? cos / pairs : null };
+}
+
+function planOne(envName, variant, start, goal, opts, mode) {
+  const e = env(envName);
+  const m = model(envName, variant);
+  const stride = e.stateNames().length;
+  e.setState(start);
+  const t0 = performance.now();
+  const plan = m.plan(e, Float32Array.from(start), Float32Array.from(goal), { ...opts, recordIterates: true });
+  let states;
+  let actions = plan.actions;
+  let replans = 0;
+  let mpcMs = null;
+  if (mode === "mpc") {
+    e.setState(start);
+    const run = m.mpc(e, Float32Array.from(start), Float32Array.from(goal), opts);
+    states = Float32Array.from(run.states);
+    actions = Float32Array.from(run.actions);
+    replans = run.replans;
+    mpcMs = run.ms;
+  } else {
+    states = Float32Array.from(e.rollout(Float32Array.from(start), plan.actions));
+  }
+  const wall = performance.now() - t0;
+  const n = states.length / stride;
+  const final = states.subarray((n - 1) * stride);
+  const success = e.isSuccess(final, Float32Array.from(goal));
+  let firstSuccess = -1;
+  for (let t = 0; t < n; t++) {
+    if (e.isSuccess(states.subarray(t * stride, (t + 1) * stride), Float32Array.from(goal))) {
+      firstSuccess = t;
+      break;
+    }
+  }
+  const finalDistance = Math.hypot(final[0] - goal[0], final[1] - goal[1]);
+  // The plan as it evolved: each recorded iterate executed in the simulator (xy only).
+  const iterates = plan.iterates ?? [];
+  const every = Math.max(1, Math.ceil(iterates.length / MAX_ITERATES));
+  const iteratePaths = [];
+  const iterateIndex = [];
+  for (let k = 0; k < iterates.length; k += every) {
+    const s = e.rollout(Float32Array.from(start), iterates[k]);
+    iteratePaths.push(xyPath(s, stride, s.length / stride));
+    iterateIndex.push(k);
+  }
+  const horizonFrames = plan.predicted.length / m.latentDim;
+  const imagined = m.decodeRgba(plan.predicted, horizonFrames);
+  const latents = m.encodeStates(e, states, n);
+  const pca = pca2(latents, n, m.latentDim);
+  let conditioning = null;
+  if (typeof m.conditioning === "function") {
+    try {
+      conditioning = m.conditioning(e, Float32Array.from(start), Float32Array.from(goal));
+    } catch (err) {
+      conditioning = { error: err.message };
+    }
+  }
+  e.setState(start);
+  return {
+    variant,
+    mode,
+    planner: opts.planner,
+    stateLen: stride,
+    states,
+    path: xyPath(states, stride, n),
+    actions: Float32Array.from(actions),
+    success,
+    firstSuccess,
+    finalDistance,
+    losses: Float32Array.from(plan.losses),
+    finalLoss: plan.finalLoss,
+    planMs: plan.ms,
+    mpcMs,
+    wallMs: wall,
+    replans,
+    iteratePaths,
+    iterateIndex,
+    imagined,
+    imaginedCount: horizonFrames,
+    imageSize: m.imageSize ?? 64,
+    pca,
+    conditioning,
+    ...renderFrames(e, states, stride),
+  };
+}
+
+function heatmapOne(envName, variant, goal) {
+  const e = env(envName);
+  const m = model(envName, variant);
+  const h = m.heatmap(e, Float32Array.from(goal));
+  return {
+    variant,
+    width: h.width,
+    height: h.height,
+    latent: Float32Array.from(h.latent),
+    geodesic: Float32Array.from(h.geodesic),
+    spearman: h.spearman,
+    pearson: h.pearson,
+    ms: h.ms,
+  };
+}
+
+// ── Commands ──
+
+const commands = {
+  async init() {
+    await ready;
+    return { envNames: se.envNames() };
+  },
+  envInfo({ env: name }) {
+    const e = env(name);
+    return { name, stateNames: e.stateNames(), actionSpace: e.actionSpace(), grid: e.grid(), state: Float32Array.from(e.state()) };
+  },
+  render({ env: name, state, size }) {
+    return { rgba: env(name).renderState(Float32Array.from(state), size), size };
+  },
+  /** Validates a full state (refused inside walls, with the env's reason). */
+  check({ env: name, state }) {
+    const e = env(name);
+    const before = e.state();
+    try {
+      e.setState(Float32Array.from(state));
+      return { state: Float32Array.from(e.state()) };
+    } finally {
+      e.setState(before);
+    }
+  },
+  /** The agent of `context` moved to (x, y) at rest. */
+  place({ env: name, context, x, y }) {
+    const e = env(name);
+    const before = e.state();
+    try {
+      e.setState(Float32Array.from(context));
+      return { state: Float32Array.from(e.placeAgent(x, y)) };
+    } finally {
+      e.setState(before);
+    }
+  },
+  sample({ env: name, seed }) {
+    const { start, goal } = env(name).sampleStartGoal(seed);
+    return { start: Float32Array.from(start), goal: Float32Array.from(goal) };
+  },
+  async manifest({ weights }) {
+    return await manifest(weights);
+  },
+  async load(args, progress) {
+    return await loadModels(args, progress);
+  },
+  plan({ env: name, variants, start, goal, options, mode }, progress) {
+    const results = [];
+    for (const v of variants) {
+      progress({ phase: "planning", variant: v });
+      results.push(planOne(name, v, start, goal, options, mode));
+    }
+    return { results };
+  },
+  heatmap({ env: name, variants, goal }) {
+    if (typeof se.Model.prototype.heatmap !== "function") {
+      // An older wasm package: the geodesic panel still works.
+      return { heatmaps: [], unavailable: "this build of the wasm package has no Model.heatmap", ...commands.geodesic({ env: name, goal }) };
+    }
+    const out = variants.map((v) => heatmapOne(name, v, goal));
+    return { heatmaps: out };
+  },
+  geodesic({ env: name, goal, neighbors = 8 }) {
+    const e = env(name);
+    // The door (Wall) and the block (PushT) of the goal shape the free space.
+    const before = e.state();
+    e.setState(Float32Array.from(goal));
+    let g;
+    try {
+      g = e.geodesic(goal[0], goal[1], neighbors);
+    } finally {
+      e.setState(before);
+    }
+    return { grid: g.grid, distances: Float32Array.from(g.distances, (d) => (d == null ? NaN : d)) };
+  },
+  /** Resource timings seen by the worker (the wasm and weights downloads happen here). */
+  perf() {
+    return {
+      resources: performance.getEntriesByType("resource").map((r) => ({
+        name: r.name,
+        transferSize: r.transferSize,
+        encodedBodySize: r.encodedBodySize,
+        duration: r.duration,
+      })),
+      timeOrigin: performance.timeOrigin,
+      memoryBytes: wasm ? wasm.memory.buffer.byteLength : null,
+    };
+  },
+  crash() {
+    // For the recovery path: the page restarts a dead worker and keeps its start and goal.
+    setTimeout(() => {
+      throw new Error("worker crashed on request");
+    });
+    close();
+    return {};
+  },
+};
+
+function transferables(value, out = new Set()) {
+  if (ArrayBuffer.isView(value)) out.add(value.buffer);
+  else if (Array.isArray(value)) value.forEach((v) => transferables(v, out));
+  else if (value && typeof value === "object") Object.values(value).forEach((v) => transferables(v, out));
+  return [...out];
+}
+
+self.onmessage = async ({ data }) => {
+  const { id, command, ...args } = data;
+  try {
+    await ready;
+    const fn = commands[command];
+    if (!fn) throw new Error(`unknown worker command '${command}'`);
+    const output = await fn(args, (status) => self.postMessage({ id, status: "progress", ...status }));
+    self.postMessage({ id, status: "complete", output }, transferables(output));
+  } catch (err) {
+    self.postMessage({ id, error: err?.message ?? String(err) });
+  }
+};
+
+// ── SHA-256 for origins without crypto.subtle (plain http on a non-local host) ──
+
+function sha256Fallback(bytes) {
+  const K = new Uint32Array([
+    0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5, 0xd807aa98,
+    0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe, 0x9bdc06a7, 0xc19bf174, 0xe49b69c1, 0xefbe4786,
+    0x0fc19dc6, 0x240ca1cc, 0x2de92c6f, 0x4a7484aa, 0x5cb0a9dc, 0x76f988da, 0x983e5152, 0xa831c66d, 0xb00327c8,
+    0xbf597fc7, 0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967, 0x27b70a85, 0x2e1b2138, 0x4d2c6dfc, 0x53380d13,
+    0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85, 0xa2bfe8a1, 0xa81a664b, 0xc24b8b70, 0xc76c51a3, 0xd192e819,
+    0xd6990624, 0xf40e3585, 0x106aa070, 0x19a4c116, 0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a,
+    0x5b9cca4f, 0x682e6ff3, 0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7,
+    0xc67178f2,
+  ]);
+  const h = new Uint32Array([0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a, 0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19]);
+  const len = bytes.length;
+  const padded = new Uint8Array(Math.ceil((len + 9) / 64) * 64);
+  padded.set(bytes);
+  padded[len] = 0x80;
+  const view = new DataView(padded.buffer);
+  view.setUint32(padded.length - 8, Math.floor(len / 2 ** 29));
+  view.setUint32(padded.length - 4, (len << 3) >>> 0);
+  const w = new Uint32Array(64);
+  const rotr = (x, n) => (x >>> n) | (x << (32 - n));
+  for (let off = 0; off < padded.length; off += 64) {
+    for (let i = 0; i < 16; i++) w[i] = view.getUint32(off + 4 * i);
+    for (let i = 16; i < 64; i++) {
+      const s0 = rotr(w[i - 15], 7) ^ rotr(w[i - 15], 18) ^ (w[i - 15] >>> 3);
+      const s1 = rotr(w[i - 2], 17) ^ rotr(w[i - 2], 19) ^ (w[i - 2] >>> 10);
+      w[i] = (w[i - 16] + s0 + w[i - 7] + s1) >>> 0;
+    }
+    let [a, b, c, d, e, f, g, hh] = h;
+    for (let i = 0; i < 64; i++) {
+      const t1 = (hh + (rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25)) + ((e & f) ^ (~e & g)) + K[i] + w[i]) >>> 0;
+      const t2 = ((rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22)) + ((a & b) ^ (a & c) ^ (b & c))) >>> 0;
+      [hh, g, f, e, d, c, b, a] = [g, f, e, (d + t1) >>> 0, c, b, a, (t1 + t2) >>> 0];
+    }
+    h[0] += a; h[1] += b; h[2] += c; h[3] += d; h[4] += e; h[5] += f; h[6] += g; h[7] += hh;
+  }
+  return Array.from(h, (x) => x.toString(16).padStart(8, "0")).join("");
+}
