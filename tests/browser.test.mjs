@@ -1,43 +1,281 @@
-// The served page in headless Chromium: it loads the wasm package, renders the default
-// environment on a canvas, switches environments, and logs no console errors.
+// The demo page in headless Chromium, end to end: it loads without console errors, start and
+// goal are placed by clicking the canvas, both models plan and the simulator executes the plan,
+// the heatmaps are drawn with ρ, bad placements are refused visibly, PushT plans, tampered
+// weights are refused naming the file, a dead worker is recovered from, and the custom element
+// works embedded under a sub-path. Screenshots go to tests/artifacts/.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
+import { mkdirSync, mkdtempSync, readdirSync, readFileSync, symlinkSync, writeFileSync } from "node:fs";
+import { tmpdir } from "node:os";
 import { join } from "node:path";
 import { ROOT, ARTIFACTS, serve, launchBrowser } from "./helpers.mjs";
 
-let server, browser;
+const WWW = join(ROOT, "www");
+const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+const hasWeights = (env) => ["straight", "plain"].every((v) => manifest.models.some((m) => m.env === env && m.variant === v));
+/** Views of the env frames (world x0 and extent of the square), as in www/straightedge-demo.js. */
+const VIEW = { wall: [0, 65], umaze: [-0.5, 5], teleport: [-0.5, 5], medium: [-0.5, 8], pusht: [0, 512] };
+/**
+ * A UMaze pair the straightened model solves with open-loop GD at the page's defaults (found
+ * by trying seeds natively through pkg-node; see the report in the commit message).
+ */
+const SOLVABLE = { start: [1, 1], goal: [1.1, 2.6] };
+const TIMEOUT = 60_000;
+
+let server, site, browser;
 before(async () => {
-  server = await serve(join(ROOT, "www"));
+  server = await serve(WWW);
+  site = await serve(makeSite());
   browser = await launchBrowser();
 });
 after(async () => {
   await browser?.close();
   server?.stop();
+  site?.stop();
 });
 
-async function canvasColours(page) {
-  return page.evaluate(() => {
-    const c = document.getElementById("view");
-    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
-    const seen = new Set();
-    for (let i = 0; i < d.length; i += 4 * 97) seen.add((d[i] << 16) | (d[i + 1] << 8) | d[i + 2]);
-    return seen.size;
-  });
+/**
+ * A web site with the demo under /sub/dir/ (a mirror of www/), an embedding page at
+ * /blog/post/, and /tampered/: the same weights with a manifest whose sha256 is wrong.
+ */
+function makeSite() {
+  const dir = mkdtempSync(join(tmpdir(), "straightedge-site-"));
+  const mirror = join(dir, "sub", "dir");
+  mkdirSync(mirror, { recursive: true });
+  for (const name of readdirSync(WWW)) if (name !== "index.html") symlinkSync(join(WWW, name), join(mirror, name));
+  mkdirSync(join(dir, "blog", "post"), { recursive: true });
+  writeFileSync(
+    join(dir, "blog", "post", "index.html"),
+    `<!doctype html><html lang="en"><head><meta charset="utf-8"><title>A post embedding the demo</title>
+<link rel="icon" href="data:,">
+<script type="module" src="../../sub/dir/straightedge-demo.js"></script></head>
+<body><h1>Our blog post</h1><p>Some prose before the demo.</p>
+<straightedge-demo env="umaze" weights="../../sub/dir/weights/" panels="plan"></straightedge-demo>
+</body></html>`,
+  );
+  writeFileSync(
+    join(dir, "blog", "post", "tampered.html"),
+    `<!doctype html><html lang="en"><head><meta charset="utf-8"><title>Tampered weights</title>
+<link rel="icon" href="data:,">
+<script type="module" src="../../sub/dir/straightedge-demo.js"></script></head>
+<body><straightedge-demo env="wall" weights="../../tampered/" panels="plan"></straightedge-demo></body></html>`,
+  );
+  const tampered = join(dir, "tampered");
+  mkdirSync(tampered);
+  const bad = structuredClone(manifest);
+  for (const m of bad.models) {
+    if (m.env === "wall" && m.variant === "straight") m.sha256 = "0".repeat(64);
+    symlinkSync(join(ROOT, "weights", m.file), join(tampered, m.file));
+  }
+  writeFileSync(join(tampered, "manifest.json"), JSON.stringify(bad));
+  return dir;
 }
 
-test("the page loads, renders UMaze, and switches to PushT without errors", async () => {
+async function open(url, { width = 1280, height = 1800 } = {}) {
   const page = await browser.newPage();
+  await page.setViewportSize({ width, height });
   const errors = [];
   page.on("console", (m) => m.type() === "error" && errors.push(m.text()));
   page.on("pageerror", (e) => errors.push(e.message));
-  await page.goto(server.url);
-  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("umaze"));
-  assert.ok((await canvasColours(page)) >= 3, "canvas is blank");
-  await page.screenshot({ path: join(ARTIFACTS, "page-umaze.png") });
-  await page.selectOption("#env", "pusht");
-  await page.waitForFunction(() => document.getElementById("status").textContent.startsWith("pusht"));
-  assert.ok((await canvasColours(page)) >= 3, "PushT canvas is blank");
-  await page.screenshot({ path: join(ARTIFACTS, "page-pusht.png") });
+  await page.goto(url);
+  return { page, errors };
+}
+
+const demo = (page) => page.locator("straightedge-demo");
+const data = (page, key) => page.evaluate((k) => document.querySelector("straightedge-demo").dataset[k], key);
+const shadowText = (page, sel) => page.evaluate((s) => document.querySelector("straightedge-demo").shadowRoot.querySelector(s)?.textContent ?? "", sel);
+
+async function waitReady(page, env) {
+  await page.waitForFunction(
+    (e) => {
+      const el = document.querySelector("straightedge-demo");
+      return el?.dataset.env === e && el.dataset.state === "ready" && el.dataset.models !== undefined;
+    },
+    env,
+    { timeout: TIMEOUT },
+  );
+}
+
+/** Distinct colours in a canvas of the element's shadow root (sampled). */
+function colours(page, sel) {
+  return page.evaluate((s) => {
+    const c = document.querySelector("straightedge-demo").shadowRoot.querySelector(s);
+    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    const seen = new Set();
+    for (let i = 0; i < d.length; i += 4 * 37) seen.add((d[i] << 16) | (d[i + 1] << 8) | d[i + 2]);
+    return seen.size;
+  }, sel);
+}
+
+/** Clicks the env canvas at world (x, y). */
+async function clickWorld(page, env, x, y) {
+  const box = await demo(page).locator("canvas.env").boundingBox();
+  const [x0, extent] = VIEW[env];
+  await page.mouse.click(box.x + ((x - x0) / extent) * box.width, box.y + ((y - x0) / extent) * box.height);
+}
+
+async function setSelect(page, name, value) {
+  await demo(page).locator(`select[name=${name}]`).selectOption(value);
+}
+
+/** Presses Plan and waits for the result (or an error); returns the `planned` event detail. */
+async function plan(page) {
+  const planned = page.evaluate(
+    () =>
+      new Promise((resolve, reject) => {
+        const el = document.querySelector("straightedge-demo");
+        el.addEventListener("planned", (e) => resolve({ ...e.detail, at: performance.now() }), { once: true });
+        const obs = new MutationObserver(() => el.dataset.state === "error" && reject(new Error(el.dataset.error)));
+        obs.observe(el, { attributes: true });
+      }),
+  );
+  planned.catch(() => {}); // observed below; avoids an unhandled rejection while clicking
+  await demo(page).locator("button[name=plan]").click();
+  return await planned;
+}
+
+test("cold load: no console errors, the default env renders, and the first plan is timed", async () => {
+  const { page, errors } = await open(server.url);
+  await waitReady(page, "umaze");
+  assert.ok((await colours(page, "canvas.env")) >= 3, "the environment canvas is blank");
+  assert.match(await shadowText(page, ".msg"), /models ready/);
+  await page.screenshot({ path: join(ARTIFACTS, "1-load.png"), fullPage: true });
+  const done = await plan(page);
+  const perf = await demo(page).evaluate((el) => el.perfSummary());
+  const MB = (b) => (b / 1e6).toFixed(2);
+  console.log(
+    `# cold load → first plan: ${Math.round(done.at)} ms after navigation start (plan round trip ${Math.round(done.ms)} ms); ` +
+      `transferred ${MB(perf.bytes)} MB (${perf.resources.length} requests); wasm memory ${MB(perf.wasmMemoryBytes)} MB`,
+  );
+  for (const r of perf.resources.filter((r) => r.transferSize > 50e3)) console.log(`#   ${MB(r.transferSize)} MB ${r.name.replace(server.url, "")}`);
+  assert.ok(!perf.resources.some((r) => !r.name.startsWith(server.url) && !r.name.startsWith("data:")), "a request left the origin");
   assert.deepEqual(errors, []);
   await page.close();
+});
+
+test("click a start and a goal, plan with GD: the straightened model reaches the goal, the unstraightened completes; heatmaps show ρ", async () => {
+  const { page, errors } = await open(server.url);
+  await waitReady(page, "umaze");
+  await setSelect(page, "models", "straight");
+  await setSelect(page, "planner", "gd");
+  await setSelect(page, "loop", "open");
+  await demo(page).locator("button[name=mode-start]").click();
+  await clickWorld(page, "umaze", ...SOLVABLE.start);
+  await page.waitForFunction((s) => Math.abs(document.querySelector("straightedge-demo").start[0] - s[0]) < 0.05, SOLVABLE.start);
+  await demo(page).locator("button[name=mode-goal]").click();
+  await clickWorld(page, "umaze", ...SOLVABLE.goal);
+  await page.waitForFunction((g) => Math.abs(document.querySelector("straightedge-demo").goal[1] - g[1]) < 0.05, SOLVABLE.goal);
+  const straight = await plan(page);
+  assert.equal(straight.results.length, 1);
+  assert.equal(straight.results[0].success, true, "the straightened plan did not reach the goal");
+  assert.match(await shadowText(page, ".run.straight .verdict"), /Reached the goal/);
+  await page.waitForTimeout(300); // let playback draw a few frames
+  assert.ok((await colours(page, ".run.straight canvas.sim")) >= 3, "simulator playback is blank");
+  assert.ok((await colours(page, ".run.straight canvas.imag")) >= 3, "imagined rollout is blank");
+  await page.screenshot({ path: join(ARTIFACTS, "2-plan-straight.png"), fullPage: true });
+
+  await setSelect(page, "models", "both");
+  const both = await plan(page);
+  assert.deepEqual(both.results.map((r) => r.variant), ["straight", "plain"]);
+  assert.match(await shadowText(page, ".run.plain .verdict"), /(Reached|Missed) the goal/);
+  // Scrub the GD iterations: the editor redraws with the plan at that iteration.
+  await demo(page).locator("input[name=iter]").fill("10");
+  assert.match(await shadowText(page, ".itext"), /^10:/);
+  await page.screenshot({ path: join(ARTIFACTS, "2-plan-both.png"), fullPage: true });
+
+  // Heatmaps: three panels drawn, ρ under the two latent ones, hover reads all three.
+  await page.waitForFunction(() => document.querySelector("straightedge-demo").shadowRoot.querySelectorAll(".heat figure[data-drawn]").length === 3, null, { timeout: TIMEOUT });
+  for (const kind of ["straight", "plain", "geodesic"]) assert.ok((await colours(page, `.heat figure[data-kind=${kind}] canvas`)) >= 5, `${kind} heatmap is blank`);
+  for (const kind of ["straight", "plain"]) assert.match(await shadowText(page, `.heat figure[data-kind=${kind}] .rho`), /ρ = -?\d/);
+  const heat = demo(page).locator(".heat figure[data-kind=geodesic] canvas");
+  const hb = await heat.boundingBox();
+  await page.mouse.move(hb.x + hb.width * 0.25, hb.y + hb.height * 0.5);
+  assert.match(await shadowText(page, ".hover"), /straightened .* unstraightened .* geodesic/);
+  const heatMs = Number(await data(page, "heatmapMs"));
+  // The goal moves: the maps update from the cached grid embeddings.
+  await clickWorld(page, "umaze", 3, 1);
+  await page.waitForFunction((prev) => document.querySelector("straightedge-demo").dataset.heatmapMs !== prev, String(heatMs), { timeout: TIMEOUT }).catch(() => {});
+  console.log(`# heatmap update after moving the goal: ${await data(page, "heatmapMs")} ms per model (first: ${heatMs} ms)`);
+  await page.screenshot({ path: join(ARTIFACTS, "3-heatmaps.png"), fullPage: true });
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+test("a goal inside a wall is refused with a visible message, and the page keeps working", async () => {
+  const { page, errors } = await open(server.url);
+  await waitReady(page, "umaze");
+  const before = await demo(page).evaluate((el) => el.goal);
+  await demo(page).locator("button[name=mode-goal]").click();
+  await clickWorld(page, "umaze", 2, 1); // the middle of the U is wall
+  const err = demo(page).locator(".err");
+  await err.waitFor({ state: "visible" });
+  assert.match(await err.textContent(), /inside a wall/);
+  assert.deepEqual(await demo(page).evaluate((el) => el.goal), before, "the goal changed");
+  await page.screenshot({ path: join(ARTIFACTS, "4-wall-refused.png") });
+  await clickWorld(page, "umaze", 3, 1);
+  await page.waitForFunction(() => Math.abs(document.querySelector("straightedge-demo").goal[0] - 3) < 0.05);
+  assert.equal(await err.isVisible(), false, "the error stayed after a valid placement");
+  await setSelect(page, "models", "straight");
+  const done = await plan(page);
+  assert.equal(done.results.length, 1);
+  // A worker that dies is restarted; start and goal survive.
+  const kept = await demo(page).evaluate((el) => [el.start, el.goal]);
+  await demo(page).evaluate((el) => el.crashWorker().catch(() => {}));
+  await page.waitForFunction(() => /Recovered/.test(document.querySelector("straightedge-demo").shadowRoot.querySelector(".msg").textContent), null, { timeout: TIMEOUT });
+  assert.deepEqual(await demo(page).evaluate((el) => [el.start, el.goal]), kept);
+  await plan(page);
+  assert.deepEqual(errors.filter((e) => !/worker crashed on request/.test(e)), []);
+  await page.close();
+});
+
+test("PushT: drag the block, rotate it, and plan once", async (t) => {
+  if (!hasWeights("pusht")) {
+    t.skip("PushT weights are not in weights/manifest.json yet (pusht-global-{straight,plain}.safetensors)");
+    return;
+  }
+  const { page, errors } = await open(server.url);
+  await waitReady(page, "umaze");
+  await setSelect(page, "env", "pusht");
+  await waitReady(page, "pusht");
+  await setSelect(page, "models", "straight");
+  const g = await demo(page).evaluate((el) => el.goal);
+  const box = await demo(page).locator("canvas.env").boundingBox();
+  const px = (x) => box.x + (x / 512) * box.width;
+  const py = (y) => box.y + (y / 512) * box.height;
+  await page.mouse.move(px(g[2]), py(g[3]));
+  await page.mouse.down();
+  await page.mouse.move(px(g[2]) + 10, py(g[3]) + 6, { steps: 4 });
+  await page.mouse.up();
+  await page.waitForFunction((bx) => document.querySelector("straightedge-demo").goal[2] !== bx, g[2]).catch(() => {});
+  await page.mouse.wheel(0, 100);
+  const done = await plan(page);
+  assert.equal(done.results.length, 1);
+  assert.match(await shadowText(page, ".run.straight .verdict"), /(Reached|Missed) the goal/);
+  await page.screenshot({ path: join(ARTIFACTS, "5-pusht.png"), fullPage: true });
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+test("embedded under a sub-path, the element plans; tampered weights are refused naming the file", async () => {
+  const { page, errors } = await open(`${site.url}blog/post/`, { width: 390, height: 1400 });
+  await waitReady(page, "umaze");
+  assert.ok((await colours(page, "canvas.env")) >= 3);
+  assert.equal(await demo(page).locator(".heat").isVisible(), false, "panels= did not hide the heatmaps");
+  await setSelect(page, "models", "straight");
+  const done = await plan(page);
+  assert.equal(done.results.length, 1);
+  const width = await page.evaluate(() => document.documentElement.scrollWidth);
+  assert.ok(width <= 390, `the phone layout overflows horizontally (${width} px)`);
+  await page.screenshot({ path: join(ARTIFACTS, "6-embedded-phone.png"), fullPage: true });
+  assert.deepEqual(errors, []);
+  await page.close();
+
+  const bad = await open(`${site.url}blog/post/tampered.html`);
+  await bad.page.waitForFunction(() => document.querySelector("straightedge-demo")?.dataset.error, null, { timeout: TIMEOUT });
+  const msg = await data(bad.page, "error");
+  assert.match(msg, /wall-global-straight\.safetensors/);
+  assert.match(msg, /sha256/);
+  assert.ok(await demo(bad.page).locator(".err").isVisible());
+  await bad.page.screenshot({ path: join(ARTIFACTS, "6-tampered.png") });
+  await bad.page.close();
 });

@@ -79,9 +79,9 @@ const TEMPLATE = `
   </details>
   <div class="progress" hidden><progress max="1" value="0"></progress> <span class="ptext"></span></div>
   <p class="msg" role="status" aria-live="polite">Loading…</p>
-  <p class="err" role="alert" hidden></p>
   <div class="stage">
     <figure class="editor">
+      <p class="err" role="alert" hidden></p>
       <canvas class="env" width="${EDIT}" height="${EDIT}" tabindex="0"
         aria-label="Environment: click to place the start or the goal; arrow keys move it"></canvas>
       <figcaption class="hint"></figcaption>
@@ -290,7 +290,7 @@ class StraightedgeDemo extends HTMLElement {
     box.textContent = err?.message ?? String(err);
     box.hidden = false;
     this.dataset.error = box.textContent;
-    clearTimeout(this.errTimer);
+    this.dataset.errors = String(Number(this.dataset.errors || 0) + 1);
   }
   clearError() {
     this.$(".err").hidden = true;
@@ -348,9 +348,10 @@ class StraightedgeDemo extends HTMLElement {
     this.s.missing = [];
     this.setBusy(false);
     const bar = this.$(".progress");
-    try {
-      for (const [index, variant] of ["straight", "plain"].entries()) {
-        bar.hidden = false;
+    const failures = [];
+    for (const [index, variant] of ["straight", "plain"].entries()) {
+      bar.hidden = false;
+      try {
         const out = await this.client.call("load", { env: name, variants: [variant], weights: this.weights }, (p) => {
           const frac = p.total ? p.loaded / p.total : 0;
           this.$("progress").value = (index + frac) / 2;
@@ -360,12 +361,13 @@ class StraightedgeDemo extends HTMLElement {
         for (const m of out.loaded) this.s.loaded[m.variant] = m;
         this.s.missing.push(...out.missing);
         this.setBusy(false);
+      } catch (err) {
+        if (this.s.env !== name) return;
+        failures.push(err.message);
       }
-    } catch (err) {
-      if (this.s.env === name) this.error(err);
-    } finally {
-      bar.hidden = true;
     }
+    bar.hidden = true;
+    if (failures.length) this.error(new Error(`Could not load a model: ${failures.join("; ")}`));
     const names = Object.keys(this.s.loaded).map((v) => LABELS[v]);
     this.message(
       this.s.missing.length
@@ -502,9 +504,12 @@ class StraightedgeDemo extends HTMLElement {
     ctx.beginPath();
     ctx.arc(sx, sy, 14, 0, 7);
     ctx.stroke();
-    ctx.font = "bold 14px system-ui, sans-serif";
+    ctx.font = "bold 15px system-ui, sans-serif";
+    ctx.lineWidth = 3;
+    ctx.strokeStyle = "#fff";
+    ctx.strokeText("S", sx + 13, sy - 10);
     ctx.fillStyle = "#111";
-    ctx.fillText("S", sx + 14, sy - 10);
+    ctx.fillText("S", sx + 13, sy - 10);
     star(ctx, gx, gy, this.s.mode === "goal" ? 13 : 10);
     if (this.s.env === "pusht") {
       const st = this.s.mode === "start" ? startState : goalState;
@@ -834,7 +839,15 @@ class StraightedgeDemo extends HTMLElement {
       const ms = Object.values(heat.ms);
       this.dataset.heatmapMs = ms.length ? String(Math.max(...ms)) : "";
     } catch (err) {
-      if (seq === this.heatSeq) this.error(new Error(`Heatmap: ${err.message}`));
+      if (seq !== this.heatSeq || env !== this.s.env) return;
+      this.s.heat = null;
+      for (const fig of this.root.querySelectorAll(".heat figure")) {
+        const ctx = fig.querySelector("canvas").getContext("2d");
+        ctx.fillStyle = "#eee";
+        ctx.fillRect(0, 0, fig.querySelector("canvas").width, fig.querySelector("canvas").height);
+        delete fig.dataset.drawn;
+      }
+      this.$(".hover").textContent = `No heatmap for this goal: ${err.message}`;
     }
   }
 
@@ -947,6 +960,7 @@ class StraightedgeDemo extends HTMLElement {
     on("[name=mode-start]", "click", () => (this.setMode("start"), this.drawEditor()));
     on("[name=mode-goal]", "click", () => (this.setMode("goal"), this.drawEditor()));
     on("[name=random]", "click", () => this.randomPair());
+    on(".err", "click", () => this.clearError());
     on("[name=plan]", "click", () => this.plan());
     on("[name=models]", "change", () => this.setBusy(this.s.busy));
     on("[name=replay]", "click", () => ((this.s.t = 0), this.play()));

@@ -395,7 +395,6 @@ const commands = {
     setTimeout(() => {
       throw new Error("worker crashed on request");
     });
-    close();
     return {};
   },
 };
