@@ -56,7 +56,7 @@ export function fmt(v) {
  * optional vertical marker. Uses a log y axis when the values span more than a decade.
  */
 export function lineChart(ctx, w, h, series, { marker = null, xLabel = "", yLabel = "" } = {}) {
-  const pad = { l: 48, r: 10, t: 10, b: 30 };
+  const pad = { l: 48, r: 10, t: 10, b: 40 };
   const all = series.flatMap((s) => Array.from(s.values).filter(Number.isFinite));
   ctx.font = "11px system-ui, sans-serif";
   ctx.fillStyle = "#555";
@@ -85,8 +85,8 @@ export function lineChart(ctx, w, h, series, { marker = null, xLabel = "", yLabe
     ctx.fillText(fmt(t), 4, y + 4);
   }
   for (const t of niceTicks(0, n - 1, 5)) ctx.fillText(String(Math.round(t)), X(t) - 4, h - pad.b + 14);
-  ctx.fillText(xLabel, w - pad.r - ctx.measureText(xLabel).width, h - 4);
-  if (yLabel) ctx.fillText(yLabel + (log ? " (log)" : ""), pad.l + 4, pad.t + 10);
+  ctx.fillText(xLabel, w - pad.r - ctx.measureText(xLabel).width, h - 8);
+  if (yLabel) ctx.fillText(yLabel + (log ? " (log scale)" : ""), w - pad.r - 90, pad.t + 10);
   for (const s of series) {
     ctx.strokeStyle = s.color;
     ctx.lineWidth = 2;
@@ -98,6 +98,14 @@ export function lineChart(ctx, w, h, series, { marker = null, xLabel = "", yLabe
       started = true;
     });
     ctx.stroke();
+  }
+  let lx = pad.l + 6;
+  for (const s of series) {
+    ctx.fillStyle = s.color;
+    ctx.fillRect(lx, h - 12, 12, 3);
+    ctx.fillStyle = "#333";
+    ctx.fillText(s.label, lx + 15, h - 8);
+    lx += 26 + ctx.measureText(s.label).width;
   }
   if (marker != null) {
     ctx.strokeStyle = "#111";
@@ -114,10 +122,11 @@ export function lineChart(ctx, w, h, series, { marker = null, xLabel = "", yLabe
 export function barChart(ctx, w, h, bars, { unit = "" } = {}) {
   ctx.font = "12px system-ui, sans-serif";
   const max = Math.max(1e-9, ...bars.map((b) => b.value));
+  const textW = Math.max(...bars.map((b) => ctx.measureText(b.text ?? `${fmt(b.value)} ${unit}`).width)) + 8;
   const rowH = Math.min(28, (h - 8) / Math.max(1, bars.length));
   bars.forEach((b, i) => {
     const y = 4 + i * rowH;
-    const bw = (b.value / max) * (w - 150);
+    const bw = (b.value / max) * Math.max(20, w - 114 - textW);
     ctx.fillStyle = b.color;
     ctx.fillRect(110, y + 4, Math.max(1, bw), rowH - 10);
     ctx.fillStyle = "#222";
@@ -131,7 +140,9 @@ export function pathPlot(ctx, w, h, points, color, title) {
   const n = points.length / 2;
   ctx.font = "11px system-ui, sans-serif";
   ctx.fillStyle = "#333";
-  ctx.fillText(title, 6, 14);
+  const lines = Array.isArray(title) ? title : [title];
+  lines.forEach((line, i) => ctx.fillText(line, 6, 14 + 13 * i));
+  const top = 13 * lines.length;
   if (n < 2) return;
   let [x0, x1, y0, y1] = [Infinity, -Infinity, Infinity, -Infinity];
   for (let t = 0; t < n; t++) {
@@ -141,9 +152,9 @@ export function pathPlot(ctx, w, h, points, color, title) {
     y1 = Math.max(y1, points[2 * t + 1]);
   }
   const span = Math.max(x1 - x0, y1 - y0, 1e-9);
-  const s = (Math.min(w, h) - 36) / span;
+  const s = (Math.min(w - 16, h - top - 16)) / span;
   const ox = w / 2 - ((x0 + x1) / 2) * s;
-  const oy = (h + 14) / 2 - ((y0 + y1) / 2) * s;
+  const oy = (h + top) / 2 - ((y0 + y1) / 2) * s;
   ctx.strokeStyle = color;
   ctx.lineWidth = 2;
   ctx.beginPath();

@@ -743,7 +743,7 @@ class StraightedgeDemo extends HTMLElement {
   }
 
   drawFrame() {
-    const t = Math.min(this.s.t, this.length());
+    const t = Math.max(0, Math.min(this.s.t, this.length()));
     this.$("[name=frame]").value = String(t);
     this.$(".ftext").textContent = this.s.results.length ? `step ${Math.round(t)} / ${this.length()}` : "no plan yet";
     for (const r of this.s.results) {
@@ -777,11 +777,12 @@ class StraightedgeDemo extends HTMLElement {
     if (this.s.t >= this.length()) this.s.t = 0;
     this.s.playing = true;
     this.$("[name=play]").textContent = "❚❚ Pause";
-    let last = performance.now();
+    let last = null;
     const tick = (now) => {
       if (!this.s.playing) return;
       const speed = Number(this.$("[name=speed]").value);
-      this.s.t = Math.min(this.length(), this.s.t + ((now - last) / 1000) * STEPS_PER_SECOND * speed);
+      const dt = last == null ? 0 : Math.max(0, now - last); // rAF times can precede performance.now()
+      this.s.t = Math.min(this.length(), this.s.t + (dt / 1000) * STEPS_PER_SECOND * speed);
       last = now;
       this.drawFrame();
       if (this.s.t >= this.length()) this.stop();
@@ -913,7 +914,8 @@ class StraightedgeDemo extends HTMLElement {
     if (this.$(".plots").hidden) return;
     const rs = this.s.results;
     const lossC = this.$(".loss canvas");
-    const w = Math.max(240, Math.min(520, lossC.parentElement.clientWidth - 8 || 420));
+    const widthOf = (sel) => Math.max(220, Math.min(560, (this.$(sel).clientWidth || 420) - 18));
+    let w = widthOf(".loss");
     const ctx = fitCanvas(lossC, w, 200);
     const maxIter = Math.max(0, ...rs.map((r) => r.losses.length));
     lineChart(ctx, w, 200, rs.map((r) => ({ label: LABELS[r.variant], color: COLORS[r.variant], values: r.losses })), {
@@ -926,18 +928,20 @@ class StraightedgeDemo extends HTMLElement {
     it.disabled = !maxIter;
     this.$(".itext").textContent =
       this.s.iter == null ? "final" : `${this.s.iter}: ` + rs.map((r) => `${LABELS[r.variant]} ${fmt(r.losses[Math.min(this.s.iter, r.losses.length - 1)])}`).join(", ");
+    w = widthOf(".times");
     const tc = this.$(".times canvas");
     const tctx = fitCanvas(tc, w, 70);
     if (rs.length)
       barChart(tctx, w, 70, rs.map((r) => ({ label: LABELS[r.variant], color: COLORS[r.variant], value: r.planMs, text: `${fmt(r.planMs)} ms${r.mpcMs != null ? ` (+ MPC ${fmt(r.mpcMs)} ms)` : ""}` })));
     else tctx.fillText("no plan yet", 8, 30);
+    w = widthOf(".pca");
     const pc = this.$(".pca canvas");
     const pctx = fitCanvas(pc, w, 180);
     const pw = rs.length ? w / rs.length : w;
     rs.forEach((r, i) => {
       pctx.save();
       pctx.translate(i * pw, 0);
-      pathPlot(pctx, pw, 180, r.pca.points, COLORS[r.variant], `${LABELS[r.variant]} (PC1 ${Math.round(100 * r.pca.explained[0])}%, PC2 ${Math.round(100 * r.pca.explained[1])}%)`);
+      pathPlot(pctx, pw, 180, r.pca.points, COLORS[r.variant], [LABELS[r.variant], `PC1 ${Math.round(100 * r.pca.explained[0])}%, PC2 ${Math.round(100 * r.pca.explained[1])}% of variance`]);
       pctx.restore();
     });
     if (!rs.length) pctx.fillText("no plan yet", 8, 30);
@@ -947,6 +951,7 @@ class StraightedgeDemo extends HTMLElement {
     const cond = rs.filter((r) => r.conditioning && Number.isFinite(r.conditioning.condition));
     this.$(".cond").hidden = !cond.length;
     if (cond.length) {
+      w = widthOf(".cond");
       const cctx = fitCanvas(this.$(".cond canvas"), w, 70);
       barChart(cctx, w, 70, cond.map((r) => ({ label: LABELS[r.variant], color: COLORS[r.variant], value: Math.log10(Math.max(1, r.conditioning.condition)), text: `κ = ${fmt(r.conditioning.condition)}` })));
     }

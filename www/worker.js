@@ -280,6 +280,7 @@ function planOne(envName, variant, start, goal, opts, mode) {
     imagined,
     imaginedCount: horizonFrames,
     imageSize: m.imageSize ?? 64,
+    frameskip: m.config().frameskip,
     pca,
     conditioning,
     ...renderFrames(e, states, stride),
