@@ -4,7 +4,9 @@
 
 pub mod env;
 pub mod error;
+pub mod eval;
 pub mod model;
+pub mod plan;
 pub mod train;
 
 #[cfg(target_arch = "wasm32")]

@@ -1,4 +1,7 @@
-//! The `straightedge` command-line tool: render frames, generate datasets, compute geodesic maps.
+//! The `straightedge` command-line tool: render frames, generate datasets, compute geodesic maps,
+//! train world models, plan, evaluate and benchmark.
+
+mod cli;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -161,6 +164,12 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Planning success on held-out start/goal pairs (judged by the simulator).
+    Eval(cli::EvalArgs),
+    /// Latent distance to a goal over every free cell, beside the geodesic distance.
+    Heatmap(cli::HeatmapArgs),
+    /// Benchmark medians: encode, GD and CEM plans, grid encode, new-goal heatmap.
+    Bench(cli::BenchArgs),
     /// Rebuild weights/manifest.json from the weight files in a folder.
     Manifest {
         /// Folder of .safetensors model files.
@@ -397,6 +406,9 @@ fn run(cli: Cli) -> Result<()> {
             });
             println!("{out}");
         }
+        Command::Eval(a) => cli::run_eval(a)?,
+        Command::Heatmap(a) => cli::run_heatmap(a, parse_xy)?,
+        Command::Bench(a) => cli::run_bench(a)?,
         Command::Manifest { dir } => {
             let mut models = Vec::new();
             let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)

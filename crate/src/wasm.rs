@@ -3,19 +3,27 @@
 //! Bulk numbers cross as typed arrays (`Vec<f32>`, `Vec<u8>`), structured results through
 //! `serde_wasm_bindgen`.
 
-use serde::Serialize;
+use candle_core::{Device, Tensor};
+use serde::{Deserialize, Serialize};
 use wasm_bindgen::prelude::*;
+use web_time::Instant;
 
 use crate::env::geodesic::{distance_map, Neighbors};
-use crate::env::render::rgba_to_rgb;
 use crate::env::{self, check_state_shape, EnvKind, Environment};
 use crate::model::weights::{self, ManifestEntry};
+use crate::eval::heatmap::{self, GridEmbedding};
 use crate::model::WorldModel;
+use crate::plan::{self, conditioning, Bounds, CemOptions, Cost, GdOptions, Planner};
 
 fn js<T: Serialize + ?Sized>(value: &T) -> Result<JsValue, JsError> {
     value
         .serialize(&serde_wasm_bindgen::Serializer::json_compatible())
         .map_err(|e| JsError::new(&e.to_string()))
+}
+
+/// Like [`js`], but keeps NaN as NaN (JSON-compatible output would turn it into `null`).
+fn js_nan<T: Serialize + ?Sized>(value: &T) -> Result<JsValue, JsError> {
+    value.serialize(&serde_wasm_bindgen::Serializer::new()).map_err(|e| JsError::new(&e.to_string()))
 }
 
 fn err(e: crate::Error) -> JsError {
@@ -147,6 +155,17 @@ impl Env {
         js(&self.0.grid())
     }
 
+    /// Executes a flat `[ax, ay, …]` action array from `start` in a copy of this simulator (this
+    /// one is left as it was): the visited states, flat, `(n + 1) × stateLen`.
+    pub fn rollout(&self, start: Vec<f32>, actions: Vec<f32>) -> Result<Vec<f32>, JsError> {
+        if actions.len() % 2 != 0 || actions.len() > 2 * 100_000 {
+            return Err(JsError::new(&format!("actions must be a flat [ax, ay, …] array of at most 100000 pairs, got {} numbers", actions.len())));
+        }
+        let mut sim = env::make(self.0.kind());
+        let acts: Vec<[f32; 2]> = actions.chunks_exact(2).map(|a| [a[0], a[1]]).collect();
+        Ok(plan::execute(sim.as_mut(), &start, &acts).map_err(err)?.concat())
+    }
+
     /// Geodesic distances from a goal position: `{ env, goal, neighbors, grid, distances }`
     /// (distances row-major, `null` for blocked cells).
     pub fn geodesic(&self, gx: f32, gy: f32, neighbors: u32) -> Result<JsValue, JsError> {
@@ -156,9 +175,133 @@ impl Env {
     }
 }
 
-/// A world model loaded from the bytes of a weights file.
+/// A world model loaded from the bytes of a weights file, with the planner and heatmaps.
 #[wasm_bindgen]
-pub struct Model(WorldModel);
+pub struct Model {
+    model: WorldModel,
+    /// The grid embedding of the last heatmap's scene, keyed by that scene (agent removed).
+    grid: Option<(Vec<f32>, GridEmbedding)>,
+}
+
+/// Planner options from JS (all optional; defaults are the paper's).
+#[derive(Deserialize, Default)]
+#[serde(default, rename_all = "camelCase", deny_unknown_fields)]
+struct PlanOptions {
+    planner: Option<String>,
+    horizon: Option<usize>,
+    steps: Option<usize>,
+    lr: Option<f64>,
+    cost: Option<Cost>,
+    record_iterates: bool,
+    keep_best: bool,
+    samples: Option<usize>,
+    elites: Option<usize>,
+    iterations: Option<usize>,
+    init_std: Option<f32>,
+    seed: Option<u64>,
+    budget: Option<usize>,
+}
+
+impl PlanOptions {
+    fn parse(value: JsValue) -> Result<Self, JsError> {
+        if value.is_undefined() || value.is_null() {
+            return Ok(PlanOptions::default());
+        }
+        serde_wasm_bindgen::from_value(value).map_err(|e| JsError::new(&format!("plan options: {e}")))
+    }
+
+    fn planner(&self, default_cost: Cost) -> Result<Planner, JsError> {
+        let cost = self.cost.unwrap_or(default_cost);
+        Ok(match self.planner.as_deref().unwrap_or("gd") {
+            "gd" => {
+                let d = GdOptions::default();
+                Planner::Gd(GdOptions {
+                    horizon: self.horizon.unwrap_or(d.horizon),
+                    steps: self.steps.unwrap_or(d.steps),
+                    lr: self.lr.unwrap_or(d.lr),
+                    cost,
+                    record_iterates: self.record_iterates,
+                    keep_best: self.keep_best,
+                })
+            }
+            "cem" => {
+                let d = CemOptions::default();
+                Planner::Cem(CemOptions {
+                    horizon: self.horizon.unwrap_or(d.horizon),
+                    samples: self.samples.unwrap_or(d.samples),
+                    elites: self.elites.unwrap_or(d.elites),
+                    iterations: self.iterations.unwrap_or(d.iterations),
+                    init_std: self.init_std.unwrap_or(d.init_std),
+                    cost,
+                    seed: self.seed.unwrap_or(d.seed),
+                    record_iterates: self.record_iterates,
+                })
+            }
+            other => return Err(JsError::new(&format!("planner must be \"gd\" or \"cem\", got \"{other}\""))),
+        })
+    }
+}
+
+/// What `plan` returns.
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct PlanOut {
+    planner: &'static str,
+    horizon: usize,
+    frameskip: usize,
+    actions: Vec<f32>,
+    chunks: Vec<f32>,
+    losses: Vec<f32>,
+    iterates: Vec<Vec<f32>>,
+    predicted: Vec<f32>,
+    final_loss: f32,
+    ms: f64,
+}
+
+/// What `mpc` returns.
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct MpcOut {
+    states: Vec<f32>,
+    actions: Vec<f32>,
+    success: bool,
+    replans: usize,
+    budget: usize,
+    ms: f64,
+}
+
+/// What `heatmap` returns.
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct HeatmapOut {
+    width: usize,
+    height: usize,
+    latent: Vec<f32>,
+    geodesic: Vec<f32>,
+    spearman: f64,
+    pearson: f64,
+    ms: f64,
+    grid_ms: f64,
+    cached: bool,
+}
+
+impl Model {
+    fn wrap(model: WorldModel) -> Model {
+        Model { model, grid: None }
+    }
+
+    fn check_env(&self, env: &Env) -> Result<(), JsError> {
+        if env.0.kind() != self.model.cfg.env {
+            return Err(JsError::new(&format!("this model is for {}, not {}", self.model.cfg.env, env.0.kind())));
+        }
+        Ok(())
+    }
+
+    fn latents(&self, env: &Env, states: &[&[f32]]) -> Result<Tensor, JsError> {
+        self.check_env(env)?;
+        plan::observe(&self.model, env.0.as_ref(), states).map_err(err)
+    }
+}
 
 #[wasm_bindgen]
 impl Model {
@@ -168,7 +311,7 @@ impl Model {
     pub fn new(bytes: Vec<u8>, env_name: &str) -> Result<Model, JsError> {
         console_error_panic_hook::set_once();
         let env: EnvKind = env_name.parse().map_err(err)?;
-        Ok(Model(weights::load(&bytes, Some(env)).map_err(err)?))
+        Ok(Model::wrap(weights::load(&bytes, Some(env)).map_err(err)?))
     }
 
     /// Loads a model as `weights/manifest.json` lists it (`entry` is one element of its
@@ -178,35 +321,163 @@ impl Model {
         console_error_panic_hook::set_once();
         let entry: ManifestEntry =
             serde_wasm_bindgen::from_value(entry).map_err(|e| JsError::new(&format!("manifest entry: {e}")))?;
-        Ok(Model(weights::load_listed(&bytes, &entry).map_err(err)?))
+        Ok(Model::wrap(weights::load_listed(&bytes, &entry).map_err(err)?))
     }
 
     /// The model's config (as stored in the file).
     pub fn config(&self) -> Result<JsValue, JsError> {
-        js(&self.0.cfg)
+        js(&self.model.cfg)
     }
 
     /// Latent size.
     #[wasm_bindgen(getter, js_name = latentDim)]
     pub fn latent_dim(&self) -> usize {
-        self.0.cfg.latent_dim
+        self.model.cfg.latent_dim
+    }
+
+    /// Side of the model's square input (and decoded) frames.
+    #[wasm_bindgen(getter, js_name = imageSize)]
+    pub fn image_size(&self) -> usize {
+        self.model.cfg.image_size
     }
 
     /// Encodes `n` RGB frames (n × S × S × 3 bytes, S = the config's image size) to n latents
     /// (row-major).
     pub fn encode(&self, rgb: Vec<u8>, n: usize) -> Result<Vec<f32>, JsError> {
-        let z = self.0.encode_rgb(&rgb, n).map_err(err)?;
+        let z = self.model.encode_rgb(&rgb, n).map_err(err)?;
         z.flatten_all().and_then(|t| t.to_vec1()).map_err(|e| JsError::new(&e.to_string()))
     }
 
     /// Renders `state` of `env` at the model's input size and encodes it.
     #[wasm_bindgen(js_name = encodeState)]
     pub fn encode_state(&self, env: &Env, state: Vec<f32>) -> Result<Vec<f32>, JsError> {
-        if env.0.kind() != self.0.cfg.env {
-            return Err(JsError::new(&format!("this model is for {}, not {}", self.0.cfg.env, env.0.kind())));
+        self.encode_states(env, state, 1)
+    }
+
+    /// Encodes `n` states given flat (`n × stateLen`): `n × latentDim` latents.
+    #[wasm_bindgen(js_name = encodeStates)]
+    pub fn encode_states(&self, env: &Env, states: Vec<f32>, n: usize) -> Result<Vec<f32>, JsError> {
+        let len = env.0.state_names().len();
+        if n == 0 || n > 10_000 || states.len() != n * len {
+            return Err(JsError::new(&format!("expected 1..=10000 states of {len} numbers, got {} numbers for n = {n}", states.len())));
         }
-        check_state_shape(env.0.state_names(), &state).map_err(err)?;
-        let rgb = rgba_to_rgb(&env.0.render_state(&state, self.0.cfg.image_size));
-        self.encode(rgb, 1)
+        let refs: Vec<&[f32]> = states.chunks_exact(len).collect();
+        let z = self.latents(env, &refs)?;
+        z.flatten_all().and_then(|t| t.to_vec1()).map_err(|e| JsError::new(&e.to_string()))
+    }
+
+    /// Decodes `n` latents (flat) into `n` RGBA frames of the image size (the imagined rollout).
+    #[wasm_bindgen(js_name = decodeRgba)]
+    pub fn decode_rgba(&self, latents: Vec<f32>, n: usize) -> Result<Vec<u8>, JsError> {
+        let d = self.model.cfg.latent_dim;
+        if n == 0 || n > 1000 || latents.len() != n * d || latents.iter().any(|v| !v.is_finite()) {
+            return Err(JsError::new(&format!("expected 1..=1000 latents of {d} finite numbers, got {} numbers for n = {n}", latents.len())));
+        }
+        let z = Tensor::from_vec(latents, (n, d), &Device::Cpu).map_err(|e| JsError::new(&e.to_string()))?;
+        let rgb = self.model.decode_rgb(&z).map_err(err)?;
+        Ok(rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect())
+    }
+
+    /// Plans from `start` to `goal` (states of `env`): `{ planner, horizon, frameskip, actions
+    /// (raw env actions, flat [ax, ay, …]), chunks (normalised), losses (per iteration, then the
+    /// result's), iterates (raw actions per iteration, if `recordIterates`), predicted (latents,
+    /// (horizon + 1) × latentDim), finalLoss, ms }`. Options (all optional): `planner` "gd" |
+    /// "cem", `horizon`, `steps`, `lr`, `cost` "terminal" | "weighted", `recordIterates`,
+    /// `keepBest`, `samples`, `elites`, `iterations`, `initStd`, `seed`.
+    pub fn plan(&self, env: &Env, start: Vec<f32>, goal: Vec<f32>, options: JsValue) -> Result<JsValue, JsError> {
+        let opts = PlanOptions::parse(options)?;
+        let planner = opts.planner(Cost::Terminal)?;
+        let z = self.latents(env, &[&start, &goal])?;
+        let (z0, zg) = (z.narrow(0, 0, 1).map_err(|e| JsError::new(&e.to_string()))?, z.narrow(0, 1, 1).map_err(|e| JsError::new(&e.to_string()))?);
+        let bounds = Bounds::for_model(&self.model, &env.0.action_space());
+        let plans = planner.plan(&self.model, &z0, &zg, &bounds).map_err(err)?;
+        let p = plans.plans.into_iter().next().ok_or_else(|| JsError::new("no plan"))?;
+        js(&PlanOut {
+            planner: planner.name(),
+            horizon: planner.horizon(),
+            frameskip: self.model.cfg.frameskip,
+            actions: self.model.denormalize_actions(&p.chunks),
+            iterates: p.iterates.iter().map(|c| self.model.denormalize_actions(c)).collect(),
+            chunks: p.chunks,
+            losses: p.losses,
+            predicted: p.predicted,
+            final_loss: p.final_loss,
+            ms: plans.ms,
+        })
+    }
+
+    /// Receding-horizon control from `start` to `goal` in a copy of `env`'s simulator: replans
+    /// every model step and executes the first chunk until the simulator judges the goal reached
+    /// or `budget` replans (default 10) are spent. Returns `{ states (flat), actions (flat),
+    /// success, replans, budget, ms }`. Options as for `plan` (the cost defaults to "weighted",
+    /// "terminal" on PushT), plus `budget`.
+    pub fn mpc(&self, env: &Env, start: Vec<f32>, goal: Vec<f32>, options: JsValue) -> Result<JsValue, JsError> {
+        self.check_env(env)?;
+        let opts = PlanOptions::parse(options)?;
+        let kind = env.0.kind();
+        let planner = opts.planner(if kind == EnvKind::Pusht { Cost::Terminal } else { Cost::Weighted })?;
+        let budget = opts.budget.unwrap_or(crate::eval::MPC_BUDGET);
+        if budget == 0 || budget > 200 {
+            return Err(JsError::new(&format!("budget must be 1..=200 replans, got {budget}")));
+        }
+        check_state_shape(env.0.state_names(), &goal).map_err(err)?;
+        let t = Instant::now();
+        let mut sims = vec![env::make(kind)];
+        let ep = plan::mpc(&self.model, &mut sims, &[start], &[goal], &planner, budget).map_err(err)?;
+        let ep = ep.into_iter().next().ok_or_else(|| JsError::new("no episode"))?;
+        js(&MpcOut {
+            states: ep.states.concat(),
+            actions: ep.actions.concat(),
+            success: ep.success,
+            replans: ep.replans,
+            budget,
+            ms: t.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+
+    /// The heatmap of `goal` (a state of `env`; its agent position is the goal, the rest — door,
+    /// block — the scene): `{ width, height, latent (squared latent distance per cell, row-major,
+    /// NaN where blocked), geodesic (NaN where blocked or unreachable), spearman, pearson, ms,
+    /// gridMs, cached }`. The grid's embeddings are kept for the scene, so a new goal in the same
+    /// scene costs one encode and a Dijkstra.
+    pub fn heatmap(&mut self, env: &Env, goal: Vec<f32>) -> Result<JsValue, JsError> {
+        self.check_env(env)?;
+        check_state_shape(env.0.state_names(), &goal).map_err(err)?;
+        let t = Instant::now();
+        let sim = env.0.as_ref();
+        let placed = sim.place_agent(&goal, goal[0], goal[1]).map_err(err)?;
+        let mut key = placed.clone();
+        key[0] = 0.0;
+        key[1] = 0.0;
+        let cached = matches!(&self.grid, Some((k, _)) if *k == key);
+        let mut grid_ms = 0.0;
+        if !cached {
+            let g = Instant::now();
+            let emb = GridEmbedding::new(&self.model, sim, &placed).map_err(err)?;
+            grid_ms = g.elapsed().as_secs_f64() * 1e3;
+            self.grid = Some((key, emb));
+        }
+        let emb = &self.grid.as_ref().ok_or_else(|| JsError::new("no grid"))?.1;
+        let h = heatmap::heatmap(&self.model, sim, emb, &placed).map_err(err)?;
+        js_nan(&HeatmapOut {
+            width: emb.grid.width,
+            height: emb.grid.height,
+            latent: h.latent.iter().map(|v| v.unwrap_or(f32::NAN)).collect(),
+            geodesic: h.geodesic.distances.iter().map(|v| v.unwrap_or(f32::NAN)).collect(),
+            spearman: h.spearman,
+            pearson: h.pearson,
+            ms: t.elapsed().as_secs_f64() * 1e3,
+            grid_ms,
+            cached,
+        })
+    }
+
+    /// The planning problem's conditioning at the start of GD from `start` (the paper's
+    /// Theorem): `{ condition (σ_max/σ_min⁺ of JᵀJ, J = ∂ẑ_H/∂actions at the zero plan),
+    /// singularValues (of J), rank }`. `horizon` defaults to 5.
+    pub fn conditioning(&self, env: &Env, start: Vec<f32>, horizon: Option<usize>) -> Result<JsValue, JsError> {
+        let z0 = self.latents(env, &[&start])?;
+        let bounds = Bounds::for_model(&self.model, &env.0.action_space());
+        js(&conditioning::at_start(&self.model, &z0, &bounds.zero, horizon.unwrap_or(5)).map_err(err)?)
     }
 }

@@ -1,0 +1,363 @@
+//! The planning and evaluation subcommands of the CLI: `eval`, `heatmap`, `bench`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use straightedge::env::{self, EnvKind};
+use straightedge::eval::{self, figure, heatmap, Mode, EVAL_SALT};
+use straightedge::model::{weights, WorldModel};
+use straightedge::plan::{self, Bounds, CemOptions, GdOptions, Planner};
+use web_time::Instant;
+
+/// A weights file loaded for evaluation.
+pub struct Loaded {
+    /// File stem (the model's name in results).
+    pub name: String,
+    /// straight / plain (from the file's training summary).
+    pub variant: String,
+    /// The model.
+    pub model: WorldModel,
+}
+
+/// Loads a weights file, checking it was trained on `env`.
+pub fn load(path: &Path, env: EnvKind) -> Result<Loaded> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let model = weights::load(&bytes, Some(env)).with_context(|| path.display().to_string())?;
+    let variant = weights::metadata_entry(&bytes, "training")?
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|t| t.get("variant").and_then(|v| v.as_str()).map(str::to_string))
+        .unwrap_or_else(|| "unknown".into());
+    let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    Ok(Loaded { name, variant, model })
+}
+
+fn parse_list<T: std::str::FromStr>(s: &str, what: &str) -> Result<Vec<T>> {
+    s.split(',').filter(|p| !p.trim().is_empty()).map(|p| p.trim().parse::<T>().map_err(|_| anyhow::anyhow!("'{p}' in {what} is not valid"))).collect()
+}
+
+/// `eval`: planning success of models on held-out pairs.
+#[derive(Args)]
+pub struct EvalArgs {
+    /// wall, umaze, medium, teleport or pusht (not with --all).
+    #[arg(long, required_unless_present = "all")]
+    env: Option<EnvKind>,
+    /// Comma-separated weights files (default with --env: weights/<env>-global-{straight,plain}).
+    #[arg(long)]
+    models: Option<String>,
+    /// gd or cem.
+    #[arg(long, default_value = "gd")]
+    planner: String,
+    /// open-loop or mpc.
+    #[arg(long, default_value = "open-loop")]
+    mode: String,
+    /// Episodes per seed.
+    #[arg(long, default_value_t = 50)]
+    episodes: usize,
+    /// Comma-separated seeds of the evaluation pairs.
+    #[arg(long, default_value = "0,1,2")]
+    seeds: String,
+    /// Use the validation pairs instead of the evaluation pairs (for choosing hyperparameters).
+    #[arg(long)]
+    validation: bool,
+    /// GD returns its last iterate (the paper's rule) instead of the lowest-cost one.
+    #[arg(long)]
+    final_iterate: bool,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+    /// Rerun the whole table (every env with shipped weights × variant × open-loop / MPC × GD, and
+    /// CEM open loop) and write it as Markdown to --out.
+    #[arg(long)]
+    all: bool,
+    /// Output of --all.
+    #[arg(long, default_value = "RESULTS.md")]
+    out: PathBuf,
+    /// Folder of the shipped weights (for defaults and --all).
+    #[arg(long, default_value = "weights")]
+    weights: PathBuf,
+}
+
+fn planner_named(name: &str, final_iterate: bool) -> Result<Planner> {
+    Ok(match name {
+        "gd" => Planner::Gd(GdOptions { keep_best: !final_iterate, ..GdOptions::default() }),
+        "cem" => Planner::Cem(CemOptions::default()),
+        other => bail!("--planner must be gd or cem, got '{other}'"),
+    })
+}
+
+fn mode_named(name: &str) -> Result<Mode> {
+    Ok(match name {
+        "open-loop" => Mode::OpenLoop,
+        "mpc" => Mode::Mpc,
+        other => bail!("--mode must be open-loop or mpc, got '{other}'"),
+    })
+}
+
+fn default_models(dir: &Path, env: EnvKind) -> Vec<PathBuf> {
+    ["straight", "plain"].iter().map(|v| dir.join(format!("{}-global-{v}.safetensors", env.name()))).filter(|p| p.exists()).collect()
+}
+
+/// Evaluates models on one env; returns the JSON of the shape.
+fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, episodes: usize, seeds: &[u64], salt: u64) -> Result<serde_json::Value> {
+    let mut results = Vec::new();
+    let pairs: Vec<_> = seeds.iter().map(|&s| eval::pairs(env, s, episodes, salt)).collect::<straightedge::Result<_>>()?;
+    for m in models {
+        let mut rates = Vec::new();
+        let mut ms = Vec::new();
+        let mut per_seed = Vec::new();
+        for (seed, p) in seeds.iter().zip(&pairs) {
+            let run = eval::run_pairs(&m.model, env, p, planner, mode, *seed)?;
+            eprintln!("  {} {} {} seed {seed}: {:.1}% ({:.1} ms/plan)", m.name, planner.name(), mode.name(), 100.0 * run.rate(), run.plan_ms_mean);
+            rates.push(run.rate());
+            ms.push(run.plan_ms_mean);
+            per_seed.push(run);
+        }
+        let (mean, std) = eval::mean_std(&rates);
+        results.push(serde_json::json!({
+            "model": m.name, "variant": m.variant, "success_mean": mean, "success_std": std,
+            "plan_ms_mean": eval::mean_std(&ms).0, "per_seed": per_seed,
+        }));
+    }
+    Ok(serde_json::json!({
+        "env": env.name(), "planner": planner.name(), "mode": mode.name(), "episodes": episodes, "seeds": seeds,
+        "pairs_salt": format!("{salt:#x}"), "mpc_budget_replans": eval::MPC_BUDGET,
+        "pairs": pairs, "results": results,
+    }))
+}
+
+/// Runs `eval`.
+pub fn run_eval(a: EvalArgs) -> Result<()> {
+    let seeds: Vec<u64> = parse_list(&a.seeds, "--seeds")?;
+    if seeds.is_empty() || a.episodes == 0 {
+        bail!("need at least one seed and one episode");
+    }
+    let salt = if a.validation { eval::VALIDATION_SALT } else { EVAL_SALT };
+    if a.all {
+        return run_all(&a, &seeds, salt);
+    }
+    let env = a.env.context("--env is required")?;
+    let paths: Vec<PathBuf> = match &a.models {
+        Some(list) => list.split(',').map(PathBuf::from).collect(),
+        None => default_models(&a.weights, env),
+    };
+    if paths.is_empty() {
+        bail!("no models given and none shipped for {env} in {}", a.weights.display());
+    }
+    let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
+    let out = evaluate(env, &models, &planner_named(&a.planner, a.final_iterate)?, mode_named(&a.mode)?, a.episodes, &seeds, salt)?;
+    if a.json {
+        println!("{out}");
+    } else {
+        for r in out["results"].as_array().into_iter().flatten() {
+            println!("{}: {:.1} ± {:.1} % success, {:.1} ms/plan", r["model"], 100.0 * r["success_mean"].as_f64().unwrap_or(0.0), 100.0 * r["success_std"].as_f64().unwrap_or(0.0), r["plan_ms_mean"].as_f64().unwrap_or(0.0));
+        }
+    }
+    Ok(())
+}
+
+/// The paper's Table 1 (global latents, GD): OL / MPC success %.
+fn paper_row(env: EnvKind, variant: &str) -> &'static str {
+    match (env, variant) {
+        (EnvKind::Wall, "plain") => "58.7 / 68.0",
+        (EnvKind::Wall, _) => "86.7 / 97.3",
+        (EnvKind::Umaze, "plain") => "58.0 / 88.7",
+        (EnvKind::Umaze, _) => "63.3 / 97.3",
+        (EnvKind::Medium, "plain") => "73.3 / 89.3",
+        (EnvKind::Medium, _) => "79.3 / 93.3",
+        (EnvKind::Pusht, "plain") => "40.0 / 70.0",
+        (EnvKind::Pusht, _) => "58.7 / 83.3",
+        (EnvKind::Teleport, _) => "—",
+    }
+}
+
+fn pct(r: &serde_json::Value) -> String {
+    format!("{:.1} ± {:.1}", 100.0 * r["success_mean"].as_f64().unwrap_or(f64::NAN), 100.0 * r["success_std"].as_f64().unwrap_or(f64::NAN))
+}
+
+fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
+    let started = Instant::now();
+    let mut md = String::new();
+    let mut cem_md = String::new();
+    let mut json = Vec::new();
+    let gd = Planner::Gd(GdOptions::default());
+    let cem = Planner::Cem(CemOptions::default());
+    for env in EnvKind::ALL {
+        let paths = default_models(&a.weights, env);
+        if paths.is_empty() {
+            eprintln!("{env}: no shipped weights, skipped");
+            continue;
+        }
+        let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
+        eprintln!("{env}:");
+        let ol = evaluate(env, &models, &gd, Mode::OpenLoop, a.episodes, seeds, salt)?;
+        let mpc = evaluate(env, &models, &gd, Mode::Mpc, a.episodes, seeds, salt)?;
+        let cem_ol = evaluate(env, &models, &cem, Mode::OpenLoop, a.episodes, seeds, salt)?;
+        for (i, m) in models.iter().enumerate() {
+            let (o, p, c) = (&ol["results"][i], &mpc["results"][i], &cem_ol["results"][i]);
+            writeln!(md, "| {env} | {} | {} | {} | {} | {:.1} | {:.1} |", m.name, pct(o), pct(p), paper_row(env, &m.variant), o["plan_ms_mean"].as_f64().unwrap_or(0.0), p["plan_ms_mean"].as_f64().unwrap_or(0.0))?;
+            writeln!(cem_md, "| {env} | {} | {} | {:.1} | {} | {:.1} |", m.name, pct(o), o["plan_ms_mean"].as_f64().unwrap_or(0.0), pct(c), c["plan_ms_mean"].as_f64().unwrap_or(0.0))?;
+        }
+        json.extend([ol, mpc, cem_ol]);
+    }
+    let which = if salt == EVAL_SALT { "evaluation" } else { "validation" };
+    let seeds_s = seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
+    let mut text = String::new();
+    writeln!(text, "# Results\n")?;
+    writeln!(text, "Generated by `straightedge eval --all --out RESULTS.md` ({} episodes × seeds {seeds_s} of the {which} pairs; {:.0} s on this machine). Success is the simulator's `is_success`: open loop on the state after all 25 env steps; MPC replans every model step (5 env steps), stops when the goal is reached, and has a budget of {} replans ({} env steps). Success is mean ± std over seeds, in %. Plan time is per plan, with the episodes of a seed batched into one optimisation (native, release build). Paper numbers: Table 1, global latents, GD (their environments and a ResNet at 224 px; a reference, not an identity).\n", a.episodes, started.elapsed().as_secs_f64(), eval::MPC_BUDGET, eval::MPC_BUDGET * 5)?;
+    writeln!(text, "## Planning success (GD: Adam, lr 0.1, 100 steps, cosine decay, zero init, H = 5)\n")?;
+    writeln!(text, "| env | model | open loop % | MPC % | paper OL / MPC % | OL ms/plan | MPC ms/plan |\n|---|---|---|---|---|---|---|\n{md}")?;
+    writeln!(text, "## GD versus CEM (open loop; CEM 200 samples, top 30, 10 iterations)\n")?;
+    writeln!(text, "| env | model | GD % | GD ms/plan | CEM % | CEM ms/plan |\n|---|---|---|---|---|---|\n{cem_md}")?;
+    std::fs::write(&a.out, text).with_context(|| format!("cannot write {}", a.out.display()))?;
+    let json_path = a.out.with_extension("json");
+    std::fs::write(&json_path, serde_json::to_string_pretty(&json)?)?;
+    eprintln!("wrote {} and {}", a.out.display(), json_path.display());
+    Ok(())
+}
+
+/// `heatmap`: latent distance to a goal over the free cells, against the geodesic.
+#[derive(Args)]
+pub struct HeatmapArgs {
+    /// wall, umaze, medium, teleport or pusht.
+    #[arg(long)]
+    env: EnvKind,
+    /// Goal "X,Y" in world units.
+    #[arg(long, conflicts_with = "goal_seed", allow_hyphen_values = true)]
+    goal: Option<String>,
+    /// Draw a random free goal from this seed instead.
+    #[arg(long)]
+    goal_seed: Option<u64>,
+    /// Seed of the reset that fixes the rest of the scene (door, block).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Comma-separated weights files (default: the shipped straight and plain).
+    #[arg(long)]
+    models: Option<String>,
+    /// PNG output: one panel per model, then the geodesic map, then the colour bar.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+    /// Folder of the shipped weights.
+    #[arg(long, default_value = "weights")]
+    weights: PathBuf,
+}
+
+/// Runs `heatmap`.
+pub fn run_heatmap(a: HeatmapArgs, goal_xy: impl Fn(&str) -> Result<[f32; 2]>) -> Result<()> {
+    let mut sim = env::make(a.env);
+    let context = sim.reset(a.seed);
+    let [gx, gy] = match (&a.goal, a.goal_seed) {
+        (Some(g), _) => goal_xy(g)?,
+        (None, Some(s)) => {
+            let g = sim.sample_start_goal(s)?.goal;
+            [g[0], g[1]]
+        }
+        (None, None) => bail!("give --goal X,Y or --goal-seed S"),
+    };
+    let goal = sim.place_agent(&context, gx, gy)?;
+    let paths: Vec<PathBuf> = match &a.models {
+        Some(list) => list.split(',').map(PathBuf::from).collect(),
+        None => default_models(&a.weights, a.env),
+    };
+    if paths.is_empty() {
+        bail!("no models given and none shipped for {} in {}", a.env, a.weights.display());
+    }
+    let mut panels = Vec::new();
+    let mut models = Vec::new();
+    let mut geo = None;
+    for p in &paths {
+        let m = load(p, a.env)?;
+        let t = Instant::now();
+        let emb = heatmap::GridEmbedding::new(&m.model, sim.as_ref(), &context)?;
+        let encode_ms = t.elapsed().as_secs_f64() * 1e3;
+        let h = heatmap::heatmap(&m.model, sim.as_ref(), &emb, &goal)?;
+        models.push(serde_json::json!({"model": m.name, "variant": m.variant, "spearman": h.spearman, "pearson": h.pearson, "grid_encode_ms": encode_ms}));
+        panels.push(h.latent);
+        geo = Some(h.geodesic);
+    }
+    let geo = geo.context("no model")?;
+    panels.push(geo.distances.clone());
+    if let Some(out) = &a.out {
+        std::fs::write(out, figure::heatmap_panels(&geo.grid, &panels, [gx, gy])?).with_context(|| format!("cannot write {}", out.display()))?;
+        eprintln!("wrote {} (panels: {}, geodesic)", out.display(), paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
+    }
+    let out = serde_json::json!({"env": a.env.name(), "goal": [gx, gy], "models": models});
+    if a.json {
+        println!("{out}");
+    } else {
+        for m in &models {
+            println!("{}: Spearman ρ {:.3}, Pearson r {:.3}", m["model"], m["spearman"].as_f64().unwrap_or(f64::NAN), m["pearson"].as_f64().unwrap_or(f64::NAN));
+        }
+    }
+    Ok(())
+}
+
+/// `bench`: medians of the planning and encoding cases after warm-up.
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Folder of the shipped weights.
+    #[arg(long, default_value = "weights")]
+    weights: PathBuf,
+    /// Repetitions per case (after one warm-up).
+    #[arg(long, default_value_t = 5)]
+    reps: usize,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+fn median_ms(reps: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+    f()?;
+    let mut v = Vec::with_capacity(reps);
+    for _ in 0..reps.max(1) {
+        let t = Instant::now();
+        f()?;
+        v.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    v.sort_by(f64::total_cmp);
+    Ok(v[v.len() / 2])
+}
+
+/// Runs `bench`.
+pub fn run_bench(a: BenchArgs) -> Result<()> {
+    let mut cases = Vec::new();
+    for env in EnvKind::ALL {
+        for path in default_models(&a.weights, env) {
+            let m = load(&path, env)?;
+            let mut sim = env::make(env);
+            let pair = sim.sample_start_goal(EVAL_SALT)?;
+            let bounds = Bounds::for_model(&m.model, &sim.action_space());
+            let z0 = plan::observe(&m.model, sim.as_ref(), &[&pair.start])?;
+            let zg = plan::observe(&m.model, sim.as_ref(), &[&pair.goal])?;
+            let gd = Planner::Gd(GdOptions::default());
+            let cem = Planner::Cem(CemOptions::default());
+            let mut push = |case: &str, ms: f64| {
+                eprintln!("{:<40} {ms:>10.2} ms", format!("{}/{case}", m.name));
+                cases.push(serde_json::json!({"name": format!("{}/{case}", m.name), "median_ms": ms}));
+            };
+            push("encode_frame", median_ms(a.reps, || Ok(plan::observe(&m.model, sim.as_ref(), &[&pair.start]).map(|_| ())?))?);
+            push("gd_plan", median_ms(a.reps, || Ok(gd.plan(&m.model, &z0, &zg, &bounds).map(|_| ())?))?);
+            let (z64, g64) = (z0.repeat((64, 1))?, zg.repeat((64, 1))?);
+            push("gd_plan_batched_64_per_plan", median_ms(a.reps, || Ok(gd.plan(&m.model, &z64, &g64, &bounds).map(|_| ())?))? / 64.0);
+            push("cem_plan", median_ms(a.reps, || Ok(cem.plan(&m.model, &z0, &zg, &bounds).map(|_| ())?))?);
+            let context = sim.reset(0);
+            let mut emb = None;
+            push("grid_encode", median_ms(a.reps.min(3), || {
+                emb = Some(heatmap::GridEmbedding::new(&m.model, sim.as_ref(), &context)?);
+                Ok(())
+            })?);
+            let emb = emb.context("grid")?;
+            let goal = sim.place_agent(&context, pair.goal[0], pair.goal[1]).unwrap_or_else(|_| pair.goal.clone());
+            push("heatmap_new_goal", median_ms(a.reps, || Ok(heatmap::heatmap(&m.model, sim.as_ref(), &emb, &goal).map(|_| ())?))?);
+        }
+    }
+    let out = serde_json::json!({"target": "native", "cases": cases});
+    if a.json {
+        println!("{out}");
+    }
+    Ok(())
+}

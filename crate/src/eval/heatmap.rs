@@ -1,0 +1,100 @@
+//! Latent-distance heatmaps: the squared latent distance from a goal's embedding to the embedding
+//! of the agent placed (at rest) at every free grid cell, beside the geodesic distance, with
+//! their rank and linear correlations. The grid embedding is computed once per context and
+//! reused for every goal.
+
+use serde::Serialize;
+
+use crate::env::geodesic::{self, GeodesicMap, Neighbors};
+use crate::env::{Environment, Grid};
+use crate::model::WorldModel;
+use crate::plan;
+use crate::{Error, Result};
+
+/// Frames encoded per batch when embedding a grid.
+const BATCH: usize = 128;
+
+/// Embeddings of the agent at every free cell of an env's grid, for one context (door, block).
+#[derive(Clone, Debug)]
+pub struct GridEmbedding {
+    /// The grid.
+    pub grid: Grid,
+    /// The state the agent was placed into.
+    pub context: Vec<f32>,
+    /// `latents[k · D ..]` for the k-th free cell; `index[j · width + i]` = k or `None`.
+    pub index: Vec<Option<usize>>,
+    /// Row-major latents of the free cells.
+    pub latents: Vec<f32>,
+    /// Latent size.
+    pub dim: usize,
+}
+
+impl GridEmbedding {
+    /// Places the agent at each free cell centre of `env.grid()` and encodes the frames.
+    pub fn new(model: &WorldModel, env: &dyn Environment, context: &[f32]) -> Result<Self> {
+        let grid = env.grid();
+        let free = geodesic::free_mask(env, context, &grid);
+        let mut index = vec![None; free.len()];
+        let mut states = Vec::new();
+        for j in 0..grid.height {
+            for i in 0..grid.width {
+                if free[j * grid.width + i] {
+                    let [x, y] = grid.center(i, j);
+                    if let Ok(s) = env.place_agent(context, x, y) {
+                        index[j * grid.width + i] = Some(states.len());
+                        states.push(s);
+                    }
+                }
+            }
+        }
+        let dim = model.cfg.latent_dim;
+        let mut latents = Vec::with_capacity(states.len() * dim);
+        for chunk in states.chunks(BATCH) {
+            let refs: Vec<&[f32]> = chunk.iter().map(Vec::as_slice).collect();
+            latents.extend(plan::observe(model, env, &refs)?.flatten_all()?.to_vec1::<f32>()?);
+        }
+        Ok(GridEmbedding { grid, context: context.to_vec(), index, latents, dim })
+    }
+
+    /// Squared latent distance from `goal` to every cell (`None` where blocked).
+    pub fn distances(&self, goal: &[f32]) -> Result<Vec<Option<f32>>> {
+        if goal.len() != self.dim || goal.iter().any(|v| !v.is_finite()) {
+            return Err(Error::InvalidArgument(format!("the goal latent must be {} finite numbers", self.dim)));
+        }
+        Ok(self
+            .index
+            .iter()
+            .map(|k| k.map(|k| self.latents[k * self.dim..][..self.dim].iter().zip(goal).map(|(a, b)| (a - b) * (a - b)).sum()))
+            .collect())
+    }
+}
+
+/// One model's heatmap for one goal.
+#[derive(Clone, Debug, Serialize)]
+pub struct Heatmap {
+    /// Squared latent distance per cell, row-major (`None`: blocked).
+    pub latent: Vec<Option<f32>>,
+    /// Geodesic distance per cell (`None`: blocked or unreachable).
+    pub geodesic: GeodesicMap,
+    /// Spearman ρ of latent vs geodesic distance over the cells where both exist.
+    pub spearman: f64,
+    /// Pearson r over the same cells.
+    pub pearson: f64,
+}
+
+/// The heatmap of `goal` (a full state; its agent position is the geodesic target) against a
+/// cached grid embedding of the same context.
+pub fn heatmap(model: &WorldModel, env: &dyn Environment, emb: &GridEmbedding, goal: &[f32]) -> Result<Heatmap> {
+    crate::env::check_state_shape(env.state_names(), goal)?;
+    let geo = geodesic::distance_map_on(env, &emb.context, emb.grid, [goal[0], goal[1]], Neighbors::Eight)?;
+    let zg = plan::observe(model, env, &[goal])?.flatten_all()?.to_vec1::<f32>()?;
+    let latent = emb.distances(&zg)?;
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for (l, g) in latent.iter().zip(&geo.distances) {
+        if let (Some(l), Some(g)) = (l, g) {
+            a.push(f64::from(*l));
+            b.push(f64::from(*g));
+        }
+    }
+    Ok(Heatmap { spearman: super::spearman(&a, &b), pearson: super::pearson(&a, &b), latent, geodesic: geo })
+}

@@ -1,0 +1,197 @@
+//! Evaluation: planning success judged by the true simulator on held-out start/goal pairs, and
+//! latent-distance heatmaps against geodesic distance.
+
+pub mod figure;
+pub mod heatmap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::env::{self, rng, EnvKind, StartGoal};
+use crate::model::WorldModel;
+use crate::plan::{self, Bounds, Cost, Planner};
+use crate::{Error, Result};
+
+/// Salt of the evaluation pairs (reported numbers): disjoint from gen-data and from the
+/// held-out curvature trajectories.
+pub const EVAL_SALT: u64 = 0x6576_616c_7061_6972;
+/// Salt of the validation pairs (used to choose hyperparameters; never reported as results).
+pub const VALIDATION_SALT: u64 = 0x7661_6c69_6461_7465;
+
+/// Open loop or receding horizon.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// Plan once, execute all `horizon · frameskip` env steps, judge the final state.
+    OpenLoop,
+    /// Replan every model step and execute the first chunk; stop when the simulator judges the
+    /// goal reached; at most [`MPC_BUDGET`] replans.
+    Mpc,
+}
+
+impl Mode {
+    /// CLI spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::OpenLoop => "open-loop",
+            Mode::Mpc => "mpc",
+        }
+    }
+}
+
+/// Replans an MPC episode may make: 10 model steps = 50 env steps, twice the open-loop horizon.
+pub const MPC_BUDGET: usize = 10;
+
+/// The evaluation start/goal pairs of one seed (reproducible; the goal is reachable within 25
+/// env steps, from the env's held-out sampler). Pairs whose start already counts as reaching the
+/// goal (about a fifth of the mazes' 25-step pairs) are redrawn: they would be solved by doing
+/// nothing.
+pub fn pairs(kind: EnvKind, seed: u64, episodes: usize, salt: u64) -> Result<Vec<StartGoal>> {
+    let mut sim = env::make(kind);
+    let mut out = Vec::with_capacity(episodes);
+    let mut k = 0u64;
+    while out.len() < episodes {
+        let p = sim.sample_start_goal(rng::derive_seed(seed ^ salt, k))?;
+        k += 1;
+        if !sim.is_success(&p.start, &p.goal) {
+            out.push(p);
+        } else if k > 100 * episodes as u64 + 100 {
+            return Err(Error::InvalidArgument(format!("{kind}: cannot draw non-trivial start/goal pairs")));
+        }
+    }
+    Ok(out)
+}
+
+/// One model on one seed's pairs.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SeedRun {
+    /// Seed of the pairs.
+    pub seed: u64,
+    /// Per-episode success (the simulator's judgement).
+    pub success: Vec<bool>,
+    /// Per-episode distance of the final agent position to the goal's (world units).
+    pub final_distance: Vec<f32>,
+    /// Mean planning time per plan (ms; plans are batched over the episodes, so this is the
+    /// batch's time divided by its plans).
+    pub plan_ms_mean: f64,
+}
+
+impl SeedRun {
+    /// Fraction of episodes that succeeded.
+    pub fn rate(&self) -> f64 {
+        self.success.iter().filter(|&&s| s).count() as f64 / self.success.len().max(1) as f64
+    }
+}
+
+/// Runs one model on `pairs` with a planner and mode, all episodes batched.
+pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner: &Planner, mode: Mode, seed: u64) -> Result<SeedRun> {
+    if model.cfg.env != kind {
+        return Err(Error::InvalidArgument(format!("the model was trained on {}, not {kind}", model.cfg.env)));
+    }
+    let mut envs: Vec<Box<dyn env::Environment>> = pairs.iter().map(|_| env::make(kind)).collect();
+    let starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
+    let goals: Vec<Vec<f32>> = pairs.iter().map(|p| p.goal.clone()).collect();
+    let (finals, success, plan_ms) = match mode {
+        Mode::OpenLoop => {
+            let z0 = plan::observe(model, envs[0].as_ref(), &refs(&starts))?;
+            let zg = plan::observe(model, envs[0].as_ref(), &refs(&goals))?;
+            let bounds = Bounds::for_model(model, &envs[0].action_space());
+            let plans = planner.plan(model, &z0, &zg, &bounds)?;
+            let mut finals = Vec::new();
+            let mut success = Vec::new();
+            for (i, p) in plans.plans.iter().enumerate() {
+                let states = plan::execute(envs[i].as_mut(), &starts[i], &plan::raw_actions(model, &p.chunks))?;
+                let last = states.last().cloned().unwrap_or_default();
+                success.push(envs[i].is_success(&last, &goals[i]));
+                finals.push(last);
+            }
+            (finals, success, plans.ms / pairs.len().max(1) as f64)
+        }
+        Mode::Mpc => {
+            let cost = if kind == EnvKind::Pusht { Cost::Terminal } else { Cost::Weighted };
+            let eps = plan::mpc(model, &mut envs, &starts, &goals, &planner.with_cost(cost), MPC_BUDGET)?;
+            let replans: usize = eps.iter().map(|e| e.replans).sum();
+            let ms: f64 = eps.iter().map(|e| e.plan_ms).sum();
+            let finals = eps.iter().map(|e| e.states.last().cloned().unwrap_or_default()).collect();
+            (finals, eps.iter().map(|e| e.success).collect(), ms / replans.max(1) as f64)
+        }
+    };
+    let final_distance = finals.iter().zip(&goals).map(|(s, g)| ((s[0] - g[0]).powi(2) + (s[1] - g[1]).powi(2)).sqrt()).collect();
+    Ok(SeedRun { seed, success, final_distance, plan_ms_mean: plan_ms })
+}
+
+/// Mean and (population) standard deviation.
+pub fn refs(v: &[Vec<f32>]) -> Vec<&[f32]> {
+    v.iter().map(Vec::as_slice).collect()
+}
+
+/// Mean and (population) standard deviation.
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let m = v.iter().sum::<f64>() / n;
+    (m, (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n).sqrt())
+}
+
+/// Ranks with ties averaged (1-based).
+fn ranks(v: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..v.len()).collect();
+    order.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+    let mut r = vec![0.0; v.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i;
+        while j + 1 < order.len() && v[order[j + 1]] == v[order[i]] {
+            j += 1;
+        }
+        let avg = (i + j) as f64 / 2.0 + 1.0;
+        for &k in &order[i..=j] {
+            r[k] = avg;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+/// Pearson correlation (NaN for fewer than two points or a constant series).
+pub fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    if n < 2 {
+        return f64::NAN;
+    }
+    let (ma, mb) = (a[..n].iter().sum::<f64>() / n as f64, b[..n].iter().sum::<f64>() / n as f64);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let (x, y) = (a[i] - ma, b[i] - mb);
+        sab += x * y;
+        saa += x * x;
+        sbb += y * y;
+    }
+    sab / (saa * sbb).sqrt()
+}
+
+/// Spearman rank correlation (Pearson of tie-averaged ranks).
+pub fn spearman(a: &[f64], b: &[f64]) -> f64 {
+    pearson(&ranks(a), &ranks(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn correlations_of_known_series() {
+        let a = [1.0, 2.0, 3.0, 4.0];
+        assert!((pearson(&a, &[2.0, 4.0, 6.0, 8.0]) - 1.0).abs() < 1e-12);
+        assert!((spearman(&a, &[1.0, 8.0, 27.0, 64.0]) - 1.0).abs() < 1e-12);
+        assert!((spearman(&a, &[4.0, 3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
+        assert_eq!(ranks(&[3.0, 1.0, 3.0]), vec![2.5, 1.0, 2.5]);
+        assert!(pearson(&[1.0], &[1.0]).is_nan());
+    }
+
+    #[test]
+    fn pairs_are_reproducible_and_seed_dependent() {
+        let a = pairs(EnvKind::Umaze, 0, 3, EVAL_SALT).unwrap();
+        assert_eq!(a, pairs(EnvKind::Umaze, 0, 3, EVAL_SALT).unwrap());
+        assert_ne!(a, pairs(EnvKind::Umaze, 1, 3, EVAL_SALT).unwrap());
+        assert_ne!(a, pairs(EnvKind::Umaze, 0, 3, VALIDATION_SALT).unwrap());
+    }
+}

@@ -1,0 +1,508 @@
+//! Latent planners: gradient descent on the action sequence through the predictor (the paper's
+//! planner) and the cross-entropy method (the baseline), both batched over independent plans,
+//! plus the glue to observe and execute in a true simulator.
+//!
+//! Actions are planned in the model's normalised units as chunks of `frameskip × action_dim`
+//! values (one chunk per model step); [`Bounds`] maps the env's action box into those units.
+
+pub mod conditioning;
+mod linear;
+
+pub use linear::LinearDynamics;
+
+use candle_core::{DType, Device, Tensor, Var, D};
+use candle_nn::optim::{AdamW, Optimizer, ParamsAdamW};
+use serde::{Deserialize, Serialize};
+use web_time::Instant;
+
+use crate::env::{render, rng, ActionSpace, Environment};
+use crate::model::WorldModel;
+use crate::{Error, Result};
+
+/// What a planner needs of a world model: an autoregressive latent rollout.
+pub trait Dynamics {
+    /// Size of a latent.
+    fn latent_dim(&self) -> usize;
+    /// Size of one (normalised) action chunk.
+    fn chunk_dim(&self) -> usize;
+    /// From `z0` `[B, D]` under chunks `[B, H, C]` → latents `[B, H + 1, D]` (z0 first).
+    fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor>;
+}
+
+impl Dynamics for WorldModel {
+    fn latent_dim(&self) -> usize {
+        self.cfg.latent_dim
+    }
+    fn chunk_dim(&self) -> usize {
+        self.cfg.chunk_dim()
+    }
+    fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor> {
+        WorldModel::rollout(self, z0, chunks)
+    }
+}
+
+/// The box of one action chunk in normalised units, and the normalised zero action (the GD
+/// initialisation and the CEM starting mean).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bounds {
+    /// Lower bound per chunk component.
+    pub low: Vec<f32>,
+    /// Upper bound per chunk component.
+    pub high: Vec<f32>,
+    /// The raw zero action, normalised.
+    pub zero: Vec<f32>,
+}
+
+impl Bounds {
+    /// The env's action box in a model's normalised chunk units.
+    pub fn for_model(model: &WorldModel, space: &ActionSpace) -> Self {
+        let (fs, d) = (model.cfg.frameskip, model.cfg.action_dim);
+        let norm = |v: &dyn Fn(usize) -> f32| -> Vec<f32> {
+            let raw: Vec<f32> = (0..fs * d).map(|i| v(i % d)).collect();
+            model.normalize_actions(&raw)
+        };
+        Bounds { low: norm(&|k| space.low[k]), high: norm(&|k| space.high[k]), zero: norm(&|_| 0.0) }
+    }
+
+    /// No bounds (a toy model): zero initialisation.
+    pub fn unbounded(chunk_dim: usize) -> Self {
+        Bounds { low: vec![f32::NEG_INFINITY; chunk_dim], high: vec![f32::INFINITY; chunk_dim], zero: vec![0.0; chunk_dim] }
+    }
+
+    fn tensors(&self) -> Result<(Tensor, Tensor)> {
+        let c = self.low.len();
+        let clamp = |v: &[f32]| v.iter().map(|x| x.clamp(-1e30, 1e30)).collect::<Vec<_>>();
+        Ok((
+            Tensor::from_vec(clamp(&self.low), (1, 1, c), &Device::Cpu)?,
+            Tensor::from_vec(clamp(&self.high), (1, 1, c), &Device::Cpu)?,
+        ))
+    }
+}
+
+/// The planning objective.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Cost {
+    /// MSE between the last predicted latent and the goal latent (open loop; PushT MPC).
+    #[default]
+    Terminal,
+    /// Σᵢ wᵢ · MSE(ẑᵢ, z_goal) over the predicted frames, wᵢ ∝ 2^i normalised (MPC).
+    Weighted,
+}
+
+/// Gradient-descent planner settings (defaults: the paper's).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, rename_all = "camelCase")]
+pub struct GdOptions {
+    /// Model steps planned (each a frameskip chunk).
+    pub horizon: usize,
+    /// Adam steps.
+    pub steps: usize,
+    /// Initial learning rate, cosine-annealed to 0.
+    pub lr: f64,
+    /// Objective.
+    pub cost: Cost,
+    /// Keep the action sequence of every iteration (the UI scrubs through them).
+    pub record_iterates: bool,
+    /// Return the iterate of lowest cost seen (the initialisation included) instead of the last
+    /// one: the first Adam steps at lr 0.1 can overshoot a goal that the zero plan nearly
+    /// reaches, and cosine decay does not always bring the plan back.
+    pub keep_best: bool,
+}
+
+impl Default for GdOptions {
+    fn default() -> Self {
+        GdOptions { horizon: 5, steps: 100, lr: 0.1, cost: Cost::Terminal, record_iterates: false, keep_best: false }
+    }
+}
+
+/// Cross-entropy-method settings (defaults: the paper's baseline).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, rename_all = "camelCase")]
+pub struct CemOptions {
+    /// Model steps planned.
+    pub horizon: usize,
+    /// Candidate sequences per iteration.
+    pub samples: usize,
+    /// Elites refitted per iteration.
+    pub elites: usize,
+    /// Iterations.
+    pub iterations: usize,
+    /// Initial standard deviation (normalised units).
+    pub init_std: f32,
+    /// Objective.
+    pub cost: Cost,
+    /// Sampling seed.
+    pub seed: u64,
+    /// Keep the mean sequence of every iteration.
+    pub record_iterates: bool,
+}
+
+impl Default for CemOptions {
+    fn default() -> Self {
+        CemOptions { horizon: 5, samples: 200, elites: 30, iterations: 10, init_std: 1.0, cost: Cost::Terminal, seed: 0, record_iterates: false }
+    }
+}
+
+/// One plan's result.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "camelCase")]
+pub struct Plan {
+    /// The planned chunks, normalised (`horizon × chunk_dim`).
+    pub chunks: Vec<f32>,
+    /// Cost of the iterate before each update, then of the result (`steps + 1` values; for CEM
+    /// the best sample's cost per iteration, then the result's).
+    pub losses: Vec<f32>,
+    /// Normalised chunks of every iterate (the initialisation first), when recorded.
+    pub iterates: Vec<Vec<f32>>,
+    /// Latents predicted under the result (`(horizon + 1) × latent_dim`, z0 first).
+    pub predicted: Vec<f32>,
+    /// Cost of the result.
+    pub final_loss: f32,
+}
+
+/// Several independent plans optimised together, and the wall time they took.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Plans {
+    /// One per start/goal pair.
+    pub plans: Vec<Plan>,
+    /// Wall time of the whole batch (ms).
+    pub ms: f64,
+}
+
+/// Per-plan cost `[B]` of latents `[B, H + 1, D]` against goals `[B, D]`.
+pub fn cost(z: &Tensor, goal: &Tensor, cost: Cost) -> Result<Tensor> {
+    let h = z.dim(1)? - 1;
+    Ok(match cost {
+        Cost::Terminal => z.narrow(1, h, 1)?.squeeze(1)?.sub(goal)?.sqr()?.mean(D::Minus1)?,
+        Cost::Weighted => {
+            let per = z.narrow(1, 1, h)?.broadcast_sub(&goal.unsqueeze(1)?)?.sqr()?.mean(D::Minus1)?; // [B, H]
+            let total: f32 = (0..h).map(|i| 2f32.powi(i as i32)).sum();
+            let w: Vec<f32> = (0..h).map(|i| 2f32.powi(i as i32) / total).collect();
+            per.broadcast_mul(&Tensor::from_vec(w, (1, h), &Device::Cpu)?)?.sum(1)?
+        }
+    })
+}
+
+fn check_pair(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, horizon: usize) -> Result<usize> {
+    let (b, d) = z0.dims2()?;
+    if goal.dims2()? != (b, d) || d != dynamics.latent_dim() {
+        return Err(Error::InvalidArgument(format!(
+            "start latents {:?} and goal latents {:?} must both be [plans, {}]",
+            z0.dims(),
+            goal.dims(),
+            dynamics.latent_dim()
+        )));
+    }
+    if b == 0 {
+        return Err(Error::InvalidArgument("no plans requested".into()));
+    }
+    if horizon == 0 || horizon > 64 {
+        return Err(Error::InvalidArgument(format!("horizon must be 1..=64 model steps, got {horizon}")));
+    }
+    for (what, t) in [("start", z0), ("goal", goal)] {
+        if t.flatten_all()?.to_vec1::<f32>()?.iter().any(|v| !v.is_finite()) {
+            return Err(Error::InvalidArgument(format!("the {what} latent has a NaN or infinite value")));
+        }
+    }
+    Ok(b)
+}
+
+fn rows(t: &Tensor) -> Result<Vec<Vec<f32>>> {
+    let b = t.dim(0)?;
+    let flat: Vec<f32> = t.flatten_all()?.to_vec1()?;
+    let n = flat.len() / b.max(1);
+    Ok(flat.chunks(n.max(1)).map(<[f32]>::to_vec).collect())
+}
+
+fn finish(
+    dynamics: &dyn Dynamics,
+    z0: &Tensor,
+    goal: &Tensor,
+    chunks: &Tensor,
+    kind: Cost,
+    mut losses: Vec<Vec<f32>>,
+    iterates: Vec<Vec<Vec<f32>>>,
+    start: Instant,
+) -> Result<Plans> {
+    let z = dynamics.rollout(z0, chunks)?;
+    let last: Vec<f32> = cost(&z, goal, kind)?.to_vec1()?;
+    losses.push(last.clone());
+    let (chunk_rows, z_rows) = (rows(chunks)?, rows(&z)?);
+    let plans = (0..chunk_rows.len())
+        .map(|p| Plan {
+            chunks: chunk_rows[p].clone(),
+            losses: losses.iter().map(|l| l[p]).collect(),
+            iterates: iterates.iter().map(|it| it[p].clone()).collect(),
+            predicted: z_rows[p].clone(),
+            final_loss: last[p],
+        })
+        .collect();
+    Ok(Plans { plans, ms: start.elapsed().as_secs_f64() * 1e3 })
+}
+
+/// Plans by gradient descent: the action chunks `[B, H, C]` are the only variable, Adam with a
+/// cosine-annealed learning rate from the normalised zero action, clipped to `bounds` after each
+/// step. The plans are independent (the summed cost separates, and Adam is element-wise), so
+/// batching changes nothing but speed.
+pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, opts: &GdOptions) -> Result<Plans> {
+    let start = Instant::now();
+    let b = check_pair(dynamics, z0, goal, opts.horizon)?;
+    let c = dynamics.chunk_dim();
+    if bounds.zero.len() != c {
+        return Err(Error::InvalidArgument(format!("bounds are for chunks of {}, the model's are {c}", bounds.zero.len())));
+    }
+    if opts.steps > 10_000 || !(opts.lr.is_finite() && opts.lr > 0.0) {
+        return Err(Error::InvalidArgument(format!("steps must be ≤ 10000 and lr a positive number (got {}, {})", opts.steps, opts.lr)));
+    }
+    let (lo, hi) = bounds.tensors()?;
+    let (z0, goal) = (z0.detach(), goal.detach());
+    let init = Tensor::from_vec(bounds.zero.clone(), (1, 1, c), &Device::Cpu)?.broadcast_as((b, opts.horizon, c))?.contiguous()?;
+    let var = Var::from_tensor(&init)?;
+    let params = ParamsAdamW { lr: opts.lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.0 };
+    let mut adam = AdamW::new(vec![var.clone()], params)?;
+    let (mut losses, mut iterates) = (Vec::with_capacity(opts.steps + 1), Vec::new());
+    let mut best: Vec<(f32, Vec<f32>)> = vec![(f32::INFINITY, Vec::new()); b];
+    for it in 0..=opts.steps {
+        let current = rows(var.as_tensor())?;
+        let z = dynamics.rollout(&z0, var.as_tensor())?;
+        let per = cost(&z, &goal, opts.cost)?;
+        let values: Vec<f32> = per.to_vec1()?;
+        for (p, &v) in values.iter().enumerate() {
+            if v < best[p].0 || (it == opts.steps && !opts.keep_best) {
+                best[p] = (v, current[p].clone());
+            }
+        }
+        if opts.record_iterates {
+            iterates.push(current);
+        }
+        if it == opts.steps {
+            break;
+        }
+        losses.push(values);
+        adam.set_learning_rate(0.5 * opts.lr * (1.0 + (std::f64::consts::PI * it as f64 / opts.steps as f64).cos()));
+        adam.backward_step(&per.sum_all()?)?;
+        var.set(&var.as_tensor().broadcast_maximum(&lo)?.broadcast_minimum(&hi)?)?;
+    }
+    let chunks = Tensor::from_vec(best.into_iter().flat_map(|(_, c)| c).collect::<Vec<_>>(), (b, opts.horizon, c), &Device::Cpu)?;
+    finish(dynamics, &z0, &goal, &chunks, opts.cost, losses, iterates, start)
+}
+
+/// Plans by the cross-entropy method: a diagonal Gaussian over the chunks, refitted to the best
+/// `elites` of `samples` sequences for `iterations` rounds; all plans' samples are rolled out in
+/// one batch. The result is the final mean.
+pub fn cem(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, opts: &CemOptions) -> Result<Plans> {
+    let start = Instant::now();
+    let b = check_pair(dynamics, z0, goal, opts.horizon)?;
+    let (c, h, n, k) = (dynamics.chunk_dim(), opts.horizon, opts.samples, opts.elites);
+    if bounds.zero.len() != c {
+        return Err(Error::InvalidArgument(format!("bounds are for chunks of {}, the model's are {c}", bounds.zero.len())));
+    }
+    if k == 0 || k > n || n > 100_000 || opts.iterations > 1000 || !(opts.init_std.is_finite() && opts.init_std > 0.0) {
+        return Err(Error::InvalidArgument(format!(
+            "need 0 < elites ≤ samples ≤ 100000, iterations ≤ 1000 and a positive init std (got {k}, {n}, {}, {})",
+            opts.iterations, opts.init_std
+        )));
+    }
+    let d = dynamics.latent_dim();
+    let len = h * c;
+    let mut mean: Vec<Vec<f32>> = vec![(0..len).map(|i| bounds.zero[i % c]).collect(); b];
+    let mut std: Vec<Vec<f32>> = vec![vec![opts.init_std; len]; b];
+    let mut r = rng::rng(opts.seed);
+    let z0_rep = z0.detach().unsqueeze(1)?.broadcast_as((b, n, d))?.reshape((b * n, d))?;
+    let goal_rep = goal.detach().unsqueeze(1)?.broadcast_as((b, n, d))?.reshape((b * n, d))?;
+    let (mut losses, mut iterates) = (Vec::with_capacity(opts.iterations + 1), Vec::new());
+    for _ in 0..opts.iterations {
+        if opts.record_iterates {
+            iterates.push(mean.clone());
+        }
+        let mut samples = vec![0f32; b * n * len];
+        for p in 0..b {
+            for s in 0..n {
+                for i in 0..len {
+                    let x = mean[p][i] + std[p][i] * rng::normal(&mut r) as f32;
+                    samples[(p * n + s) * len + i] = x.clamp(bounds.low[i % c], bounds.high[i % c]);
+                }
+            }
+        }
+        let chunks = Tensor::from_vec(samples.clone(), (b * n, h, c), &Device::Cpu)?;
+        let costs: Vec<f32> = cost(&dynamics.rollout(&z0_rep, &chunks)?, &goal_rep, opts.cost)?.to_vec1()?;
+        let mut best = vec![0f32; b];
+        for p in 0..b {
+            let mut order: Vec<usize> = (0..n).collect();
+            order.sort_by(|&x, &y| costs[p * n + x].total_cmp(&costs[p * n + y]));
+            best[p] = costs[p * n + order[0]];
+            for i in 0..len {
+                let vals = order[..k].iter().map(|&s| samples[(p * n + s) * len + i]);
+                let m = vals.clone().sum::<f32>() / k as f32;
+                let var = vals.map(|v| (v - m) * (v - m)).sum::<f32>() / k as f32;
+                mean[p][i] = m;
+                std[p][i] = var.sqrt().max(1e-3);
+            }
+        }
+        losses.push(best);
+    }
+    if opts.record_iterates {
+        iterates.push(mean.clone());
+    }
+    let chunks = Tensor::from_vec(mean.concat(), (b, h, c), &Device::Cpu)?;
+    finish(dynamics, &z0.detach(), &goal.detach(), &chunks, opts.cost, losses, iterates, start)
+}
+
+/// Which planner, with its settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "planner", rename_all = "lowercase")]
+pub enum Planner {
+    /// Gradient descent.
+    Gd(GdOptions),
+    /// Cross-entropy method.
+    Cem(CemOptions),
+}
+
+impl Planner {
+    /// Runs this planner.
+    pub fn plan(&self, dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds) -> Result<Plans> {
+        match self {
+            Planner::Gd(o) => gd(dynamics, z0, goal, bounds, o),
+            Planner::Cem(o) => cem(dynamics, z0, goal, bounds, o),
+        }
+    }
+
+    /// The planning horizon (model steps).
+    pub fn horizon(&self) -> usize {
+        match self {
+            Planner::Gd(o) => o.horizon,
+            Planner::Cem(o) => o.horizon,
+        }
+    }
+
+    /// This planner with another objective.
+    pub fn with_cost(&self, cost: Cost) -> Planner {
+        match self {
+            Planner::Gd(o) => Planner::Gd(GdOptions { cost, ..o.clone() }),
+            Planner::Cem(o) => Planner::Cem(CemOptions { cost, ..o.clone() }),
+        }
+    }
+
+    /// The short name (`gd` / `cem`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Planner::Gd(_) => "gd",
+            Planner::Cem(_) => "cem",
+        }
+    }
+}
+
+/// Encodes simulator states as the model sees them (rendered at its image size): `[n, D]`.
+pub fn observe(model: &WorldModel, env: &dyn Environment, states: &[&[f32]]) -> Result<Tensor> {
+    let s = model.cfg.image_size;
+    if states.is_empty() {
+        return Err(Error::InvalidArgument("no states to encode".into()));
+    }
+    let mut rgb = Vec::with_capacity(states.len() * s * s * 3);
+    for st in states {
+        crate::env::check_state_shape(env.state_names(), st)?;
+        rgb.extend(render::rgba_to_rgb(&env.render_state(st, s)));
+    }
+    let z = model.encode_rgb(&rgb, states.len())?;
+    Ok(z.to_dtype(DType::F32)?)
+}
+
+/// A plan's chunks as raw env actions (`horizon · frameskip` actions).
+pub fn raw_actions(model: &WorldModel, chunks: &[f32]) -> Vec<[f32; 2]> {
+    model.denormalize_actions(chunks).chunks_exact(2).map(|a| [a[0], a[1]]).collect()
+}
+
+/// Executes raw actions in the simulator from `start`: the `n + 1` states visited.
+pub fn execute(env: &mut dyn Environment, start: &[f32], actions: &[[f32; 2]]) -> Result<Vec<Vec<f32>>> {
+    env.set_state(start)?;
+    let mut states = vec![env.state()];
+    for &a in actions {
+        states.push(env.step(a)?.state);
+    }
+    Ok(states)
+}
+
+/// How a receding-horizon (MPC) episode went.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MpcEpisode {
+    /// States visited (start first).
+    pub states: Vec<Vec<f32>>,
+    /// Raw actions executed.
+    pub actions: Vec<[f32; 2]>,
+    /// The simulator judged the goal reached (the episode stops there).
+    pub success: bool,
+    /// Plans made.
+    pub replans: usize,
+    /// Planning time, summed (ms).
+    pub plan_ms: f64,
+}
+
+/// Receding-horizon control, batched over episodes: every model step, each unfinished episode
+/// replans from its current observation, executes the first chunk, and stops as soon as the
+/// simulator judges its goal reached; at most `budget` replans (`budget · frameskip` env steps).
+pub fn mpc(
+    model: &WorldModel,
+    envs: &mut [Box<dyn Environment>],
+    starts: &[Vec<f32>],
+    goals: &[Vec<f32>],
+    planner: &Planner,
+    budget: usize,
+) -> Result<Vec<MpcEpisode>> {
+    if envs.len() != starts.len() || starts.len() != goals.len() || envs.is_empty() {
+        return Err(Error::InvalidArgument("need one env, start and goal per episode".into()));
+    }
+    let bounds = Bounds::for_model(model, &envs[0].action_space());
+    let goal_refs: Vec<&[f32]> = goals.iter().map(Vec::as_slice).collect();
+    let zg_all = observe(model, envs[0].as_ref(), &goal_refs)?;
+    let mut eps: Vec<MpcEpisode> = Vec::with_capacity(starts.len());
+    for (env, s) in envs.iter_mut().zip(starts) {
+        env.set_state(s)?;
+        eps.push(MpcEpisode { states: vec![env.state()], actions: vec![], success: false, replans: 0, plan_ms: 0.0 });
+    }
+    for (i, e) in eps.iter_mut().enumerate() {
+        e.success = envs[i].is_success(&e.states[0], &goals[i]);
+    }
+    let fs = model.cfg.frameskip;
+    for _ in 0..budget {
+        let live: Vec<usize> = (0..eps.len()).filter(|&i| !eps[i].success).collect();
+        if live.is_empty() {
+            break;
+        }
+        let cur: Vec<&[f32]> = live.iter().map(|&i| eps[i].states.last().map(Vec::as_slice).unwrap_or(&[])).collect();
+        let z0 = observe(model, envs[0].as_ref(), &cur)?;
+        let idx = Tensor::from_vec(live.iter().map(|&i| i as u32).collect::<Vec<_>>(), live.len(), &Device::Cpu)?;
+        let zg = zg_all.index_select(&idx, 0)?;
+        let plans = planner.plan(model, &z0, &zg, &bounds)?;
+        let share = plans.ms / live.len() as f64;
+        for (p, &i) in plans.plans.iter().zip(&live) {
+            let e = &mut eps[i];
+            e.replans += 1;
+            e.plan_ms += share;
+            for a in raw_actions(model, &p.chunks).into_iter().take(fs) {
+                let st = envs[i].step(a)?.state;
+                e.actions.push(a);
+                let done = envs[i].is_success(&st, &goals[i]);
+                e.states.push(st);
+                if done {
+                    e.success = true;
+                    break;
+                }
+            }
+        }
+    }
+    Ok(eps)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weighted_cost_weights_sum_to_one() {
+        let z = Tensor::ones((1, 4, 2), DType::F32, &Device::Cpu).unwrap();
+        let g = Tensor::zeros((1, 2), DType::F32, &Device::Cpu).unwrap();
+        let c: Vec<f32> = cost(&z, &g, Cost::Weighted).unwrap().to_vec1().unwrap();
+        assert!((c[0] - 1.0).abs() < 1e-6, "{c:?}");
+    }
+}

@@ -1,0 +1,174 @@
+//! The planners on the paper's linear latent model (where the optimum is known), batching, bad
+//! input, and one real plan through a shipped world model executed in the simulator.
+
+use candle_core::{Device, Tensor};
+use straightedge::env::{self, EnvKind};
+use straightedge::model::weights;
+use straightedge::plan::{self, conditioning, Bounds, CemOptions, Cost, Dynamics, GdOptions, LinearDynamics, Planner};
+#[cfg(target_arch = "wasm32")]
+use wasm_bindgen_test::wasm_bindgen_test;
+
+const D: usize = 3;
+const C: usize = 2;
+
+/// z_{t+1} = A z_t + B a_t with B fixed and A = I (straight: every step moves the latent the
+/// same way for the same action) or a rotation-and-shear (curved).
+fn linear(straight: bool) -> LinearDynamics {
+    let b = vec![1.0, 0.0, 0.0, 1.0, 0.5, -0.5];
+    let a = if straight {
+        vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    } else {
+        // ‖A − I‖ = 0.8, κ(A) = 4.5: trajectories bend, the planning Hessian is ill-conditioned.
+        vec![1.8, 0.0, 0.0, 0.0, 0.4, 0.0, 0.0, 0.0, 1.0]
+    };
+    LinearDynamics::new(a, b, D, C).unwrap()
+}
+
+fn t(v: &[f32], rows: usize) -> Tensor {
+    Tensor::from_vec(v.to_vec(), (rows, v.len() / rows), &Device::Cpu).unwrap()
+}
+
+/// A goal reachable by a known action sequence.
+fn reachable(dynamics: &dyn Dynamics, z0: &[f32], seed: f32) -> Vec<f32> {
+    let acts: Vec<f32> = (0..5 * C).map(|i| ((i as f32 + 1.0) * seed).sin()).collect();
+    let z = dynamics.rollout(&t(z0, 1), &Tensor::from_vec(acts, (1, 5, C), &Device::Cpu).unwrap()).unwrap();
+    z.narrow(1, 5, 1).unwrap().flatten_all().unwrap().to_vec1().unwrap()
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn gd_reaches_a_reachable_goal_of_a_linear_model() {
+    let m = linear(true);
+    let z0 = [0.2, -0.1, 0.4];
+    let goal = reachable(&m, &z0, 0.7);
+    let plans = plan::gd(&m, &t(&z0, 1), &t(&goal, 1), &Bounds::unbounded(C), &GdOptions::default()).unwrap();
+    let p = &plans.plans[0];
+    assert_eq!(p.losses.len(), 101);
+    assert_eq!(p.chunks.len(), 5 * C);
+    assert_eq!(p.predicted.len(), 6 * D);
+    assert!(p.losses[0] > 0.05, "the zero plan should be far: {}", p.losses[0]);
+    assert!(p.final_loss < 1e-3 * p.losses[0], "GD did not converge: {} → {}", p.losses[0], p.final_loss);
+    // The reported predicted latents are the rollout of the reported plan.
+    let z = m.rollout(&t(&z0, 1), &Tensor::from_vec(p.chunks.clone(), (1, 5, C), &Device::Cpu).unwrap()).unwrap();
+    assert_eq!(z.flatten_all().unwrap().to_vec1::<f32>().unwrap(), p.predicted);
+}
+
+/// The paper's linear analysis (Theorem 1): with A = I the planning Hessian's effective condition
+/// number is κ(B)², a curved A makes it worse, and gradient descent with the step 1/σ_max
+/// converges faster on the straight model. Adam (the planner) converges on both.
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn a_straighter_linear_model_is_better_conditioned_and_converges_faster() {
+    let z0 = t(&[0.2, -0.1, 0.4], 1);
+    let cond = |straight: bool| conditioning::at_start(&linear(straight), &z0, &[0.0; C], 5).unwrap();
+    let (s, c) = (cond(true), cond(false));
+    let kb = conditioning::condition(&[1.0, 0.0, 0.0, 1.0, 0.5, -0.5], D, C).unwrap().condition;
+    assert!((s.condition - kb).abs() < 1e-3 * kb, "A = I: κ_eff {} but κ(B)² = {kb}", s.condition);
+    assert!(c.condition > 3.0 * s.condition, "curved κ_eff {} vs straight {}", c.condition, s.condition);
+    // Plain gradient descent on ‖J a − r‖² from a = 0, step 1/σ_max(JᵀJ), 50 steps.
+    let residual = |straight: bool| {
+        let m = linear(straight);
+        let zero = Tensor::zeros((1, 5, C), candle_core::DType::F32, &Device::Cpu).unwrap();
+        let j = conditioning::jacobian(&m, &z0, &zero).unwrap();
+        let smax = conditioning::condition(&j, D, 5 * C).unwrap().singular_values[0];
+        let r = [0.7f32, -0.4, 0.9];
+        let mut a = vec![0f32; 5 * C];
+        for _ in 0..50 {
+            let e: Vec<f32> = (0..D).map(|i| (0..5 * C).map(|k| j[i * 5 * C + k] * a[k]).sum::<f32>() - r[i]).collect();
+            for k in 0..5 * C {
+                a[k] -= (0..D).map(|i| j[i * 5 * C + k] * e[i]).sum::<f32>() / (smax * smax) as f32;
+            }
+        }
+        let e: f32 = (0..D).map(|i| ((0..5 * C).map(|k| j[i * 5 * C + k] * a[k]).sum::<f32>() - r[i]).powi(2)).sum();
+        e / r.iter().map(|v| v * v).sum::<f32>()
+    };
+    let (rs, rc) = (residual(true), residual(false));
+    assert!(rs < 0.5 * rc, "relative residual after 50 GD steps: straight {rs:e}, curved {rc:e}");
+    for straight in [true, false] {
+        let m = linear(straight);
+        let goal = reachable(&m, &[0.2, -0.1, 0.4], 0.9);
+        let p = &plan::gd(&m, &z0, &t(&goal, 1), &Bounds::unbounded(C), &GdOptions::default()).unwrap().plans[0];
+        assert!(p.final_loss < 1e-2 * p.losses[0], "straight {straight}: {} → {}", p.losses[0], p.final_loss);
+    }
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn cem_and_gd_agree_on_a_convex_toy() {
+    let m = linear(true);
+    let z0 = [0.0, 0.0, 0.0];
+    let goal = reachable(&m, &z0, 0.4);
+    let bounds = Bounds { low: vec![-2.0; C], high: vec![2.0; C], zero: vec![0.0; C] };
+    let g = &plan::gd(&m, &t(&z0, 1), &t(&goal, 1), &bounds, &GdOptions::default()).unwrap().plans[0];
+    let opts = CemOptions { iterations: 30, ..CemOptions::default() };
+    let c = &plan::cem(&m, &t(&z0, 1), &t(&goal, 1), &bounds, &opts).unwrap().plans[0];
+    assert!(g.final_loss < 1e-3 && c.final_loss < 1e-2, "gd {} cem {}", g.final_loss, c.final_loss);
+    let end = |p: &plan::Plan| p.predicted[5 * D..].to_vec();
+    for (a, b) in end(g).iter().zip(end(c)) {
+        assert!((a - b).abs() < 0.15, "terminal latents differ: {:?} vs {:?}", end(g), end(c));
+    }
+    assert!(c.chunks.iter().all(|v| (-2.0..=2.0).contains(v)));
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn batched_plans_equal_independent_ones_and_respect_bounds() {
+    let m = linear(false);
+    let starts = [[0.1, 0.2, 0.3], [-0.3, 0.0, 0.5]];
+    let goals: Vec<Vec<f32>> = starts.iter().enumerate().map(|(i, z)| reachable(&m, z, 0.5 + i as f32)).collect();
+    let bounds = Bounds { low: vec![-0.5; C], high: vec![0.5; C], zero: vec![0.0; C] };
+    let opts = GdOptions { cost: Cost::Weighted, record_iterates: true, ..GdOptions::default() };
+    let batch = plan::gd(&m, &t(&starts.concat(), 2), &t(&goals.concat(), 2), &bounds, &opts).unwrap();
+    for i in 0..2 {
+        let one = plan::gd(&m, &t(&starts[i], 1), &t(&goals[i], 1), &bounds, &opts).unwrap();
+        let (a, b) = (&batch.plans[i], &one.plans[0]);
+        for (x, y) in a.chunks.iter().zip(&b.chunks) {
+            assert!((x - y).abs() < 1e-5, "plan {i}: batched {x} vs alone {y}");
+        }
+        assert_eq!(a.iterates.len(), 101);
+        assert!(a.iterates.iter().flatten().all(|v| (-0.5..=0.5).contains(v)));
+        assert!(a.final_loss <= a.losses[0]);
+    }
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn nan_goals_and_bad_shapes_are_errors() {
+    let m = linear(true);
+    let z0 = t(&[0.0, 0.0, 0.0], 1);
+    let bad = t(&[0.0, f32::NAN, 0.0], 1);
+    let b = Bounds::unbounded(C);
+    let e = plan::gd(&m, &z0, &bad, &b, &GdOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("goal") && e.contains("NaN"), "{e}");
+    let e = plan::cem(&m, &bad, &z0, &b, &CemOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("start"), "{e}");
+    assert!(plan::gd(&m, &z0, &t(&[0.0, 0.0], 1), &b, &GdOptions::default()).is_err());
+    assert!(plan::gd(&m, &z0, &z0, &b, &GdOptions { horizon: 0, ..GdOptions::default() }).is_err());
+    assert!(plan::cem(&m, &z0, &z0, &b, &CemOptions { elites: 500, ..CemOptions::default() }).is_err());
+}
+
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
+    let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/umaze-global-straight.safetensors")).unwrap();
+    let model = weights::load(&bytes, Some(EnvKind::Umaze)).unwrap();
+    let mut sim = env::make(EnvKind::Umaze);
+    let pairs = straightedge::eval::pairs(EnvKind::Umaze, 7, 8, straightedge::eval::VALIDATION_SALT).unwrap();
+    let starts: Vec<&[f32]> = pairs.iter().map(|p| p.start.as_slice()).collect();
+    let goals: Vec<&[f32]> = pairs.iter().map(|p| p.goal.as_slice()).collect();
+    let z0 = plan::observe(&model, sim.as_ref(), &starts).unwrap();
+    let zg = plan::observe(&model, sim.as_ref(), &goals).unwrap();
+    let bounds = Bounds::for_model(&model, &sim.action_space());
+    let plans = Planner::Gd(GdOptions::default()).plan(&model, &z0, &zg, &bounds).unwrap();
+    let before: f32 = plans.plans.iter().map(|p| p.losses[0]).sum();
+    let after: f32 = plans.plans.iter().map(|p| p.final_loss).sum();
+    assert!(after < 0.5 * before, "GD left {after} of {before}");
+    for (p, pair) in plans.plans.iter().zip(&pairs) {
+        let actions = plan::raw_actions(&model, &p.chunks);
+        assert_eq!(actions.len(), 25);
+        assert!(actions.iter().flatten().all(|v| (-1.0 - 1e-4..=1.0 + 1e-4).contains(v)), "{actions:?}");
+        let states = plan::execute(sim.as_mut(), &pair.start, &actions).unwrap();
+        assert_eq!(states.len(), 26);
+        assert_eq!(states[0], pair.start);
+    }
+}
