@@ -63,3 +63,62 @@ test("a shipped model loads from bytes, encodes, and refuses bad bytes", async (
   model.free();
   env.free();
 });
+
+test("the planner, MPC, heatmap, decoder and conditioning work from JS and refuse bad input", async () => {
+  const { readFileSync } = await import("node:fs");
+  const { join } = await import("node:path");
+  const { ROOT } = await import("./helpers.mjs");
+  const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+  const entry = manifest.models.find((m) => m.env === "umaze" && m.variant === "straight");
+  const model = se.Model.fromManifest(readFileSync(join(ROOT, "weights", entry.file)), entry);
+  const env = new se.Env("umaze");
+  const { start, goal } = env.sampleStartGoal(4);
+  const before = Array.from(env.state());
+
+  const plan = model.plan(env, start, goal, { planner: "gd", recordIterates: true });
+  assert.equal(plan.planner, "gd");
+  assert.equal(plan.actions.length, plan.horizon * plan.frameskip * 2);
+  assert.equal(plan.losses.length, 101);
+  assert.equal(plan.iterates.length, 101);
+  assert.equal(plan.predicted.length, (plan.horizon + 1) * model.latentDim);
+  assert.ok(plan.finalLoss <= plan.losses[0] * 1.5 && Number.isFinite(plan.finalLoss));
+  assert.ok(plan.actions.every((a) => a >= -1 - 1e-4 && a <= 1 + 1e-4), "actions leave the action box");
+  // The same request gives the same plan (deterministic).
+  assert.deepEqual(model.plan(env, start, goal, { planner: "gd" }).actions, plan.actions);
+  const states = env.rollout(start, Float32Array.from(plan.actions));
+  assert.equal(states.length, 26 * 4);
+  assert.deepEqual(Array.from(env.state()), before, "rollout must not move the caller's simulator");
+
+  const cem = model.plan(env, start, goal, { planner: "cem", seed: 1 });
+  assert.equal(cem.losses.length, 11);
+  const mpc = model.mpc(env, start, goal, { budget: 3 });
+  assert.ok(mpc.replans >= 1 && mpc.replans <= 3);
+  assert.equal(mpc.states.length, (mpc.actions.length / 2 + 1) * 4);
+
+  const frames = model.decodeRgba(Float32Array.from(plan.predicted), plan.horizon + 1);
+  assert.equal(frames.length, (plan.horizon + 1) * 64 * 64 * 4);
+
+  const first = model.heatmap(env, goal);
+  assert.equal(first.cached, false);
+  assert.equal(first.latent.length, first.width * first.height);
+  assert.ok(first.latent.some(Number.isNaN) && first.latent.some(Number.isFinite));
+  assert.ok(first.spearman > -1 && first.spearman <= 1);
+  const again = model.heatmap(env, start);
+  assert.equal(again.cached, true, "a new goal in the same scene reuses the grid");
+
+  const cond = model.conditioning(env, start);
+  assert.ok(cond.condition >= 1 && cond.singularValues.length > 0);
+
+  assert.throws(() => model.plan(env, [NaN, 1, 0, 0], goal), /NaN|finite/);
+  assert.throws(() => model.plan(env, start, goal, { planner: "magic" }), /planner must be "gd" or "cem"/);
+  assert.throws(() => model.plan(env, start, goal, { stepz: 3 }), /plan options.*stepz/);
+  assert.throws(() => model.plan(env, start, goal, { horizon: 0 }), /horizon/);
+  assert.throws(() => model.plan(new se.Env("wall"), [1, 1, 30], [2, 2, 30]), /this model is for umaze/);
+  assert.throws(() => model.heatmap(env, [2, 1, 0, 0]), /inside a wall/);
+  assert.throws(() => model.decodeRgba(new Float32Array(3), 1), /latents/);
+  assert.throws(() => env.rollout(start, new Float32Array(3)), /flat \[ax, ay/);
+  // After the errors, a normal plan is unchanged.
+  assert.deepEqual(model.plan(env, start, goal, { planner: "gd" }).actions, plan.actions);
+  model.free();
+  env.free();
+});

@@ -207,7 +207,11 @@ impl PlanOptions {
         if value.is_undefined() || value.is_null() {
             return Ok(PlanOptions::default());
         }
-        serde_wasm_bindgen::from_value(value).map_err(|e| JsError::new(&format!("plan options: {e}")))
+        // Through serde_json: serde-wasm-bindgen reads only the fields it knows, so a misspelt
+        // option would be ignored silently instead of refused.
+        let json: serde_json::Value =
+            serde_wasm_bindgen::from_value(value).map_err(|e| JsError::new(&format!("plan options: {e}")))?;
+        serde_json::from_value(json).map_err(|e| JsError::new(&format!("plan options: {e}")))
     }
 
     fn planner(&self, default_cost: Cost) -> Result<Planner, JsError> {

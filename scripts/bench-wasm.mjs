@@ -1,0 +1,60 @@
+// Benchmark of the wasm package in Node (one thread): the same cases as `straightedge bench`,
+// medians after one warm-up, printed as {"target": "wasm", "cases": [{name, median_ms}]}.
+// Usage: node scripts/bench-wasm.mjs [reps]   (needs pkg-node/, built by scripts/test.sh)
+import { readFileSync, existsSync } from "node:fs";
+import { createRequire } from "node:module";
+import { dirname, join } from "node:path";
+import { fileURLToPath } from "node:url";
+
+const ROOT = join(dirname(fileURLToPath(import.meta.url)), "..");
+const pkg = createRequire(import.meta.url)(join(ROOT, "pkg-node", "straightedge.js"));
+const reps = Number(process.argv[2] ?? 5);
+const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+// The native bench draws its pair from seed EVAL_SALT (crate/src/eval/mod.rs).
+const PAIR_SEED = Number(0x6576_616c_7061_6972n % 9007199254740991n);
+
+function median(fn) {
+  fn();
+  const times = [];
+  for (let i = 0; i < Math.max(1, reps); i++) {
+    const t = performance.now();
+    fn();
+    times.push(performance.now() - t);
+  }
+  times.sort((a, b) => a - b);
+  return times[Math.floor(times.length / 2)];
+}
+
+const cases = [];
+for (const entry of manifest.models) {
+  const file = join(ROOT, "weights", entry.file);
+  if (!existsSync(file)) continue;
+  const model = pkg.Model.fromManifest(readFileSync(file), entry);
+  const env = new pkg.Env(entry.env);
+  const { start, goal } = env.sampleStartGoal(PAIR_SEED);
+  const name = entry.file.replace(/\.safetensors$/, "");
+  const push = (c, ms) => {
+    cases.push({ name: `${name}/${c}`, median_ms: ms });
+    console.error(`${`${name}/${c}`.padEnd(40)} ${ms.toFixed(2).padStart(10)} ms`);
+  };
+  push("encode_frame", median(() => model.encodeState(env, start)));
+  push("gd_plan", median(() => model.plan(env, start, goal, { planner: "gd" })));
+  push("cem_plan", median(() => model.plan(env, start, goal, { planner: "cem" })));
+  env.reset(0);
+  const placed = env.placeAgent(goal[0], goal[1]);
+  // The full grid encode is the first heatmap of a scene (the model caches it): fresh models,
+  // the time the call itself reports for the grid.
+  const bytes = readFileSync(file);
+  const grid = [];
+  for (let i = 0; i < Math.min(3, Math.max(1, reps)); i++) {
+    const m = pkg.Model.fromManifest(bytes, entry);
+    grid.push(m.heatmap(env, placed).gridMs);
+    m.free();
+  }
+  grid.sort((a, b) => a - b);
+  push("grid_encode", grid[Math.floor(grid.length / 2)]);
+  push("heatmap_new_goal", median(() => model.heatmap(env, placed)));
+  model.free();
+  env.free();
+}
+console.log(JSON.stringify({ target: "wasm", cases }));
