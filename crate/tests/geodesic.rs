@@ -111,3 +111,21 @@ fn a_goal_inside_a_wall_is_refused() {
     assert!(distance_map(env.as_ref(), &env.state(), [f32::NAN, 1.0], Neighbors::Eight).is_err());
     assert!(Neighbors::from_count(6).is_err());
 }
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn a_free_goal_whose_cell_centre_is_blocked_targets_the_nearest_free_cell() {
+    let env = make(EnvKind::Umaze);
+    let ctx = env.state();
+    // x = 0.61 is free for the ball (radius 0.1, wall face at 0.5) but its 1/8-unit cell's
+    // centre, 0.5625, is not.
+    assert!(env.is_free(&ctx, 0.61, 1.0));
+    let map = distance_map(env.as_ref(), &ctx, [0.61, 1.0], Neighbors::Eight).unwrap();
+    let (i, j) = map.grid.cell_of(0.61, 1.0).unwrap();
+    assert_eq!(map.at(i, j), None);
+    // The target (distance 0) is a free cell next to the goal's.
+    let zero = map.distances.iter().position(|d| *d == Some(0.0)).unwrap();
+    let (zi, zj) = (zero % map.grid.width, zero / map.grid.width);
+    assert!(zi.abs_diff(i) <= 1 && zj.abs_diff(j) <= 1, "target ({zi}, {zj}) for goal cell ({i}, {j})");
+    assert!(distance_map(env.as_ref(), &ctx, [2.0, 1.0], Neighbors::Eight).is_err());
+}

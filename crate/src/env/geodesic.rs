@@ -111,13 +111,27 @@ pub fn distance_map_on(
     let (gi, gj) = grid.cell_of(goal[0], goal[1]).ok_or_else(inside_wall)?;
     let (w, h) = (grid.width, grid.height);
     let free = free_mask(env, context, &grid);
-    let goal_cell = gj * w + gi;
-    if !free[goal_cell] {
-        return Err(Error::Blocked(format!(
-            "goal ({}, {}) is too close to a wall: its grid cell's centre is blocked",
-            goal[0], goal[1]
-        )));
-    }
+    // A free goal can sit in a cell whose centre is blocked (close to a wall): the geodesic
+    // target is then the nearest cell with a free centre (within two cells).
+    let goal_cell = if free[gj * w + gi] {
+        gj * w + gi
+    } else {
+        let mut best: Option<(f32, usize)> = None;
+        for j in gj.saturating_sub(2)..(gj + 3).min(h) {
+            for i in gi.saturating_sub(2)..(gi + 3).min(w) {
+                if free[j * w + i] {
+                    let [cx, cy] = grid.center(i, j);
+                    let d = (cx - goal[0]).powi(2) + (cy - goal[1]).powi(2);
+                    if best.is_none_or(|(bd, _)| d < bd) {
+                        best = Some((d, j * w + i));
+                    }
+                }
+            }
+        }
+        best.map(|(_, c)| c).ok_or_else(|| {
+            Error::Blocked(format!("goal ({}, {}) has no free grid cell within two cells", goal[0], goal[1]))
+        })?
+    };
     // Reverse teleport edges: landing cell → cells whose rightward move triggers a teleport.
     let mut teleport_into: Vec<Vec<usize>> = vec![Vec::new(); w * h];
     for j in 0..h {
