@@ -16,10 +16,11 @@ const hasWeights = (env) => ["straight", "plain"].every((v) => manifest.models.s
 /** Views of the env frames (world x0 and extent of the square), as in www/straightedge-demo.js. */
 const VIEW = { wall: [0, 65], umaze: [-0.5, 5], teleport: [-0.5, 5], medium: [-0.5, 8], pusht: [0, 512] };
 /**
- * A UMaze pair the straightened model solves with open-loop GD at the page's defaults (found
- * by trying seeds natively through pkg-node; see the report in the commit message).
+ * A UMaze pair (down the left arm) the straightened model solves with open-loop GD at the
+ * page's defaults: found through pkg-node (near sampleStartGoal seed 8, goal at rest), and
+ * still solved with start and goal moved by ±0.02, more than a click's rounding.
  */
-const SOLVABLE = { start: [1, 1], goal: [1.1, 2.6] };
+const SOLVABLE = { start: [0.7, 2.7], goal: [0.85, 0.8] };
 const TIMEOUT = 60_000;
 
 let server, site, browser;
@@ -149,6 +150,11 @@ test("cold load: no console errors, the default env renders, and the first plan 
   );
   for (const r of perf.resources.filter((r) => r.transferSize > 50e3)) console.log(`#   ${MB(r.transferSize)} MB ${r.name.replace(server.url, "")}`);
   assert.ok(!perf.resources.some((r) => !r.name.startsWith(server.url) && !r.name.startsWith("data:")), "a request left the origin");
+  assert.equal(await data(page, "cached"), "", "a cold profile found weights in the cache");
+  // The next visit takes the weights from the Cache API instead of the network.
+  await page.reload();
+  await waitReady(page, "umaze");
+  assert.equal(await data(page, "cached"), "straight,plain");
   assert.deepEqual(errors, []);
   await page.close();
 });
@@ -179,6 +185,7 @@ test("click a start and a goal, plan with GD: the straightened model reaches the
   assert.deepEqual(both.results.map((r) => r.variant), ["straight", "plain"]);
   assert.match(await shadowText(page, ".run.plain .verdict"), /(Reached|Missed) the goal/);
   // Scrub the GD iterations: the editor redraws with the plan at that iteration.
+  await page.waitForFunction(() => document.querySelector("straightedge-demo").dataset.details === "2", null, { timeout: TIMEOUT });
   await demo(page).locator("input[name=iter]").fill("10");
   assert.match(await shadowText(page, ".itext"), /^10:/);
   await page.screenshot({ path: join(ARTIFACTS, "2-plan-both.png"), fullPage: true });
@@ -191,11 +198,12 @@ test("click a start and a goal, plan with GD: the straightened model reaches the
   const hb = await heat.boundingBox();
   await page.mouse.move(hb.x + hb.width * 0.25, hb.y + hb.height * 0.5);
   assert.match(await shadowText(page, ".hover"), /straightened .* unstraightened .* geodesic/);
-  const heatMs = Number(await data(page, "heatmapMs"));
+  const heatMs = await data(page, "heatmapMs");
   // The goal moves: the maps update from the cached grid embeddings.
+  const drawn = await data(page, "heatmaps");
   await clickWorld(page, "umaze", 3, 1);
-  await page.waitForFunction((prev) => document.querySelector("straightedge-demo").dataset.heatmapMs !== prev, String(heatMs), { timeout: TIMEOUT }).catch(() => {});
-  console.log(`# heatmap update after moving the goal: ${await data(page, "heatmapMs")} ms per model (first: ${heatMs} ms)`);
+  await page.waitForFunction((prev) => document.querySelector("straightedge-demo").dataset.heatmaps !== prev, drawn, { timeout: TIMEOUT });
+  console.log(`# heatmap after moving the goal: ${await data(page, "heatmapMs")} ms per model in wasm (first for this goal: ${heatMs} ms)`);
   await page.screenshot({ path: join(ARTIFACTS, "3-heatmaps.png"), fullPage: true });
   assert.deepEqual(errors, []);
   await page.close();

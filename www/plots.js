@@ -84,7 +84,11 @@ export function lineChart(ctx, w, h, series, { marker = null, xLabel = "", yLabe
     ctx.stroke();
     ctx.fillText(fmt(t), 4, y + 4);
   }
-  for (const t of niceTicks(0, n - 1, 5)) ctx.fillText(String(Math.round(t)), X(t) - 4, h - pad.b + 14);
+  for (const t of niceTicks(0, n - 1, 5)) {
+    const label = String(Math.round(t));
+    const tw = ctx.measureText(label).width;
+    ctx.fillText(label, Math.min(X(t) - tw / 2, w - tw - 1), h - pad.b + 14);
+  }
   ctx.fillText(xLabel, w - pad.r - ctx.measureText(xLabel).width, h - 8);
   if (yLabel) ctx.fillText(yLabel + (log ? " (log scale)" : ""), w - pad.r - 90, pad.t + 10);
   for (const s of series) {

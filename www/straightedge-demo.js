@@ -71,7 +71,7 @@ const TEMPLATE = `
       <label>Horizon <input name="horizon" type="number" min="1" max="20" step="1" value="${DEFAULTS.horizon}"></label>
       <label>GD steps <input name="steps" type="number" min="1" max="1000" step="1" value="${DEFAULTS.steps}"></label>
       <label>GD learning rate <input name="lr" type="number" min="0.001" max="10" step="0.01" value="${DEFAULTS.lr}"></label>
-      <label>Cost <select name="cost"><option value="terminal">terminal</option><option value="weighted">weighted</option></select></label>
+      <label>Cost <select name="cost"><option value="">default (terminal; weighted for MPC)</option><option value="terminal">terminal</option><option value="weighted">weighted</option></select></label>
       <label>CEM samples <input name="samples" type="number" min="8" max="2000" step="1" value="${DEFAULTS.samples}"></label>
       <label>CEM elites <input name="elites" type="number" min="2" max="500" step="1" value="${DEFAULTS.elites}"></label>
       <label>CEM iterations <input name="iterations" type="number" min="1" max="100" step="1" value="${DEFAULTS.iterations}"></label>
@@ -335,7 +335,7 @@ class StraightedgeDemo extends HTMLElement {
     this.$(".angle").hidden = name !== "pusht";
     this.$(".hint").textContent = {
       wall: "Click to place; drag the door in the wall up or down (or use the slider).",
-      pusht: "Click to place the pusher; drag the T to move it, the round handle or the mouse wheel to rotate it.",
+      pusht: "Click to place the pusher; drag the T to move it, the round handle or the mouse wheel to rotate it (keys: Alt+arrows move it, [ and ] rotate).",
     }[name] ?? "Click to place the agent. Arrow keys move the selected marker.";
     this.syncSliders();
     await this.refreshImages();
@@ -378,8 +378,13 @@ class StraightedgeDemo extends HTMLElement {
           : `${ENV_LABEL[name]}: no models loaded.`,
     );
     this.dataset.models = Object.keys(this.s.loaded).join(",");
+    this.dataset.cached = Object.values(this.s.loaded).filter((m) => m.cached).map((m) => m.variant).join(",");
     this.setBusy(false);
-    this.updateHeatmaps();
+    // The first maps of a scene encode the whole grid (about a second per model): let a Plan
+    // pressed right after loading go first.
+    clearTimeout(this.heatTimer);
+    this.heatPending = true;
+    this.heatTimer = setTimeout(() => this.heatPending && this.updateHeatmaps(), 500);
   }
 
   // ── Editing start and goal ──
@@ -492,7 +497,7 @@ class StraightedgeDemo extends HTMLElement {
     // Executed paths (full) and, while scrubbing, the plan at that iteration (dashed).
     for (const r of this.s.results) {
       this.polyline(ctx, r.path, COLORS[r.variant], 3, []);
-      if (this.s.iter != null && r.iteratePaths.length) {
+      if (this.s.iter != null && r.iteratePaths?.length) {
         const k = r.iterateIndex.findLastIndex((i) => i <= this.s.iter);
         if (k >= 0) this.polyline(ctx, r.iteratePaths[k], COLORS[r.variant], 2, [6, 4]);
       }
@@ -699,12 +704,26 @@ class StraightedgeDemo extends HTMLElement {
       this.dispatchEvent(new CustomEvent("planned", { detail: { ms, results: results.map((r) => ({ variant: r.variant, success: r.success, planMs: r.planMs })) } }));
       this.s.t = 0;
       this.play();
+      this.setBusy(false);
+      await this.details(variants);
     } catch (err) {
       this.error(new Error(`Planning failed: ${err.message}`));
       this.dataset.state = "error";
     } finally {
       this.setBusy(false);
+      if (this.heatPending) this.updateHeatmaps();
     }
+  }
+
+  /** Phase 2 of a plan: iterate paths, latent PCA, conditioning (the plots). */
+  async details(variants) {
+    const results = this.s.results;
+    const { details } = await this.client.call("details", { env: this.s.env, variants });
+    if (results !== this.s.results) return; // a newer plan or an edit replaced them
+    for (const d of details) Object.assign(results.find((r) => r.variant === d.variant), d);
+    this.drawPlots();
+    this.drawEditor();
+    this.dataset.details = String(Number(this.dataset.details || 0) + 1);
   }
 
   // ── Playback ──
@@ -803,8 +822,17 @@ class StraightedgeDemo extends HTMLElement {
 
   // ── Heatmaps ──
 
+  /**
+   * Heatmaps are background work: they wait while a plan runs, and go one model per worker
+   * request so a Plan pressed meanwhile waits for one map at most.
+   */
   async updateHeatmaps() {
     if (this.$(".heat").hidden || !this.s.goal) return;
+    if (this.s.busy) {
+      this.heatPending = true;
+      return;
+    }
+    this.heatPending = false;
     const seq = ++this.heatSeq;
     const env = this.s.env;
     const goal = this.s.goal;
@@ -812,7 +840,19 @@ class StraightedgeDemo extends HTMLElement {
     try {
       const heat = { grid: this.s.info.grid, maps: {}, rho: {}, ms: {} };
       if (variants.length) {
-        const { heatmaps, unavailable, distances, grid } = await this.client.call("heatmap", { env, variants, goal });
+        const heatmaps = [];
+        let unavailable, distances, grid;
+        for (const v of variants) {
+          if (this.s.busy) {
+            this.heatPending = true; // a plan jumped the queue; start over after it
+            return;
+          }
+          const out = await this.client.call("heatmap", { env, variants: [v], goal });
+          if (seq !== this.heatSeq) return;
+          heatmaps.push(...out.heatmaps);
+          ({ unavailable, distances, grid } = out);
+          if (unavailable) break;
+        }
         if (unavailable) {
           heat.maps.geodesic = distances;
           heat.width = grid.width;
@@ -826,6 +866,7 @@ class StraightedgeDemo extends HTMLElement {
           heat.maps.geodesic = h.geodesic;
           heat.width = h.width;
           heat.height = h.height;
+          if (h.snapped) heat.note = `The goal's own cell touches a wall: the maps use the nearest free cell, (${fmt(h.snapped[0])}, ${fmt(h.snapped[1])}).`;
         }
       } else {
         const g = await this.client.call("geodesic", { env, goal });
@@ -839,6 +880,7 @@ class StraightedgeDemo extends HTMLElement {
       this.$(".hover").textContent = heat.note ?? "Hover a cell to read the three distances.";
       const ms = Object.values(heat.ms);
       this.dataset.heatmapMs = ms.length ? String(Math.max(...ms)) : "";
+      this.dataset.heatmaps = String(Number(this.dataset.heatmaps || 0) + 1); // maps drawn so far
     } catch (err) {
       if (seq !== this.heatSeq || env !== this.s.env) return;
       this.s.heat = null;
@@ -939,13 +981,14 @@ class StraightedgeDemo extends HTMLElement {
     const pctx = fitCanvas(pc, w, 180);
     const pw = rs.length ? w / rs.length : w;
     rs.forEach((r, i) => {
+      if (!r.pca) return;
       pctx.save();
       pctx.translate(i * pw, 0);
       pathPlot(pctx, pw, 180, r.pca.points, COLORS[r.variant], [LABELS[r.variant], `PC1 ${Math.round(100 * r.pca.explained[0])}%, PC2 ${Math.round(100 * r.pca.explained[1])}% of variance`]);
       pctx.restore();
     });
     if (!rs.length) pctx.fillText("no plan yet", 8, 30);
-    this.$(".pcatext").textContent = rs.length
+    this.$(".pcatext").textContent = rs.length && rs.every((r) => r.pca)
       ? "Mean cosine of successive latent velocities: " + rs.map((r) => `${LABELS[r.variant]} ${fmt(r.pca.meanCosine)}`).join(", ") + " (1 = perfectly straight)."
       : "";
     const cond = rs.filter((r) => r.conditioning && Number.isFinite(r.conditioning.condition));

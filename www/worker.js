@@ -202,96 +202,147 @@ function pca2(z, n, d) {
   return { points, explained: total > 0 ? variances.map((v) => v / total) : [0, 0], meanCosine: pairs ? cos / pairs : null };
 }
 
-function planOne(envName, variant, start, goal, opts, mode) {
+/** What the details pass needs from each variant's last plan. */
+const lastPlans = new Map();
+
+/**
+ * Phase 1 of a plan, all the page needs to show the result: the plan, the simulator executing
+ * it (open loop, or MPC), success as the simulator judges it, playback frames and the imagined
+ * rollout. The heavier extras come from `details` afterwards.
+ */
+function planOne(envName, variant, start, goal, options, mode) {
+  const opts = { ...options };
+  if (!opts.cost) delete opts.cost; // each planner / mode has its own default
   const e = env(envName);
   const m = model(envName, variant);
   const stride = e.stateNames().length;
-  e.setState(start);
+  const [s0, g0] = [Float32Array.from(start), Float32Array.from(goal)];
+  e.setState(s0);
   const t0 = performance.now();
-  const plan = m.plan(e, Float32Array.from(start), Float32Array.from(goal), { ...opts, recordIterates: true });
+  const plan = m.plan(e, s0, g0, { ...opts, recordIterates: true });
   let states;
   let actions = plan.actions;
   let replans = 0;
   let mpcMs = null;
+  let mpcSuccess = false;
   if (mode === "mpc") {
-    e.setState(start);
-    const run = m.mpc(e, Float32Array.from(start), Float32Array.from(goal), opts);
+    const run = m.mpc(e, s0, g0, opts);
     states = Float32Array.from(run.states);
-    actions = Float32Array.from(run.actions);
+    actions = run.actions;
     replans = run.replans;
     mpcMs = run.ms;
+    mpcSuccess = run.success;
   } else {
-    states = Float32Array.from(e.rollout(Float32Array.from(start), plan.actions));
+    states = Float32Array.from(e.rollout(s0, plan.actions));
   }
-  const wall = performance.now() - t0;
+  const wallMs = performance.now() - t0;
   const n = states.length / stride;
   const final = states.subarray((n - 1) * stride);
-  const success = e.isSuccess(final, Float32Array.from(goal));
   let firstSuccess = -1;
-  for (let t = 0; t < n; t++) {
-    if (e.isSuccess(states.subarray(t * stride, (t + 1) * stride), Float32Array.from(goal))) {
-      firstSuccess = t;
-      break;
-    }
-  }
-  const finalDistance = Math.hypot(final[0] - goal[0], final[1] - goal[1]);
-  // The plan as it evolved: each recorded iterate executed in the simulator (xy only).
-  const iterates = plan.iterates ?? [];
-  const every = Math.max(1, Math.ceil(iterates.length / MAX_ITERATES));
-  const iteratePaths = [];
-  const iterateIndex = [];
-  for (let k = 0; k < iterates.length; k += every) {
-    const s = e.rollout(Float32Array.from(start), iterates[k]);
-    iteratePaths.push(xyPath(s, stride, s.length / stride));
-    iterateIndex.push(k);
-  }
+  for (let t = 0; t < n && firstSuccess < 0; t++) if (e.isSuccess(states.subarray(t * stride, (t + 1) * stride), g0)) firstSuccess = t;
+  const success = mpcSuccess || e.isSuccess(final, g0);
   const horizonFrames = plan.predicted.length / m.latentDim;
   const imagined = m.decodeRgba(plan.predicted, horizonFrames);
-  const latents = m.encodeStates(e, states, n);
-  const pca = pca2(latents, n, m.latentDim);
-  let conditioning = null;
-  if (typeof m.conditioning === "function") {
-    try {
-      conditioning = m.conditioning(e, Float32Array.from(start), Float32Array.from(goal));
-    } catch (err) {
-      conditioning = { error: err.message };
-    }
-  }
-  e.setState(start);
+  lastPlans.set(`${envName}/${variant}`, { start: s0, states, n, stride, iterates: plan.iterates ?? [], horizon: opts.horizon });
   return {
     variant,
     mode,
     planner: opts.planner,
     stateLen: stride,
-    states,
     path: xyPath(states, stride, n),
     actions: Float32Array.from(actions),
     success,
     firstSuccess,
-    finalDistance,
+    finalDistance: Math.hypot(final[0] - goal[0], final[1] - goal[1]),
     losses: Float32Array.from(plan.losses),
     finalLoss: plan.finalLoss,
     planMs: plan.ms,
     mpcMs,
-    wallMs: wall,
+    wallMs,
     replans,
-    iteratePaths,
-    iterateIndex,
     imagined,
     imaginedCount: horizonFrames,
     imageSize: m.imageSize ?? 64,
-    frameskip: m.config().frameskip,
-    pca,
-    conditioning,
+    frameskip: plan.frameskip ?? m.config().frameskip,
     ...renderFrames(e, states, stride),
   };
+}
+
+/**
+ * Phase 2: each recorded iterate executed in the simulator (for the iteration slider), the PCA
+ * of the executed trajectory's latents, and the planning problem's conditioning.
+ */
+function detailsOne(envName, variant) {
+  const last = lastPlans.get(`${envName}/${variant}`);
+  if (!last) throw new Error(`no ${variant} plan to describe`);
+  const e = env(envName);
+  const m = model(envName, variant);
+  const { start, states, n, stride, iterates } = last;
+  const every = Math.max(1, Math.ceil(iterates.length / MAX_ITERATES));
+  const iteratePaths = [];
+  const iterateIndex = [];
+  for (let k = 0; k < iterates.length; k += every) {
+    const s = e.rollout(start, iterates[k]);
+    iteratePaths.push(xyPath(s, stride, s.length / stride));
+    iterateIndex.push(k);
+  }
+  const pca = pca2(m.encodeStates(e, states, n), n, m.latentDim);
+  let conditioning = null;
+  if (typeof m.conditioning === "function") {
+    try {
+      conditioning = m.conditioning(e, start, last.horizon);
+    } catch (err) {
+      conditioning = { error: err.message };
+    }
+  }
+  return { variant, iteratePaths, iterateIndex, pca, conditioning };
+}
+
+/**
+ * The goal moved to the nearest grid-cell centre the agent can occupy: the heatmap is computed
+ * on cell centres, so a goal near a wall (whose own cell centre is blocked) is refused otherwise.
+ */
+function snapToFreeCell(e, goal) {
+  const g = e.grid();
+  const before = e.state();
+  e.setState(Float32Array.from(goal));
+  try {
+    const ci = Math.floor((goal[0] - g.x0) / g.cell);
+    const cj = Math.floor((goal[1] - g.y0) / g.cell);
+    let best = null;
+    for (let r = 0; r <= 3 && !best; r++) {
+      for (let i = ci - r; i <= ci + r; i++) {
+        for (let j = cj - r; j <= cj + r; j++) {
+          if (i < 0 || j < 0 || i >= g.width || j >= g.height) continue;
+          const [x, y] = [g.x0 + (i + 0.5) * g.cell, g.y0 + (j + 0.5) * g.cell];
+          const d = Math.hypot(x - goal[0], y - goal[1]);
+          if (e.isFree(x, y) && (!best || d < best.d)) best = { x, y, d };
+        }
+      }
+    }
+    if (!best) return null;
+    const snapped = Float32Array.from(goal);
+    [snapped[0], snapped[1]] = [best.x, best.y];
+    return snapped;
+  } finally {
+    e.setState(before);
+  }
 }
 
 function heatmapOne(envName, variant, goal) {
   const e = env(envName);
   const m = model(envName, variant);
-  const h = m.heatmap(e, Float32Array.from(goal));
+  let h;
+  let snapped = null;
+  try {
+    h = m.heatmap(e, Float32Array.from(goal));
+  } catch (err) {
+    snapped = /blocked|too close/i.test(err.message) ? snapToFreeCell(e, goal) : null;
+    if (!snapped) throw err;
+    h = m.heatmap(e, snapped);
+  }
   return {
+    snapped: snapped && Array.from(snapped),
     variant,
     width: h.width,
     height: h.height,
@@ -357,6 +408,9 @@ const commands = {
     }
     return { results };
   },
+  details({ env: name, variants }) {
+    return { details: variants.map((v) => detailsOne(name, v)) };
+  },
   heatmap({ env: name, variants, goal }) {
     if (typeof se.Model.prototype.heatmap !== "function") {
       // An older wasm package: the geodesic panel still works.
@@ -373,6 +427,10 @@ const commands = {
     let g;
     try {
       g = e.geodesic(goal[0], goal[1], neighbors);
+    } catch (err) {
+      const snapped = /blocked|too close/i.test(err.message) ? snapToFreeCell(e, goal) : null;
+      if (!snapped) throw err;
+      g = e.geodesic(snapped[0], snapped[1], neighbors);
     } finally {
       e.setState(before);
     }
