@@ -170,6 +170,8 @@ enum Command {
     Heatmap(cli::HeatmapArgs),
     /// Benchmark medians: encode, GD and CEM plans, grid encode, new-goal heatmap.
     Bench(cli::BenchArgs),
+    /// Effective condition number of the planning Jacobian at the start of GD, per model.
+    Conditioning(cli::ConditioningArgs),
     /// Rebuild weights/manifest.json from the weight files in a folder.
     Manifest {
         /// Folder of .safetensors model files.
@@ -409,6 +411,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval(a) => cli::run_eval(a)?,
         Command::Heatmap(a) => cli::run_heatmap(a, parse_xy)?,
         Command::Bench(a) => cli::run_bench(a)?,
+        Command::Conditioning(a) => cli::run_conditioning(a)?,
         Command::Manifest { dir } => {
             let mut models = Vec::new();
             let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)

@@ -12,14 +12,21 @@ use crate::{Error, Result};
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(rename_all = "camelCase")]
 pub struct Conditioning {
-    /// σ_max(JᵀJ) / σ_min⁺(JᵀJ) (= (σ_max(J) / σ_min⁺(J))²), over singular values above
-    /// `1e-6 · σ_max`.
+    /// σ_max(JᵀJ) / σ_min⁺(JᵀJ) (= (σ_max(J) / σ_min⁺(J))²), over the singular values of J
+    /// above [`RANK_TOLERANCE`] · σ_max (the numerical rank of an f32 Jacobian).
     pub condition: f64,
+    /// The same ratio over the leading singular values that hold 99 % of JᵀJ's trace (Σσ²):
+    /// insensitive to the tolerance and to directions the plan barely moves.
+    pub condition99: f64,
     /// Singular values of J, descending.
     pub singular_values: Vec<f64>,
     /// Rank used (singular values above the tolerance).
     pub rank: usize,
 }
+
+/// Singular values of J below this fraction of the largest count as zero: an f32 Jacobian from
+/// autograd carries relative noise of order 1e-6, so smaller values are not resolved.
+pub const RANK_TOLERANCE: f64 = 1e-4;
 
 /// ∂ z_H / ∂ chunks at `chunks` (`[1, H, C]`) from `z0` (`[1, D]`): row-major `D × (H·C)`.
 pub fn jacobian(dynamics: &dyn Dynamics, z0: &Tensor, chunks: &Tensor) -> Result<Vec<f32>> {
@@ -55,12 +62,20 @@ pub fn condition(jac: &[f32], rows: usize, cols: usize) -> Result<Conditioning> 
     let mut sv: Vec<f64> = m.singular_values().iter().copied().collect();
     sv.sort_by(|a, b| b.total_cmp(a));
     let max = sv.first().copied().unwrap_or(0.0);
-    let kept: Vec<f64> = sv.iter().copied().filter(|&s| s > 1e-6 * max && s > 0.0).collect();
+    let kept: Vec<f64> = sv.iter().copied().filter(|&s| s > RANK_TOLERANCE * max && s > 0.0).collect();
     let condition = match (kept.first(), kept.last()) {
         (Some(hi), Some(lo)) => (hi / lo).powi(2),
         _ => f64::INFINITY,
     };
-    Ok(Conditioning { condition, rank: kept.len(), singular_values: sv })
+    let total: f64 = sv.iter().map(|s| s * s).sum();
+    let mut acc = 0.0;
+    let mut k = 0;
+    while k < sv.len() && acc < 0.99 * total {
+        acc += sv[k] * sv[k];
+        k += 1;
+    }
+    let condition99 = if k > 0 && sv[k - 1] > 0.0 { (max / sv[k - 1]).powi(2) } else { f64::INFINITY };
+    Ok(Conditioning { condition, condition99, rank: kept.len(), singular_values: sv })
 }
 
 /// Conditioning at the normalised zero plan of horizon `horizon` (the start of GD planning).
