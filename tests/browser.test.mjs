@@ -226,6 +226,13 @@ test("a goal inside a wall is refused with a visible message, and the page keeps
   await setSelect(page, "models", "straight");
   const done = await plan(page);
   assert.equal(done.results.length, 1);
+  // Keyboard only: the arrow keys move the goal on the focused canvas, P plans.
+  await demo(page).locator("canvas.env").focus();
+  await page.keyboard.press("ArrowUp");
+  await page.waitForFunction(() => Math.abs(document.querySelector("straightedge-demo").goal[1] - 0.9) < 0.02);
+  const keyed = page.evaluate(() => new Promise((r) => document.querySelector("straightedge-demo").addEventListener("planned", (e) => r(e.detail), { once: true })));
+  await page.keyboard.press("p");
+  assert.equal((await keyed).results.length, 1);
   // A worker that dies is restarted; start and goal survive.
   const kept = await demo(page).evaluate((el) => [el.start, el.goal]);
   await demo(page).evaluate((el) => el.crashWorker().catch(() => {}));

@@ -41,6 +41,12 @@ const T_PARTS = [
 /** PushT: where the rotation handle sits in the T's frame (below the stem). */
 const HANDLE = [0, 240 / 7 + 45 + 22];
 
+/**
+ * The evaluation pair (sampleStartGoal seed) each env opens with: ones where open-loop GD with
+ * the straightened model reaches the goal (UMaze: the unstraightened one misses by 3.5 units;
+ * Teleport: the plan goes through the teleport), checked through pkg-node.
+ */
+const OPENING_SEED = { umaze: 31, teleport: 4 };
 const DEFAULTS = { horizon: 5, steps: 100, lr: 0.1, samples: 200, elites: 30, iterations: 10 };
 const EDIT = 512; // editor canvas backing size
 const SPEEDS = [0.25, 0.5, 1, 2, 4];
@@ -298,7 +304,7 @@ class StraightedgeDemo extends HTMLElement {
   }
   setBusy(busy, label) {
     this.s.busy = busy;
-    this.$("[name=plan]").disabled = busy || !this.plannable();
+    this.$("[name=plan]").disabled = busy; // when a model is missing, Plan says so
     this.$("[name=plan]").textContent = busy ? label || "Planning…" : "Plan";
     if (!busy) this.$("[name=plan]").insertAdjacentHTML("beforeend", " <kbd>P</kbd>");
     this.dataset.busy = String(busy);
@@ -319,8 +325,9 @@ class StraightedgeDemo extends HTMLElement {
     this.$("[name=env]").value = name;
     this.s.env = name;
     this.s.results = [];
-    this.s.heat = null;
     this.s.iter = null;
+    this.heatSeq++; // drop maps still on their way for the previous env
+    this.clearHeatmaps("The maps appear once the models are loaded.", "computing…");
     this.dataset.env = name;
     this.dataset.state = "loading";
     this.renderRuns();
@@ -328,7 +335,7 @@ class StraightedgeDemo extends HTMLElement {
     const info = await this.client.call("envInfo", { env: name });
     if (this.s.env !== name) return;
     this.s.info = info;
-    const pair = await this.client.call("sample", { env: name, seed: 1 });
+    const pair = await this.client.call("sample", { env: name, seed: OPENING_SEED[name] ?? 1 });
     this.s.start = Array.from(pair.start);
     this.s.goal = Array.from(pair.goal);
     this.$(".door").hidden = name !== "wall";
@@ -883,15 +890,26 @@ class StraightedgeDemo extends HTMLElement {
       this.dataset.heatmaps = String(Number(this.dataset.heatmaps || 0) + 1); // maps drawn so far
     } catch (err) {
       if (seq !== this.heatSeq || env !== this.s.env) return;
-      this.s.heat = null;
-      for (const fig of this.root.querySelectorAll(".heat figure")) {
-        const ctx = fig.querySelector("canvas").getContext("2d");
-        ctx.fillStyle = "#eee";
-        ctx.fillRect(0, 0, fig.querySelector("canvas").width, fig.querySelector("canvas").height);
-        delete fig.dataset.drawn;
-      }
-      this.$(".hover").textContent = `No heatmap for this goal: ${err.message}`;
+      this.clearHeatmaps(`No heatmap for this goal: ${err.message}`);
     }
+  }
+
+  /** Blanks the three maps (a new scene, or a goal without a map) with a note under them. */
+  clearHeatmaps(note, label = "") {
+    this.s.heat = null;
+    for (const fig of this.root.querySelectorAll(".heat figure")) {
+      const canvas = fig.querySelector("canvas");
+      canvas.width = canvas.height = 240;
+      const ctx = canvas.getContext("2d");
+      ctx.fillStyle = "#eee";
+      ctx.fillRect(0, 0, 240, 240);
+      ctx.fillStyle = "#666";
+      ctx.font = "13px system-ui, sans-serif";
+      if (label) ctx.fillText(label, 120 - ctx.measureText(label).width / 2, 124);
+      delete fig.dataset.drawn;
+      if (fig.dataset.kind !== "geodesic") fig.querySelector(".rho").textContent = "";
+    }
+    this.$(".hover").textContent = note;
   }
 
   drawHeatmaps() {
