@@ -8,7 +8,7 @@ import assert from "node:assert/strict";
 import { mkdirSync, mkdtempSync, readdirSync, readFileSync, symlinkSync, writeFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { ROOT, ARTIFACTS, serve, launchBrowser } from "./helpers.mjs";
+import { ROOT, ARTIFACTS, serve, serveGzip, launchBrowser } from "./helpers.mjs";
 
 const WWW = join(ROOT, "www");
 const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
@@ -25,8 +25,8 @@ const TIMEOUT = 60_000;
 
 let server, site, browser;
 before(async () => {
-  server = await serve(WWW);
-  site = await serve(makeSite());
+  server = await serveGzip(WWW); // like a production host
+  site = await serve(makeSite()); // like scripts/demo.sh
   browser = await launchBrowser();
 });
 after(async () => {
@@ -149,6 +149,8 @@ test("cold load: no console errors, the default env renders, and the first plan 
       `transferred ${MB(perf.bytes)} MB (${perf.resources.length} requests); wasm memory ${MB(perf.wasmMemoryBytes)} MB`,
   );
   for (const r of perf.resources.filter((r) => r.transferSize > 50e3)) console.log(`#   ${MB(r.transferSize)} MB ${r.name.replace(server.url, "")}`);
+  const again = await plan(page);
+  console.log(`# the same plan again (warm wasm): round trip ${Math.round(again.ms)} ms; ` + again.results.map((r) => `${r.variant} ${Math.round(r.planMs)} ms in wasm`).join(", "));
   assert.ok(!perf.resources.some((r) => !r.name.startsWith(server.url) && !r.name.startsWith("data:")), "a request left the origin");
   assert.equal(await data(page, "cached"), "", "a cold profile found weights in the cache");
   // The next visit takes the weights from the Cache API instead of the network.
@@ -181,7 +183,21 @@ test("click a start and a goal, plan with GD: the straightened model reaches the
   await page.screenshot({ path: join(ARTIFACTS, "2-plan-straight.png"), fullPage: true });
 
   await setSelect(page, "models", "both");
+  // The page stays responsive while the worker plans: the longest gap between animation frames.
+  await page.evaluate(() => {
+    window.__gaps = [];
+    let last = performance.now();
+    const tick = (t) => {
+      window.__gaps.push(t - last);
+      last = t;
+      if (!window.__stopGaps) requestAnimationFrame(tick);
+    };
+    requestAnimationFrame(tick);
+  });
   const both = await plan(page);
+  const worstGap = await page.evaluate(() => ((window.__stopGaps = true), Math.max(...window.__gaps.slice(1))));
+  console.log(`# longest main-thread frame gap while both models planned: ${Math.round(worstGap)} ms`);
+  assert.ok(worstGap < 250, `the page froze for ${Math.round(worstGap)} ms while planning`);
   assert.deepEqual(both.results.map((r) => r.variant), ["straight", "plain"]);
   assert.match(await shadowText(page, ".run.plain .verdict"), /(Reached|Missed) the goal/);
   // Scrub the GD iterations: the editor redraws with the plan at that iteration.

@@ -391,6 +391,7 @@ class StraightedgeDemo extends HTMLElement {
     // pressed right after loading go first.
     clearTimeout(this.heatTimer);
     this.heatPending = true;
+    if (names.length) this.$(".hover").textContent = "Computing the distance maps (the first map of a scene encodes every cell)…";
     this.heatTimer = setTimeout(() => this.heatPending && this.updateHeatmaps(), 500);
   }
 

@@ -74,7 +74,8 @@ async function weightBytes(base, entry, progress) {
   } else {
     const res = await fetch(url);
     if (!res.ok) throw new Error(`cannot download ${entry.file}: HTTP ${res.status}`);
-    const total = Number(res.headers.get("content-length")) || entry.bytes || 0;
+    // The manifest's size, not Content-Length: that one counts compressed bytes under gzip.
+    const total = entry.bytes || Number(res.headers.get("content-length")) || 0;
     const chunks = [];
     let loaded = 0;
     const reader = res.body.getReader();
