@@ -553,9 +553,12 @@ class StraightedgeDemo extends HTMLElement {
     ctx.setLineDash(dash);
     ctx.lineJoin = "round";
     ctx.beginPath();
+    // A jump of more than 30% of the arena in one step is a teleport: lift the pen.
+    const jump = 0.3 * this.view().extent;
     for (let t = 0; t < n; t++) {
       const [x, y] = this.toCanvas(xy[2 * t], xy[2 * t + 1], size);
-      t ? ctx.lineTo(x, y) : ctx.moveTo(x, y);
+      const far = t > 0 && Math.hypot(xy[2 * t] - xy[2 * t - 2], xy[2 * t + 1] - xy[2 * t - 1]) > jump;
+      t && !far ? ctx.lineTo(x, y) : ctx.moveTo(x, y);
     }
     ctx.stroke();
     ctx.setLineDash([]);
@@ -674,6 +677,7 @@ class StraightedgeDemo extends HTMLElement {
     const variants = this.variants();
     const missing = variants.filter((v) => !this.s.loaded[v]);
     if (missing.length) {
+      this.dataset.state = "error";
       this.error(new Error(`Cannot plan: the ${missing.map((v) => LABELS[v]).join(" and ")} ${ENV_LABEL[this.s.env]} model is not available${this.s.missing.length ? ` (${this.s.missing.join(", ")} missing from the manifest)` : " yet"}.`));
       return;
     }
