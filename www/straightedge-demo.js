@@ -615,17 +615,21 @@ class StraightedgeDemo extends HTMLElement {
     ev.preventDefault();
     this.rotate(ev.deltaY > 0 ? 0.08 : -0.08);
   }
+  /** Rotates the current state's T; a burst of wheel steps is checked once, and undone if refused. */
   rotate(delta) {
     const which = this.s.mode;
+    this.rotBase ??= { which, state: [...this.s[which]] };
     const p = [...this.s[which]];
     p[4] = Math.atan2(Math.sin(p[4] + delta), Math.cos(p[4] + delta));
-    clearTimeout(this.rotTimer);
-    this.s[which] = p; // optimistic; commit checks it and reverts if refused
-    const before = this.images[which === "start" ? "startState" : "goalState"];
+    this.s[which] = p; // shown at once, checked below
     this.refreshImages();
+    clearTimeout(this.rotTimer);
     this.rotTimer = setTimeout(async () => {
+      const base = this.rotBase;
+      this.rotBase = null;
       if (!(await this.commit({ [which]: p }))) {
-        this.s[which] = before;
+        this.s[base.which] = base.state;
+        this.syncSliders();
         this.refreshImages();
       }
     }, 150);
