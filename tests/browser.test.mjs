@@ -145,7 +145,8 @@ test("cold load: no console errors, the default env renders, and the first plan 
   const perf = await demo(page).evaluate((el) => el.perfSummary());
   const MB = (b) => (b / 1e6).toFixed(2);
   console.log(
-    `# cold load → first plan: ${Math.round(done.at)} ms after navigation start (plan round trip ${Math.round(done.ms)} ms); ` +
+    `# cold load → first plan: ${Math.round(done.at)} ms after navigation start (plan round trip ${Math.round(done.ms)} ms, ` +
+      `the first of the two models shown after ${Math.round(done.firstMs)} ms); ` +
       `transferred ${MB(perf.bytes)} MB (${perf.resources.length} requests); wasm memory ${MB(perf.wasmMemoryBytes)} MB`,
   );
   for (const r of perf.resources.filter((r) => r.transferSize > 50e3)) console.log(`#   ${MB(r.transferSize)} MB ${r.name.replace(server.url, "")}`);

@@ -345,8 +345,10 @@ class StraightedgeDemo extends HTMLElement {
       pusht: "Click to place the pusher; drag the T to move it, the round handle or the mouse wheel to rotate it (keys: Alt+arrows move it, [ and ] rotate).",
     }[name] ?? "Click to place the agent. Arrow keys move the selected marker.";
     this.syncSliders();
+    // The weights download while the worker renders the opening pair.
+    const models = this.loadModels(name);
     await this.refreshImages();
-    await this.loadModels(name);
+    await models;
     if (this.s.env === name) this.dataset.state = "ready";
   }
 
@@ -356,26 +358,31 @@ class StraightedgeDemo extends HTMLElement {
     this.setBusy(false);
     const bar = this.$(".progress");
     const failures = [];
-    for (const [index, variant] of ["straight", "plain"].entries()) {
-      bar.hidden = false;
-      try {
-        const out = await this.client.call("load", { env: name, variants: [variant], weights: this.weights }, (p) => {
-          const frac = p.total ? p.loaded / p.total : 0;
-          this.$("progress").value = (index + frac) / 2;
-          this.$(".ptext").textContent = `${p.cached ? "From cache" : "Downloading"} ${p.file}: ${(p.loaded / 1e6).toFixed(2)} / ${((p.total || 0) / 1e6).toFixed(2)} MB`;
-        });
-        if (this.s.env !== name) return;
-        for (const m of out.loaded) this.s.loaded[m.variant] = m;
-        this.s.missing.push(...out.missing);
-        this.setBusy(false);
-      } catch (err) {
-        if (this.s.env !== name) return;
-        failures.push(err.message);
-      }
-    }
+    const done = { straight: 0, plain: 0 };
+    bar.hidden = false;
+    this.$("progress").value = 0;
+    // Both files download at once; each is checked and loaded as soon as it is in.
+    await Promise.all(
+      ["straight", "plain"].map(async (variant) => {
+        try {
+          const out = await this.client.call("load", { env: name, variants: [variant], weights: this.weights }, (p) => {
+            done[variant] = p.total ? p.loaded / p.total : 0;
+            this.$("progress").value = (done.straight + done.plain) / 2;
+            this.$(".ptext").textContent = `${p.cached ? "From cache" : "Downloading"} ${p.file}: ${(p.loaded / 1e6).toFixed(2)} / ${((p.total || 0) / 1e6).toFixed(2)} MB`;
+          });
+          if (this.s.env !== name) return;
+          for (const m of out.loaded) this.s.loaded[m.variant] = m;
+          this.s.missing.push(...out.missing);
+        } catch (err) {
+          if (this.s.env === name) failures.push(err.message);
+        }
+      }),
+    );
+    if (this.s.env !== name) return;
+    this.s.missing.sort().reverse(); // straight before plain
     bar.hidden = true;
     if (failures.length) this.error(new Error(`Could not load a model: ${failures.join("; ")}`));
-    const names = Object.keys(this.s.loaded).map((v) => LABELS[v]);
+    const names = ["straight", "plain"].filter((v) => this.s.loaded[v]).map((v) => LABELS[v]);
     this.message(
       this.s.missing.length
         ? `${ENV_LABEL[name]}: weights not available yet (${this.s.missing.join(", ")} ${this.s.missing.length > 1 ? "are" : "is"} not in the manifest). ` +
@@ -384,8 +391,9 @@ class StraightedgeDemo extends HTMLElement {
           ? `${ENV_LABEL[name]}: ${names.join(" and ")} models ready. Place a start and a goal, then press Plan.`
           : `${ENV_LABEL[name]}: no models loaded.`,
     );
-    this.dataset.models = Object.keys(this.s.loaded).join(",");
-    this.dataset.cached = Object.values(this.s.loaded).filter((m) => m.cached).map((m) => m.variant).join(",");
+    const have = ["straight", "plain"].filter((v) => this.s.loaded[v]);
+    this.dataset.models = have.join(",");
+    this.dataset.cached = have.filter((v) => this.s.loaded[v].cached).join(",");
     this.setBusy(false);
     // The first maps of a scene encode the whole grid (about a second per model): let a Plan
     // pressed right after loading go first.
@@ -426,6 +434,10 @@ class StraightedgeDemo extends HTMLElement {
 
   /** Accepts `states` ({ start?, goal? }) if the simulator accepts every one; else shows why. */
   async commit(states, { quiet = false } = {}) {
+    if (!this.editable()) {
+      await this.refreshImages();
+      return false;
+    }
     const env = this.s.env;
     try {
       const checked = {};
@@ -445,7 +457,14 @@ class StraightedgeDemo extends HTMLElement {
     }
   }
 
+  /** Edits wait for a running plan (its start and goal must stay what it plans for). */
+  editable() {
+    if (this.s.busy) this.message("Planning… start and goal can be changed when it finishes.");
+    return !this.s.busy;
+  }
+
   async placeAt(x, y) {
+    if (!this.editable()) return;
     const which = this.s.mode;
     try {
       const { state } = await this.client.call("place", { env: this.s.env, context: this.s[which], x, y });
@@ -468,6 +487,7 @@ class StraightedgeDemo extends HTMLElement {
   }
 
   async randomPair() {
+    if (!this.editable()) return;
     const seed = Math.floor(Math.random() * 1e9);
     try {
       const { start, goal } = await this.client.call("sample", { env: this.s.env, seed });
@@ -617,6 +637,7 @@ class StraightedgeDemo extends HTMLElement {
   }
   /** Rotates the current state's T; a burst of wheel steps is checked once, and undone if refused. */
   rotate(delta) {
+    if (!this.editable()) return;
     const which = this.s.mode;
     this.rotBase ??= { which, state: [...this.s[which]] };
     const p = [...this.s[which]];
@@ -694,32 +715,38 @@ class StraightedgeDemo extends HTMLElement {
     this.message(`Planning with ${variants.map((v) => LABELS[v]).join(" and ")} (${opts.planner.toUpperCase()}, ${mode === "mpc" ? "MPC" : "open loop"})…`);
     const t0 = performance.now();
     try {
-      const { results } = await this.client.call(
-        "plan",
-        { env: this.s.env, variants, start: this.s.start, goal: this.s.goal, options: opts, mode },
-        (p) => this.message(`Planning with the ${LABELS[p.variant]} model…`),
-      );
-      const ms = performance.now() - t0;
-      this.s.results = results.map((r) => ({
-        ...r,
-        frameBitmaps: null,
-        imaginedBitmaps: Array.from({ length: r.imaginedCount }, (_, k) =>
-          bitmapOf(r.imagined.subarray(k * r.imageSize * r.imageSize * 4), r.imageSize),
-        ),
-      }));
-      this.lastPlanMs = ms;
+      // One model at a time, each shown as soon as it is done (side by side, the second joins).
+      const results = [];
+      this.s.results = results;
       this.s.iter = null;
-      this.renderRuns();
-      this.drawPlots();
-      this.drawEditor();
+      let firstMs = null;
+      for (const v of variants) {
+        this.message(`Planning with the ${LABELS[v]} model…`);
+        const out = await this.client.call("plan", { env: this.s.env, variants: [v], start: this.s.start, goal: this.s.goal, options: opts, mode });
+        if (this.s.results !== results) return; // the env changed meanwhile
+        const r = out.results[0];
+        results.push({
+          ...r,
+          frameBitmaps: null,
+          imaginedBitmaps: Array.from({ length: r.imaginedCount }, (_, k) => bitmapOf(r.imagined.subarray(k * r.imageSize * r.imageSize * 4), r.imageSize)),
+        });
+        firstMs ??= performance.now() - t0;
+        this.renderRuns();
+        this.drawPlots();
+        this.drawEditor();
+        this.s.t = 0;
+        this.play();
+      }
+      const ms = performance.now() - t0;
+      this.lastPlanMs = ms;
       this.message(
         results.map((r) => `${LABELS[r.variant]}: ${r.success ? "reached the goal" : "missed the goal"} (${fmt(r.planMs)} ms)`).join(" · ") +
           ` — round trip ${fmt(ms)} ms.`,
       );
       this.dataset.state = "done";
-      this.dispatchEvent(new CustomEvent("planned", { detail: { ms, results: results.map((r) => ({ variant: r.variant, success: r.success, planMs: r.planMs })) } }));
-      this.s.t = 0;
-      this.play();
+      this.dispatchEvent(
+        new CustomEvent("planned", { detail: { ms, firstMs, results: results.map((r) => ({ variant: r.variant, success: r.success, planMs: r.planMs })) } }),
+      );
       this.setBusy(false);
       await this.details(variants);
     } catch (err) {
@@ -1096,9 +1123,15 @@ class StraightedgeDemo extends HTMLElement {
 
   /** Resource timings of the page and the worker (bytes and durations), and wasm memory. */
   async perfSummary() {
-    const page = performance.getEntriesByType("resource").map((r) => ({ name: r.name, transferSize: r.transferSize, encodedBodySize: r.encodedBodySize }));
+    const page = performance.getEntriesByType("resource").map((r) => ({
+      name: r.name,
+      transferSize: r.transferSize,
+      encodedBodySize: r.encodedBodySize,
+      start: r.startTime,
+      end: r.responseEnd,
+    }));
     const nav = performance.getEntriesByType("navigation")[0];
-    const w = await this.client.call("perf");
+    const w = await this.client.call("perf", { timeOrigin: performance.timeOrigin });
     const all = [...(nav ? [{ name: nav.name, transferSize: nav.transferSize, encodedBodySize: nav.encodedBodySize }] : []), ...page, ...w.resources];
     return {
       bytes: all.reduce((s, r) => s + (r.transferSize || 0), 0),

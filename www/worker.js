@@ -33,11 +33,16 @@ function model(envName, variant) {
 
 // ── Weights: manifest, streaming fetch with progress, sha256 check, Cache API ──
 
-async function manifest(base) {
+/** The manifest under a weights base URL, fetched once per worker (concurrent loads share it). */
+function manifest(base) {
   if (!manifests.has(base)) {
-    const res = await fetch(new URL("manifest.json", base), { cache: "no-cache" });
-    if (!res.ok) throw new Error(`cannot read ${new URL("manifest.json", base)}: HTTP ${res.status}`);
-    manifests.set(base, await res.json());
+    const url = new URL("manifest.json", base);
+    const p = fetch(url, { cache: "no-cache" }).then((res) => {
+      if (!res.ok) throw new Error(`cannot read ${url}: HTTP ${res.status}`);
+      return res.json();
+    });
+    p.catch(() => manifests.delete(base)); // a failure is retried next time
+    manifests.set(base, p);
   }
   return manifests.get(base);
 }
@@ -438,13 +443,16 @@ const commands = {
     return { grid: g.grid, distances: Float32Array.from(g.distances, (d) => (d == null ? NaN : d)) };
   },
   /** Resource timings seen by the worker (the wasm and weights downloads happen here). */
-  perf() {
+  perf({ timeOrigin: timeOriginOfPage = performance.timeOrigin } = {}) {
     return {
       resources: performance.getEntriesByType("resource").map((r) => ({
         name: r.name,
         transferSize: r.transferSize,
         encodedBodySize: r.encodedBodySize,
         duration: r.duration,
+        // On the page's clock, so the two lists line up.
+        start: r.startTime + performance.timeOrigin - timeOriginOfPage,
+        end: r.responseEnd + performance.timeOrigin - timeOriginOfPage,
       })),
       timeOrigin: performance.timeOrigin,
       memoryBytes: wasm ? wasm.memory.buffer.byteLength : null,
