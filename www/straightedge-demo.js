@@ -91,6 +91,7 @@ const TEMPLATE = `
       <canvas class="env" width="${EDIT}" height="${EDIT}" tabindex="0"
         aria-label="Environment: click to place the start or the goal; arrow keys move it"></canvas>
       <figcaption class="hint"></figcaption>
+      <p class="legend" hidden></p>
       <div class="extra">
         <label class="door" hidden>Door height <input name="door" type="range" min="${WALL.lo}" max="${WALL.hi}" step="0.5"></label>
         <label class="angle" hidden>Block angle (<span class="which">goal</span>) <input name="angle" type="range" min="-180" max="180" step="1"></label>
@@ -796,6 +797,11 @@ class StraightedgeDemo extends HTMLElement {
       r.imaginedBitmaps.forEach((b, k) => strip.drawImage(b, k * 48, 0, 48, 48));
       r.card = card;
     }
+    const legend = this.$(".legend");
+    legend.hidden = !this.s.results.length;
+    legend.innerHTML =
+      this.s.results.map((r) => `<span style="color:${COLORS[r.variant]}">━ ${LABELS[r.variant]}: executed</span>`).join(" ") +
+      ` <span>╌ the plan at the slider's iteration</span> <span>★ goal</span> <span>◯ S start</span>`;
     const n = this.length();
     const f = this.$("[name=frame]");
     f.max = String(n);

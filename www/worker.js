@@ -116,6 +116,14 @@ async function weightBytes(base, entry, progress) {
 }
 
 async function loadModels({ env: envName, variants, weights }, progress) {
+  // Only the current env's models stay in wasm memory (switching back reloads from the cache).
+  for (const [key, { model: m }] of models) {
+    if (!key.startsWith(`${envName}/`)) {
+      m.free();
+      models.delete(key);
+      lastPlans.delete(key);
+    }
+  }
   const list = await manifest(weights);
   const out = [];
   const missing = [];
