@@ -115,6 +115,18 @@ async function clickWorld(page, env, x, y) {
   await page.mouse.click(box.x + ((x - x0) / extent) * box.width, box.y + ((y - x0) / extent) * box.height);
 }
 
+/** Taps the env canvas at world (x, y) with an emulated touchscreen (pointer events of type touch). */
+async function tapWorld(page, env, x, y) {
+  const cdp = await page.context().newCDPSession(page);
+  await cdp.send("Emulation.setTouchEmulationEnabled", { enabled: true, maxTouchPoints: 1 });
+  const box = await demo(page).locator("canvas.env").boundingBox();
+  const [x0, extent] = VIEW[env];
+  const point = { x: box.x + ((x - x0) / extent) * box.width, y: box.y + ((y - x0) / extent) * box.height };
+  await cdp.send("Input.dispatchTouchEvent", { type: "touchStart", touchPoints: [point] });
+  await cdp.send("Input.dispatchTouchEvent", { type: "touchEnd", touchPoints: [] });
+  await cdp.detach();
+}
+
 async function setSelect(page, name, value) {
   await demo(page).locator(`select[name=${name}]`).selectOption(value);
 }
@@ -226,7 +238,7 @@ test("click a start and a goal, plan with GD: the straightened model reaches the
   await page.close();
 });
 
-test("a goal inside a wall is refused with a visible message, and the page keeps working", async () => {
+test("a goal inside a wall is refused with a visible message, and the page keeps working (touch, keyboard, worker restart)", async () => {
   const { page, errors } = await open(server.url);
   await waitReady(page, "umaze");
   const before = await demo(page).evaluate((el) => el.goal);
@@ -237,7 +249,7 @@ test("a goal inside a wall is refused with a visible message, and the page keeps
   assert.match(await err.textContent(), /inside a wall/);
   assert.deepEqual(await demo(page).evaluate((el) => el.goal), before, "the goal changed");
   await page.screenshot({ path: join(ARTIFACTS, "4-wall-refused.png") });
-  await clickWorld(page, "umaze", 3, 1);
+  await tapWorld(page, "umaze", 3, 1); // by touch this time
   await page.waitForFunction(() => Math.abs(document.querySelector("straightedge-demo").goal[0] - 3) < 0.05);
   assert.equal(await err.isVisible(), false, "the error stayed after a valid placement");
   await setSelect(page, "models", "straight");
