@@ -100,8 +100,32 @@ impl Config {
     /// Checks internal consistency (sizes that the layers below rely on).
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::InvalidArgument(format!("model config: {m}")));
-        if self.channels.is_empty() || self.res_stages > self.channels.len() {
-            return bad("channels must be non-empty and res_stages ≤ their count".into());
+        if self.channels.is_empty() || self.channels.len() > 6 || self.res_stages > self.channels.len() {
+            return bad("channels must have 1 to 6 stages and res_stages ≤ their count".into());
+        }
+        // Bounds before anything is allocated: a file's metadata must not be able to ask for an
+        // arbitrarily large model.
+        let limits = [
+            ("a channel count", self.channels.iter().copied().max().unwrap_or(0), 512),
+            ("head_hidden", self.head_hidden, 4096),
+            ("latent_dim", self.latent_dim, 1024),
+            ("frameskip", self.frameskip, 32),
+            ("action_emb", self.action_emb, 256),
+            ("history", self.history, 16),
+            ("pred_dim", self.pred_dim, 1024),
+            ("pred_layers", self.pred_layers, 16),
+            ("pred_heads", self.pred_heads, 64),
+            ("pred_mlp", self.pred_mlp, 4096),
+            ("decoder_channels", self.decoder_channels, 1024),
+        ];
+        if let Some((name, v, max)) = limits.iter().find(|(_, v, max)| v > max) {
+            return bad(format!("{name} is {v}, more than {max}"));
+        }
+        if self.channels.contains(&0) || self.head_hidden == 0 || self.pred_dim == 0 || self.pred_mlp == 0 || self.action_emb == 0 || self.decoder_channels == 0 {
+            return bad("layer widths must be positive".into());
+        }
+        if self.action_dim != 2 {
+            return bad(format!("action_dim is {}, the environments' actions are 2-d", self.action_dim));
         }
         if self.image_size % (1 << self.channels.len()) != 0 || self.final_side() < 1 {
             return bad(format!("image_size {} is not divisible by 2^{}", self.image_size, self.channels.len()));
