@@ -13,6 +13,7 @@ use crate::env::{self, check_state_shape, EnvKind, Environment};
 use crate::model::weights::{self, ManifestEntry};
 use crate::eval::heatmap::{self, GridEmbedding};
 use crate::model::WorldModel;
+use crate::plan::fast::FastRollout;
 use crate::plan::{self, conditioning, Bounds, CemOptions, Cost, GdOptions, Planner};
 
 fn js<T: Serialize + ?Sized>(value: &T) -> Result<JsValue, JsError> {
@@ -179,6 +180,8 @@ impl Env {
 #[wasm_bindgen]
 pub struct Model {
     model: WorldModel,
+    /// The planner's view of `model` (its rollout as one op with a hand-written backward pass).
+    dynamics: FastRollout,
     /// The grid embedding of the last heatmap's scene, keyed by that scene (agent removed).
     grid: Option<(Vec<f32>, GridEmbedding)>,
 }
@@ -290,8 +293,8 @@ struct HeatmapOut {
 }
 
 impl Model {
-    fn wrap(model: WorldModel) -> Model {
-        Model { model, grid: None }
+    fn wrap(model: WorldModel) -> Result<Model, JsError> {
+        Ok(Model { dynamics: FastRollout::new(&model).map_err(err)?, model, grid: None })
     }
 
     fn check_env(&self, env: &Env) -> Result<(), JsError> {
@@ -315,7 +318,7 @@ impl Model {
     pub fn new(bytes: Vec<u8>, env_name: &str) -> Result<Model, JsError> {
         console_error_panic_hook::set_once();
         let env: EnvKind = env_name.parse().map_err(err)?;
-        Ok(Model::wrap(weights::load(&bytes, Some(env)).map_err(err)?))
+        Model::wrap(weights::load(&bytes, Some(env)).map_err(err)?)
     }
 
     /// Loads a model as `weights/manifest.json` lists it (`entry` is one element of its
@@ -325,7 +328,7 @@ impl Model {
         console_error_panic_hook::set_once();
         let entry: ManifestEntry =
             serde_wasm_bindgen::from_value(entry).map_err(|e| JsError::new(&format!("manifest entry: {e}")))?;
-        Ok(Model::wrap(weights::load_listed(&bytes, &entry).map_err(err)?))
+        Model::wrap(weights::load_listed(&bytes, &entry).map_err(err)?)
     }
 
     /// The model's config (as stored in the file).
@@ -394,7 +397,7 @@ impl Model {
         let z = self.latents(env, &[&start, &goal])?;
         let (z0, zg) = (z.narrow(0, 0, 1).map_err(|e| JsError::new(&e.to_string()))?, z.narrow(0, 1, 1).map_err(|e| JsError::new(&e.to_string()))?);
         let bounds = Bounds::for_model(&self.model, &env.0.action_space());
-        let plans = planner.plan(&self.model, &z0, &zg, &bounds).map_err(err)?;
+        let plans = planner.plan(&self.dynamics, &z0, &zg, &bounds).map_err(err)?;
         let p = plans.plans.into_iter().next().ok_or_else(|| JsError::new("no plan"))?;
         js(&PlanOut {
             planner: planner.name(),
@@ -482,6 +485,6 @@ impl Model {
     pub fn conditioning(&self, env: &Env, start: Vec<f32>, horizon: Option<usize>) -> Result<JsValue, JsError> {
         let z0 = self.latents(env, &[&start])?;
         let bounds = Bounds::for_model(&self.model, &env.0.action_space());
-        js(&conditioning::at_start(&self.model, &z0, &bounds.zero, horizon.unwrap_or(5)).map_err(err)?)
+        js(&conditioning::at_start(&self.dynamics, &z0, &bounds.zero, horizon.unwrap_or(5)).map_err(err)?)
     }
 }

@@ -340,10 +340,13 @@ pub fn run_bench(a: BenchArgs) -> Result<()> {
                 cases.push(serde_json::json!({"name": format!("{}/{case}", m.name), "median_ms": ms}));
             };
             push("encode_frame", median_ms(a.reps, || Ok(plan::observe(&m.model, sim.as_ref(), &[&pair.start]).map(|_| ())?))?);
-            push("gd_plan", median_ms(a.reps, || Ok(gd.plan(&m.model, &z0, &zg, &bounds).map(|_| ())?))?);
+            let fast = plan::fast::FastRollout::new(&m.model)?;
+            push("gd_plan", median_ms(a.reps, || Ok(gd.plan(&fast, &z0, &zg, &bounds).map(|_| ())?))?);
+            push("gd_plan_reference", median_ms(a.reps, || Ok(gd.plan(&m.model, &z0, &zg, &bounds).map(|_| ())?))?);
             let (z64, g64) = (z0.repeat((64, 1))?, zg.repeat((64, 1))?);
-            push("gd_plan_batched_64_per_plan", median_ms(a.reps, || Ok(gd.plan(&m.model, &z64, &g64, &bounds).map(|_| ())?))? / 64.0);
-            push("cem_plan", median_ms(a.reps, || Ok(cem.plan(&m.model, &z0, &zg, &bounds).map(|_| ())?))?);
+            push("gd_plan_batched_64_per_plan", median_ms(a.reps, || Ok(gd.plan(&fast, &z64, &g64, &bounds).map(|_| ())?))? / 64.0);
+            push("cem_plan", median_ms(a.reps, || Ok(cem.plan(&fast, &z0, &zg, &bounds).map(|_| ())?))?);
+            push("cem_plan_reference", median_ms(a.reps, || Ok(cem.plan(&m.model, &z0, &zg, &bounds).map(|_| ())?))?);
             let context = sim.reset(0);
             let mut emb = None;
             push("grid_encode", median_ms(a.reps.min(3), || {

@@ -95,7 +95,7 @@ pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner
             let z0 = plan::observe(model, envs[0].as_ref(), &refs(&starts))?;
             let zg = plan::observe(model, envs[0].as_ref(), &refs(&goals))?;
             let bounds = Bounds::for_model(model, &envs[0].action_space());
-            let plans = planner.plan(model, &z0, &zg, &bounds)?;
+            let plans = planner.plan(&plan::fast::FastRollout::new(model)?, &z0, &zg, &bounds)?;
             let mut finals = Vec::new();
             let mut success = Vec::new();
             for (i, p) in plans.plans.iter().enumerate() {

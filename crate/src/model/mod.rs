@@ -4,7 +4,7 @@
 mod config;
 mod decoder;
 mod encoder;
-mod norm;
+pub(crate) mod norm;
 mod predictor;
 pub mod weights;
 
@@ -26,8 +26,8 @@ pub const GROUPS: [&str; 4] = ["encoder", "action_encoder", "predictor", "decode
 
 /// Action chunk (frameskip × action_dim normalised values) → embedding, then LayerNorm.
 pub struct ActionEncoder {
-    fc: Linear,
-    norm: LayerNorm,
+    pub(crate) fc: Linear,
+    pub(crate) norm: LayerNorm,
 }
 
 impl ActionEncoder {

@@ -8,9 +8,9 @@ use candle_nn::{Init, VarBuilder};
 /// LayerNorm over the last dimension, with learned gain and bias.
 #[derive(Clone, Debug)]
 pub struct LayerNorm {
-    weight: Tensor,
-    bias: Tensor,
-    eps: f64,
+    pub(crate) weight: Tensor,
+    pub(crate) bias: Tensor,
+    pub(crate) eps: f64,
 }
 
 /// Builds (or loads) a LayerNorm of width `dim` (tensors `weight`, `bias`).

@@ -9,14 +9,14 @@ use super::norm::{layer_norm, LayerNorm};
 
 use super::Config;
 
-struct Block {
-    norm1: LayerNorm,
-    qkv: Linear,
-    proj: Linear,
-    norm2: LayerNorm,
-    fc1: Linear,
-    fc2: Linear,
-    heads: usize,
+pub(crate) struct Block {
+    pub(crate) norm1: LayerNorm,
+    pub(crate) qkv: Linear,
+    pub(crate) proj: Linear,
+    pub(crate) norm2: LayerNorm,
+    pub(crate) fc1: Linear,
+    pub(crate) fc2: Linear,
+    pub(crate) heads: usize,
 }
 
 impl Block {
@@ -52,11 +52,11 @@ impl Block {
 /// `[B, T, latent]` latents and `[B, T, action_emb]` action embeddings (T ≤ K) → `[B, T, latent]`
 /// predictions of the next latent at every position.
 pub struct Predictor {
-    input: Linear,
-    pos: Tensor,
-    blocks: Vec<Block>,
-    norm: LayerNorm,
-    out: Linear,
+    pub(crate) input: Linear,
+    pub(crate) pos: Tensor,
+    pub(crate) blocks: Vec<Block>,
+    pub(crate) norm: LayerNorm,
+    pub(crate) out: Linear,
 }
 
 /// The additive block-causal mask for `t` frames of one token each.

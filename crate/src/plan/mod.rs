@@ -6,6 +6,7 @@
 //! values (one chunk per model step); [`Bounds`] maps the env's action box into those units.
 
 pub mod conditioning;
+pub mod fast;
 mod linear;
 
 pub use linear::LinearDynamics;
@@ -453,6 +454,7 @@ pub fn mpc(
         return Err(Error::InvalidArgument("need one env, start and goal per episode".into()));
     }
     let bounds = Bounds::for_model(model, &envs[0].action_space());
+    let dynamics = fast::FastRollout::new(model)?;
     let goal_refs: Vec<&[f32]> = goals.iter().map(Vec::as_slice).collect();
     let zg_all = observe(model, envs[0].as_ref(), &goal_refs)?;
     let mut eps: Vec<MpcEpisode> = Vec::with_capacity(starts.len());
@@ -473,7 +475,7 @@ pub fn mpc(
         let z0 = observe(model, envs[0].as_ref(), &cur)?;
         let idx = Tensor::from_vec(live.iter().map(|&i| i as u32).collect::<Vec<_>>(), live.len(), &Device::Cpu)?;
         let zg = zg_all.index_select(&idx, 0)?;
-        let plans = planner.plan(model, &z0, &zg, &bounds)?;
+        let plans = planner.plan(&dynamics, &z0, &zg, &bounds)?;
         let share = plans.ms / live.len() as f64;
         for (p, &i) in plans.plans.iter().zip(&live) {
             let e = &mut eps[i];

@@ -1,0 +1,148 @@
+//! The fast rollout op is the world model's rollout: same latents (1e-5), same input gradients
+//! as candle's autograd through `WorldModel::rollout` (1e-4), for every history length, on a
+//! random model and a shipped one, and the GD planner returns the same plans through either.
+
+use candle_core::{DType, Device, Tensor, Var};
+use candle_nn::{VarBuilder, VarMap};
+use straightedge::env::{self, EnvKind};
+use straightedge::model::{weights, Config, WorldModel};
+use straightedge::plan::fast::FastRollout;
+use straightedge::plan::{self, Bounds, Cost, Dynamics, GdOptions};
+#[cfg(target_arch = "wasm32")]
+use wasm_bindgen_test::wasm_bindgen_test;
+
+const UMAZE: &[u8] = include_bytes!("../../weights/umaze-global-straight.safetensors");
+
+/// Deterministic pseudo-random values in about [-1, 1].
+fn noise(n: usize, seed: u64) -> Vec<f32> {
+    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    (0..n)
+        .map(|_| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            ((s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+        })
+        .collect()
+}
+
+/// A small random model whose every tensor is drawn deterministically (the VarMap's own
+/// initialisation is unseeded), with norms, biases and positions away from their usual
+/// constants so every term of the backward pass matters.
+fn random_model(layers: usize, history: usize) -> WorldModel {
+    let cfg = Config {
+        channels: vec![4, 8, 8, 8],
+        res_stages: 1,
+        head_hidden: 32,
+        latent_dim: 16,
+        pred_dim: 16,
+        pred_layers: layers,
+        pred_heads: 2,
+        pred_mlp: 32,
+        decoder_channels: 16,
+        history,
+        ..Config::global(EnvKind::Umaze)
+    };
+    let vm = VarMap::new();
+    let model = WorldModel::new(cfg, |g| VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu).pp(g)).unwrap();
+    let data = vm.data().lock().unwrap();
+    let mut names: Vec<&String> = data.keys().collect();
+    names.sort();
+    for (i, name) in names.into_iter().enumerate() {
+        let var = &data[name];
+        let t = var.as_tensor();
+        let n = noise(t.elem_count(), 100 + i as u64);
+        let v: Vec<f32> = if name.contains("norm") && name.ends_with("weight") {
+            n.iter().map(|x| 1.0 + 0.3 * x).collect()
+        } else if name.ends_with("bias") || name.ends_with("pos") {
+            n.iter().map(|x| 0.3 * x).collect()
+        } else {
+            // Uniform with the variance of 1/fan_in.
+            let fan_in = t.dims().iter().skip(1).product::<usize>().max(1) as f32;
+            n.iter().map(|x| x * (3.0 / fan_in).sqrt()).collect()
+        };
+        var.set(&Tensor::from_vec(v, t.shape(), &Device::Cpu).unwrap()).unwrap();
+    }
+    drop(data);
+    model
+}
+
+fn max_abs(v: &[f32]) -> f32 {
+    v.iter().fold(0f32, |m, x| m.max(x.abs()))
+}
+
+fn max_diff(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).fold(0f32, |m, (x, y)| m.max((x - y).abs()))
+}
+
+fn flat(t: &Tensor) -> Vec<f32> {
+    t.flatten_all().unwrap().to_vec1().unwrap()
+}
+
+/// Forward and the gradients of a random linear functional, through both rollouts.
+fn check_against_reference(model: &WorldModel, label: &str, z_scale: f32) {
+    let fast = FastRollout::new(model).unwrap();
+    let (d, c, b) = (model.cfg.latent_dim, model.cfg.chunk_dim(), 3);
+    for h in [1, 2, 3, 4, 5] {
+        let seed = h as u64 * 7;
+        let z0 = Var::from_tensor(&Tensor::from_vec(noise(b * d, seed).iter().map(|v| v * z_scale).collect::<Vec<_>>(), (b, d), &Device::Cpu).unwrap()).unwrap();
+        let ch = Var::from_tensor(&Tensor::from_vec(noise(b * h * c, seed + 1), (b, h, c), &Device::Cpu).unwrap()).unwrap();
+        let r = Tensor::from_vec(noise(b * (h + 1) * d, seed + 2), (b, h + 1, d), &Device::Cpu).unwrap();
+        let mut outs = Vec::new();
+        for dynamics in [model as &dyn Dynamics, &fast as &dyn Dynamics] {
+            let z = dynamics.rollout(z0.as_tensor(), ch.as_tensor()).unwrap();
+            assert_eq!(z.dims(), &[b, h + 1, d]);
+            let grads = (&z * &r).unwrap().sum_all().unwrap().backward().unwrap();
+            outs.push((flat(&z), flat(grads.get(z0.as_tensor()).unwrap()), flat(grads.get(ch.as_tensor()).unwrap())));
+        }
+        let ((z_ref, gz_ref, gc_ref), (z_fast, gz_fast, gc_fast)) = (&outs[0], &outs[1]);
+        let e = max_diff(z_ref, z_fast);
+        assert!(e <= 1e-5, "{label} H={h}: forward differs by {e}");
+        for (what, g_ref, g_fast) in [("z0", gz_ref, gz_fast), ("chunks", gc_ref, gc_fast)] {
+            let (e, m) = (max_diff(g_ref, g_fast), max_abs(g_ref));
+            eprintln!("{label} H={h} {what}: max diff {e:.2e}, max abs {m:.3}");
+            assert!(m > 1e-3, "{label} H={h}: the {what} gradient is degenerate ({m})");
+            assert!(e <= 1e-4 && e <= 1e-4 * m, "{label} H={h}: {what} gradient differs by {e} (max |grad| {m})");
+        }
+    }
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn fast_rollout_matches_the_reference_on_random_models() {
+    check_against_reference(&random_model(2, 3), "2 blocks, K=3", 1.0);
+    check_against_reference(&random_model(1, 2), "1 block, K=2", 1.0);
+    check_against_reference(&random_model(3, 4), "3 blocks, K=4", 1.0);
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn fast_rollout_matches_the_reference_on_a_shipped_model() {
+    let model = weights::load(UMAZE, Some(EnvKind::Umaze)).unwrap();
+    check_against_reference(&model, "umaze-global-straight", 1.0);
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn gd_through_the_fast_rollout_returns_the_reference_plans() {
+    let model = weights::load(UMAZE, Some(EnvKind::Umaze)).unwrap();
+    let fast = FastRollout::new(&model).unwrap();
+    let sim = env::make(EnvKind::Umaze);
+    let pairs = straightedge::eval::pairs(EnvKind::Umaze, 3, 3, straightedge::eval::VALIDATION_SALT).unwrap();
+    let starts: Vec<&[f32]> = pairs.iter().map(|p| p.start.as_slice()).collect();
+    let goals: Vec<&[f32]> = pairs.iter().map(|p| p.goal.as_slice()).collect();
+    let z0 = plan::observe(&model, sim.as_ref(), &starts).unwrap();
+    let zg = plan::observe(&model, sim.as_ref(), &goals).unwrap();
+    let bounds = Bounds::for_model(&model, &sim.action_space());
+    for cost in [Cost::Terminal, Cost::Weighted] {
+        let opts = GdOptions { cost, ..GdOptions::default() };
+        let reference = plan::gd(&model, &z0, &zg, &bounds, &opts).unwrap();
+        let quick = plan::gd(&fast, &z0, &zg, &bounds, &opts).unwrap();
+        for (r, q) in reference.plans.iter().zip(&quick.plans) {
+            let e = max_diff(&r.chunks, &q.chunks);
+            assert!(e <= 1e-3, "{cost:?}: plans differ by {e}");
+            assert!((r.final_loss - q.final_loss).abs() <= 1e-4 * r.final_loss.abs().max(1.0), "{cost:?}: {} vs {}", r.final_loss, q.final_loss);
+        }
+    }
+}
