@@ -704,7 +704,7 @@ class StraightedgeDemo extends HTMLElement {
     const missing = variants.filter((v) => !this.s.loaded[v]);
     if (missing.length) {
       this.dataset.state = "error";
-      this.error(new Error(`Cannot plan: the ${missing.map((v) => LABELS[v]).join(" and ")} ${ENV_LABEL[this.s.env]} model is not available${this.s.missing.length ? ` (${this.s.missing.join(", ")} missing from the manifest)` : " yet"}.`));
+      this.error(new Error(`Cannot plan: the ${missing.map((v) => LABELS[v]).join(" and ")} ${ENV_LABEL[this.s.env]} ${missing.length > 1 ? "models are" : "model is"} not available${this.s.missing.length ? ` (${this.s.missing.join(", ")} missing from the manifest)` : " yet"}.`));
       return;
     }
     this.clearError();
