@@ -40,6 +40,13 @@ fn seed(value: f64) -> Result<u64, JsError> {
     }
 }
 
+/// An environment name from JS, type-checked here: the release glue of a `&str` parameter does
+/// not check that JS passed a string, and a non-string corrupts the argument.
+fn env_kind(name: &JsValue) -> Result<EnvKind, JsError> {
+    let name = name.as_string().ok_or_else(|| JsError::new(&format!("environment name must be a string, got {name:?}")))?;
+    name.parse().map_err(err)
+}
+
 /// A frame size in pixels: an integer in 8..=2048.
 fn frame_size(value: f64) -> Result<usize, JsError> {
     if value.is_finite() && value.fract() == 0.0 && (8.0..=2048.0).contains(&value) {
@@ -69,9 +76,9 @@ pub struct Env(Box<dyn Environment>);
 impl Env {
     /// A new environment by name (`wall`, `umaze`, `medium`, `teleport`, `pusht`).
     #[wasm_bindgen(constructor)]
-    pub fn new(name: &str) -> Result<Env, JsError> {
+    pub fn new(#[wasm_bindgen(unchecked_param_type = "string")] name: JsValue) -> Result<Env, JsError> {
         console_error_panic_hook::set_once();
-        Ok(Env(env::make(name.parse().map_err(err)?)))
+        Ok(Env(env::make(env_kind(&name)?)))
     }
 
     /// The environment's name.
@@ -315,9 +322,9 @@ impl Model {
     /// Loads a model file for the named environment (refuses other envs' models, truncated or
     /// corrupted bytes, and tensors that do not match the file's config).
     #[wasm_bindgen(constructor)]
-    pub fn new(bytes: Vec<u8>, env_name: &str) -> Result<Model, JsError> {
+    pub fn new(bytes: Vec<u8>, #[wasm_bindgen(unchecked_param_type = "string")] env_name: JsValue) -> Result<Model, JsError> {
         console_error_panic_hook::set_once();
-        let env: EnvKind = env_name.parse().map_err(err)?;
+        let env = env_kind(&env_name)?;
         Model::wrap(weights::load(&bytes, Some(env)).map_err(err)?)
     }
 

@@ -1,0 +1,138 @@
+// Hostile input across the wasm boundary (issue 6): every exported function and method is called
+// with NaN, ±∞, huge and negative numbers, empty and oversized arrays, wrong types and freed
+// objects. Each call must either work or throw an Error with a message; none may trap
+// (WebAssembly.RuntimeError, e.g. `unreachable` from a panic) or corrupt later calls: a normal
+// plan after the barrage equals the one before it.
+import { test } from "node:test";
+import assert from "node:assert/strict";
+import { readFileSync } from "node:fs";
+import { join } from "node:path";
+import { loadNodePackage, ROOT } from "./helpers.mjs";
+
+const se = loadNodePackage();
+const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+
+const NUMBERS = [NaN, Infinity, -Infinity, -1, -1e300, 1e300, 2 ** 32 + 5, 2 ** 53, 0.5, 0];
+const HUGE = 1e7;
+const VALUES = [
+  ...NUMBERS,
+  undefined,
+  null,
+  "umaze",
+  "",
+  {},
+  { planner: "cem", samples: 1e9 },
+  { steps: 1e9 },
+  { horizon: 1e6 },
+  { budget: 1e9 },
+  [],
+  [NaN, NaN, NaN, NaN],
+  [1e30, -1e30, 0, 0],
+  new Float32Array(0),
+  new Float32Array(7).fill(NaN),
+  new Uint8Array(HUGE),
+  new Float32Array(HUGE),
+  () => 1,
+  Symbol("s"),
+];
+
+let calls = 0;
+let threw = 0;
+
+/** Calls `fn`, requiring success or a JS Error with a non-empty message (never a trap). */
+function probe(what, fn) {
+  calls++;
+  try {
+    fn();
+  } catch (e) {
+    threw++;
+    assert.ok(!(e instanceof WebAssembly.RuntimeError), `${what} trapped: ${e}`);
+    assert.ok(e instanceof Error, `${what} threw a non-Error: ${String(e)}`);
+    assert.ok(e.message && e.message.length > 3, `${what} threw an Error without a message`);
+  }
+}
+
+function loadModel(env, variant = "straight") {
+  const entry = manifest.models.find((m) => m.env === env && m.variant === variant);
+  return { entry, model: se.Model.fromManifest(readFileSync(join(ROOT, "weights", entry.file)), entry) };
+}
+
+test("every export survives hostile arguments, and a plan afterwards is unchanged", () => {
+  const env = new se.Env("umaze");
+  const { entry, model } = loadModel("umaze");
+  const { start, goal } = env.sampleStartGoal(5);
+  const reference = model.plan(env, start, goal, { planner: "gd" });
+
+  const envMethods = {
+    reset: 1, step: 2, state: 0, setState: 1, render: 1, renderState: 2, actionSpace: 0, isSuccess: 2,
+    sampleStartGoal: 1, isFree: 2, placeAgent: 2, grid: 0, geodesic: 3, rollout: 2, stateNames: 0,
+  };
+  const modelMethods = {
+    config: 0, encode: 2, encodeState: 2, encodeStates: 3, decodeRgba: 2, plan: 4, mpc: 4, heatmap: 2, conditioning: 3,
+  };
+  const other = new se.Env("wall");
+  const objects = [env, other, start, goal];
+  // Single-argument sweeps for each position, the others left at sensible values.
+  const sensible = {
+    reset: [1], step: [0.1, 0.1], setState: [start], render: [32], renderState: [start, 32], isSuccess: [start, goal],
+    sampleStartGoal: [2], isFree: [1, 1], placeAgent: [1, 1], geodesic: [1, 1, 8], rollout: [start, new Float32Array(4)],
+    encode: [new Uint8Array(64 * 64 * 3), 1], encodeState: [env, start], encodeStates: [env, Float32Array.from(start), 1],
+    decodeRgba: [new Float32Array(model.latentDim), 1], plan: [env, start, goal, { steps: 3 }],
+    mpc: [env, start, goal, { steps: 3, budget: 1 }], heatmap: [env, goal], conditioning: [env, start, 2],
+  };
+  const sweep = (target, methods, label) => {
+    for (const [name, arity] of Object.entries(methods)) {
+      for (let pos = 0; pos < arity; pos++) {
+        for (const v of [...VALUES, ...objects]) {
+          if (name === "mpc" || name === "conditioning" || name === "heatmap") {
+            // Slow calls: skip the array-size sweep of values that would merely be refused anyway.
+            if (v instanceof Float32Array && v.length === HUGE && pos !== 1) continue;
+          }
+          const args = [...(sensible[name] ?? [])];
+          args[pos] = v;
+          probe(`${label}.${name}(arg ${pos} = ${describe(v)})`, () => target[name](...args));
+        }
+      }
+      probe(`${label}.${name}()`, () => target[name]());
+    }
+  };
+  sweep(env, envMethods, "env");
+  sweep(model, modelMethods, "model");
+  // Constructors and free functions.
+  for (const v of VALUES) {
+    probe(`new Env(${describe(v)})`, () => new se.Env(v));
+    probe(`new Model(${describe(v)})`, () => new se.Model(v, "umaze"));
+    probe(`Model.fromManifest(bytes, ${describe(v)})`, () => se.Model.fromManifest(new Uint8Array(10), v));
+    probe(`Model.fromManifest(${describe(v)}, entry)`, () => se.Model.fromManifest(v, entry));
+  }
+  probe("envNames()", () => se.envNames());
+
+  // Objects used after free() throw instead of touching freed memory.
+  const doomed = new se.Env("pusht");
+  doomed.free();
+  for (const name of Object.keys(envMethods)) {
+    assert.throws(() => doomed[name](...(sensible[name] ?? [])), Error, `freed env.${name}`);
+  }
+  const { model: doomedModel } = loadModel("umaze", "plain");
+  doomedModel.free();
+  assert.throws(() => doomedModel.plan(env, start, goal, {}), Error);
+  assert.throws(() => model.encodeState(doomed, start), Error);
+
+  // After everything, the same plan comes out.
+  const after = model.plan(env, start, goal, { planner: "gd" });
+  assert.deepEqual(after.actions, reference.actions);
+  assert.equal(after.finalLoss, reference.finalLoss);
+  console.log(`hostile: ${calls} calls, ${threw} refused with an Error, 0 traps`);
+  model.free();
+  env.free();
+  other.free();
+});
+
+function describe(v) {
+  if (typeof v === "symbol") return "Symbol";
+  if (typeof v === "function") return "function";
+  if (ArrayBuffer.isView(v)) return `${v.constructor.name}(${v.length})`;
+  if (Array.isArray(v)) return `[${v.slice(0, 4).join(",")}]`;
+  if (v && typeof v === "object") return v.constructor?.name === "Object" ? JSON.stringify(v) : v.constructor?.name;
+  return String(v);
+}
