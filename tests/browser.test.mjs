@@ -272,26 +272,48 @@ test("a goal inside a wall is refused with a visible message, and the page keeps
   await page.close();
 });
 
-test("PushT: drag the block, rotate it, and plan once", async (t) => {
-  if (!hasWeights("pusht")) {
-    t.skip("PushT weights are not in weights/manifest.json yet (pusht-global-{straight,plain}.safetensors)");
-    return;
-  }
+test("PushT: drag the block, rotate it, refuse an overlap, and plan once", async (t) => {
   const { page, errors } = await open(server.url);
   await waitReady(page, "umaze");
   await setSelect(page, "env", "pusht");
   await waitReady(page, "pusht");
-  await setSelect(page, "models", "straight");
-  const g = await demo(page).evaluate((el) => el.goal);
+  assert.ok((await colours(page, "canvas.env")) >= 3, "the PushT canvas is blank");
+  const goal = () => demo(page).evaluate((el) => el.goal);
+  const g = await goal();
   const box = await demo(page).locator("canvas.env").boundingBox();
   const px = (x) => box.x + (x / 512) * box.width;
   const py = (y) => box.y + (y / 512) * box.height;
+  // Drag the goal's T by its centre of mass; the block moves, the pusher stays.
   await page.mouse.move(px(g[2]), py(g[3]));
   await page.mouse.down();
-  await page.mouse.move(px(g[2]) + 10, py(g[3]) + 6, { steps: 4 });
+  await page.mouse.move(px(g[2] + 40), py(g[3] + 24), { steps: 4 });
   await page.mouse.up();
-  await page.waitForFunction((bx) => document.querySelector("straightedge-demo").goal[2] !== bx, g[2]).catch(() => {});
+  await page.waitForFunction((bx) => document.querySelector("straightedge-demo").goal[2] !== bx, g[2]);
+  const moved = await goal();
+  assert.ok(Math.abs(moved[2] - (g[2] + 40)) < 2 && Math.abs(moved[3] - (g[3] + 24)) < 2, `block at ${moved[2]}, ${moved[3]}`);
+  assert.deepEqual(moved.slice(0, 2), g.slice(0, 2));
+  // The wheel rotates it.
   await page.mouse.wheel(0, 100);
+  await page.waitForFunction((a) => Math.abs(document.querySelector("straightedge-demo").goal[4] - a) > 0.05, moved[4]);
+  // Dragging it into the wall is refused, visibly, and the block stays where it was.
+  await page.waitForTimeout(400); // the rotation is checked 150 ms after the last wheel step
+  const before = await goal();
+  await page.mouse.move(px(before[2]), py(before[3]));
+  await page.mouse.down();
+  await page.mouse.move(px(8), py(before[3]), { steps: 4 });
+  await page.mouse.up();
+  await demo(page).locator(".err").waitFor({ state: "visible" });
+  assert.match(await demo(page).locator(".err").textContent(), /Refused: .*(block|pusher)/);
+  const after = await goal();
+  assert.ok(after.every((v, i) => Math.abs(v - before[i]) < 1e-4), `the refused drag moved the goal: ${after} vs ${before}`);
+  await page.screenshot({ path: join(ARTIFACTS, "5-pusht-edit.png") });
+  if (!hasWeights("pusht")) {
+    assert.deepEqual(errors, []);
+    await page.close();
+    t.skip("planning skipped: PushT weights are not in weights/manifest.json yet (pusht-global-{straight,plain}.safetensors)");
+    return;
+  }
+  await setSelect(page, "models", "straight");
   const done = await plan(page);
   assert.equal(done.results.length, 1);
   assert.match(await shadowText(page, ".run.straight .verdict"), /(Reached|Missed) the goal/);

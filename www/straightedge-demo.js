@@ -94,7 +94,7 @@ const TEMPLATE = `
       <p class="legend" hidden></p>
       <div class="extra">
         <label class="door" hidden>Door height <input name="door" type="range" min="${WALL.lo}" max="${WALL.hi}" step="0.5"></label>
-        <label class="angle" hidden>Block angle (<span class="which">goal</span>) <input name="angle" type="range" min="-180" max="180" step="1"></label>
+        <label class="angle" hidden><span>Block angle (<span class="which">goal</span>)</span> <input name="angle" type="range" min="-180" max="180" step="1"></label>
       </div>
     </figure>
     <div class="runs" data-panel="plan"></div>
