@@ -9,4 +9,4 @@ wasm-pack build "$ROOT/crate" --release --target web --out-dir "$ROOT/www/pkg" -
 PORT="${PORT:-8080}"
 say "serving www/ at http://127.0.0.1:$PORT/"
 echo "Straightedge demo: http://127.0.0.1:$PORT/"
-exec python3 -m http.server --bind 127.0.0.1 "$PORT" --directory "$ROOT/www"
+exec python3 "$ROOT/scripts/serve.py" "$PORT" "$ROOT/www"
