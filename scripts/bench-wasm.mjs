@@ -13,8 +13,10 @@ const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"),
 // The native bench draws its pair from seed EVAL_SALT (crate/src/eval/mod.rs).
 const PAIR_SEED = Number(0x6576_616c_7061_6972n % 9007199254740991n);
 
-function median(fn) {
-  fn();
+// V8 tiers wasm up over the first calls (a fresh process's first plans are 10–30× slower), so
+// each case is warmed up ten times before it is timed.
+function median(fn, warmup = 10) {
+  for (let i = 0; i < warmup; i++) fn();
   const times = [];
   for (let i = 0; i < Math.max(1, reps); i++) {
     const t = performance.now();
@@ -39,6 +41,16 @@ for (const entry of manifest.models) {
   };
   push("encode_frame", median(() => model.encodeState(env, start)));
   push("gd_plan", median(() => model.plan(env, start, goal, { planner: "gd" })));
+  {
+    const n = 64;
+    const starts = new Float32Array(n * start.length);
+    const goals = new Float32Array(n * goal.length);
+    for (let i = 0; i < n; i++) {
+      starts.set(start, i * start.length);
+      goals.set(goal, i * goal.length);
+    }
+    push("gd_plan_batched_64_per_plan", median(() => model.planBatch(env, starts, goals, n, { planner: "gd" }), 3) / n);
+  }
   push("cem_plan", median(() => model.plan(env, start, goal, { planner: "cem" })));
   env.reset(0);
   const placed = env.placeAgent(goal[0], goal[1]);

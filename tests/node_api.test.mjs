@@ -89,6 +89,12 @@ test("the planner, MPC, heatmap, decoder and conditioning work from JS and refus
   assert.equal(states.length, 26 * 4);
   assert.deepEqual(Array.from(env.state()), before, "rollout must not move the caller's simulator");
 
+  const two = model.planBatch(env, Float32Array.from([...start, ...start]), Float32Array.from([...goal, ...goal]), 2, {});
+  assert.equal(two.plans.length, 2);
+  for (const p of two.plans) {
+    for (let i = 0; i < p.actions.length; i++) assert.ok(Math.abs(p.actions[i] - plan.actions[i]) < 1e-4, "batched ≠ single plan");
+  }
+  assert.throws(() => model.planBatch(env, start, goal, 2, {}), /expected 1..=4096 start and goal states/);
   const cem = model.plan(env, start, goal, { planner: "cem", seed: 1 });
   assert.equal(cem.losses.length, 11);
   const mpc = model.mpc(env, start, goal, { budget: 3 });

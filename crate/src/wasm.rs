@@ -420,6 +420,47 @@ impl Model {
         })
     }
 
+    /// Many independent plans optimised in one batch (episodes, grid cells of a landscape):
+    /// `starts` and `goals` are `n` states each, flat. Returns `{ plans: [{ actions, finalLoss,
+    /// losses }], ms }` (ms for the whole batch). Options as for `plan` (no `recordIterates`).
+    #[wasm_bindgen(js_name = planBatch)]
+    pub fn plan_batch(&self, env: &Env, starts: Vec<f32>, goals: Vec<f32>, n: usize, options: JsValue) -> Result<JsValue, JsError> {
+        let len = env.0.state_names().len();
+        if n == 0 || n > 4096 || starts.len() != n * len || goals.len() != n * len {
+            return Err(JsError::new(&format!("expected 1..=4096 start and goal states of {len} numbers each, got {} and {} numbers for n = {n}", starts.len(), goals.len())));
+        }
+        let opts = PlanOptions::parse(options)?;
+        if opts.record_iterates {
+            return Err(JsError::new("planBatch does not record iterates; use plan for one"));
+        }
+        let planner = opts.planner(Cost::Terminal)?;
+        let refs: Vec<&[f32]> = starts.chunks_exact(len).chain(goals.chunks_exact(len)).collect();
+        let z = self.latents(env, &refs)?;
+        let narrow = |lo| z.narrow(0, lo, n).map_err(|e| JsError::new(&e.to_string()));
+        let bounds = Bounds::for_model(&self.model, &env.0.action_space());
+        let plans = planner.plan(&self.dynamics, &narrow(0)?, &narrow(n)?, &bounds).map_err(err)?;
+        #[derive(Serialize)]
+        #[serde(rename_all = "camelCase")]
+        struct One {
+            actions: Vec<f32>,
+            final_loss: f32,
+            losses: Vec<f32>,
+        }
+        #[derive(Serialize)]
+        struct Batch {
+            plans: Vec<One>,
+            ms: f64,
+        }
+        js(&Batch {
+            plans: plans
+                .plans
+                .into_iter()
+                .map(|p| One { actions: self.model.denormalize_actions(&p.chunks), final_loss: p.final_loss, losses: p.losses })
+                .collect(),
+            ms: plans.ms,
+        })
+    }
+
     /// Receding-horizon control from `start` to `goal` in a copy of `env`'s simulator: replans
     /// every model step and executes the first chunk until the simulator judges the goal reached
     /// or `budget` replans (default 10) are spent. Returns `{ states (flat), actions (flat),
