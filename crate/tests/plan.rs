@@ -172,3 +172,28 @@ fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
         assert_eq!(states[0], pair.start);
     }
 }
+
+/// Determinism across targets: the same shipped model, pair and options give the same plan
+/// natively and in wasm (recorded natively; within 1e-5).
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn plans_are_identical_natively_and_in_wasm() {
+    let bytes = include_bytes!("../../weights/umaze-global-straight.safetensors");
+    let model = weights::load(bytes, Some(EnvKind::Umaze)).unwrap();
+    let fast = straightedge::plan::fast::FastRollout::new(&model).unwrap();
+    let sim = env::make(EnvKind::Umaze);
+    let (start, goal) = ([0.7f32, 2.7, 0.0, 0.0], [0.85f32, 0.8, 0.0, 0.0]);
+    let z0 = plan::observe(&model, sim.as_ref(), &[&start]).unwrap();
+    let zg = plan::observe(&model, sim.as_ref(), &[&goal]).unwrap();
+    let bounds = Bounds::for_model(&model, &sim.action_space());
+    let p = &plan::gd(&fast, &z0, &zg, &bounds, &GdOptions::default()).unwrap().plans[0];
+    let raw = plan::raw_actions(&model, &p.chunks);
+    let got: Vec<f32> = raw.iter().flatten().copied().collect();
+    const EXPECTED: [f32; 50] = [
+        -0.34878632, -0.30257967, -0.37881762, -0.31286615, -0.40759128, -0.30783278, -0.3806391, -0.3123735, -0.5785078, -0.3006207, -0.35238492, -0.30010664, -0.38351867, -0.31539237, -0.3750485, -0.30710804, -0.38789982, -0.3256109, -0.42305887, -0.3170645, -0.34650367, -0.29497978, -0.40581685, -0.30891195, -0.37861088, -0.3000342, -0.40623993, -0.32318547, -0.42013496, -0.30643377, -0.35633585, -0.2713852, -0.51680726, -0.26613724, -0.4437342, -0.2627942, -0.4912238, -0.23772772, -0.48694354, -0.14801906, -0.40262365, -0.19468158, -0.68282586, -0.1388272, -0.4312657, -0.15731882, -0.48232913, 1.0, -0.376217, 0.9327515
+    ];
+    const FINAL: f32 = 0.019972326;
+    let worst = got.iter().zip(EXPECTED).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(worst <= 1e-5, "plan differs from the native recording by {worst}: {got:?}");
+    assert!((p.final_loss - FINAL).abs() <= 1e-5, "final loss {} vs {FINAL}", p.final_loss);
+}
