@@ -172,6 +172,8 @@ enum Command {
     Bench(cli::BenchArgs),
     /// Effective condition number of the planning Jacobian at the start of GD, per model.
     Conditioning(cli::ConditioningArgs),
+    /// Action-space loss landscape: the first action fixed on a grid, the rest optimised by GD.
+    Landscape(cli::LandscapeArgs),
     /// Rebuild weights/manifest.json from the weight files in a folder.
     Manifest {
         /// Folder of .safetensors model files.
@@ -412,6 +414,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Heatmap(a) => cli::run_heatmap(a, parse_xy)?,
         Command::Bench(a) => cli::run_bench(a)?,
         Command::Conditioning(a) => cli::run_conditioning(a)?,
+        Command::Landscape(a) => cli::run_landscape(a)?,
         Command::Manifest { dir } => {
             let mut models = Vec::new();
             let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)

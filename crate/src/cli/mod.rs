@@ -434,3 +434,80 @@ pub fn run_conditioning(a: ConditioningArgs) -> Result<()> {
     }
     Ok(())
 }
+
+/// `landscape`: the action-space loss landscape (first action fixed on a grid, rest optimised).
+#[derive(Args)]
+pub struct LandscapeArgs {
+    /// wall, umaze, medium, teleport or pusht.
+    #[arg(long)]
+    env: EnvKind,
+    /// Comma-separated weights files (default: the shipped straight and plain).
+    #[arg(long)]
+    models: Option<String>,
+    /// Which evaluation pair (seed 0 of the evaluation pairs, this index).
+    #[arg(long, default_value_t = 0)]
+    pair: usize,
+    /// Grid side (cells per action axis).
+    #[arg(long, default_value_t = 21)]
+    side: usize,
+    /// PNG output: one panel per model (x: first action's x, y: its y; each normalised to its
+    /// own maximum; the star marks the first action of the model's own unconstrained GD plan).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print JSON (the grids included).
+    #[arg(long)]
+    json: bool,
+    /// Folder of the shipped weights.
+    #[arg(long, default_value = "weights")]
+    weights: PathBuf,
+}
+
+/// Runs `landscape`.
+pub fn run_landscape(a: LandscapeArgs) -> Result<()> {
+    let paths: Vec<PathBuf> = match &a.models {
+        Some(list) => list.split(',').map(PathBuf::from).collect(),
+        None => default_models(&a.weights, a.env),
+    };
+    if paths.is_empty() {
+        bail!("no models given and none shipped for {} in {}", a.env, a.weights.display());
+    }
+    let pairs = eval::pairs(a.env, 0, a.pair + 1, EVAL_SALT)?;
+    let pair = &pairs[a.pair];
+    let sim = env::make(a.env);
+    let space = sim.action_space();
+    let grid = env::Grid { x0: space.low[0], y0: space.low[1], cell: (space.high[0] - space.low[0]) / a.side as f32, width: a.side, height: a.side };
+    let mut panels = Vec::new();
+    let mut models = Vec::new();
+    let mut star = [f32::NAN, f32::NAN];
+    for p in &paths {
+        let m = load(p, a.env)?;
+        let fast = plan::fast::FastRollout::new(&m.model)?;
+        let bounds = Bounds::for_model(&m.model, &space);
+        let z0 = plan::observe(&m.model, sim.as_ref(), &[&pair.start])?;
+        let zg = plan::observe(&m.model, sim.as_ref(), &[&pair.goal])?;
+        let t = Instant::now();
+        let fs = m.model.cfg.frameskip;
+        let values = plan::landscape::landscape(&fast, &z0, &zg, &bounds, a.side, |ax, ay| m.model.normalize_actions(&[ax, ay].repeat(fs)), space.low, space.high, &GdOptions::default())?;
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        let free = &GdOptions::default();
+        let best = Planner::Gd(free.clone()).plan(&fast, &z0, &zg, &bounds)?;
+        let raw = plan::raw_actions(&m.model, &best.plans[0].chunks);
+        let mean_first = [0, 1].map(|k| raw[..fs].iter().map(|a| a[k]).sum::<f32>() / fs as f32);
+        if star[0].is_nan() {
+            star = mean_first;
+        }
+        let (lo, hi) = values.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+        eprintln!("{}: landscape {}×{} in {ms:.0} ms, min {lo:.4}, max {hi:.4}", m.name, a.side, a.side);
+        models.push(serde_json::json!({"model": m.name, "variant": m.variant, "min": lo, "max": hi, "ms": ms, "values": values, "gd_first_action": mean_first}));
+        panels.push(values.into_iter().map(Some).collect::<Vec<_>>());
+    }
+    if let Some(out) = &a.out {
+        std::fs::write(out, figure::heatmap_panels(&grid, &panels, star)?).with_context(|| format!("cannot write {}", out.display()))?;
+        eprintln!("wrote {}", out.display());
+    }
+    let out = serde_json::json!({"env": a.env.name(), "pair": pair, "side": a.side, "action_low": space.low, "action_high": space.high, "models": models});
+    if a.json {
+        println!("{out}");
+    }
+    Ok(())
+}

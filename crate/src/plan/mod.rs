@@ -6,6 +6,7 @@
 //! values (one chunk per model step); [`Bounds`] maps the env's action box into those units.
 
 pub mod conditioning;
+pub mod landscape;
 pub mod fast;
 mod linear;
 

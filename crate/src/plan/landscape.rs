@@ -1,0 +1,63 @@
+//! The paper's action-space loss landscape: fix the first action chunk on a grid of constant
+//! raw actions, optimise the rest of the sequence by GD (all grid cells in one batch), and map
+//! the minimum cost reached from each cell.
+
+use candle_core::{Device, Tensor};
+
+use super::{gd, Bounds, Dynamics, GdOptions};
+use crate::{Error, Result};
+
+/// A rollout whose first chunk is fixed per plan: the optimiser sees only the rest.
+struct WithPrefix<'a> {
+    inner: &'a dyn Dynamics,
+    prefix: Tensor,
+}
+
+impl Dynamics for WithPrefix<'_> {
+    fn latent_dim(&self) -> usize {
+        self.inner.latent_dim()
+    }
+    fn chunk_dim(&self) -> usize {
+        self.inner.chunk_dim()
+    }
+    fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor> {
+        self.inner.rollout(z0, &Tensor::cat(&[&self.prefix, chunks], 1)?)
+    }
+}
+
+/// The landscape on a `side × side` grid of first chunks. `first(ax, ay)` gives the normalised
+/// chunk for grid cell (i, j), whose raw action is `low + (i + ½)/side · (high − low)` per axis
+/// (i along x, j along y). Returns the per-cell minimum cost, row-major (`j · side + i`).
+pub fn landscape(
+    dynamics: &dyn Dynamics,
+    z0: &Tensor,
+    goal: &Tensor,
+    bounds: &Bounds,
+    side: usize,
+    first: impl Fn(f32, f32) -> Vec<f32>,
+    low: [f32; 2],
+    high: [f32; 2],
+    opts: &GdOptions,
+) -> Result<Vec<f32>> {
+    if !(2..=64).contains(&side) || opts.horizon < 2 {
+        return Err(Error::InvalidArgument(format!("landscape needs a grid side of 2..=64 and a horizon ≥ 2 (got {side}, {})", opts.horizon)));
+    }
+    let (n, c, d) = (side * side, dynamics.chunk_dim(), dynamics.latent_dim());
+    let mut prefix = Vec::with_capacity(n * c);
+    for j in 0..side {
+        for i in 0..side {
+            let ax = low[0] + (i as f32 + 0.5) / side as f32 * (high[0] - low[0]);
+            let ay = low[1] + (j as f32 + 0.5) / side as f32 * (high[1] - low[1]);
+            let chunk = first(ax, ay);
+            if chunk.len() != c {
+                return Err(Error::InvalidArgument(format!("first chunk has {} values, the model's have {c}", chunk.len())));
+            }
+            prefix.extend(chunk);
+        }
+    }
+    let wrapped = WithPrefix { inner: dynamics, prefix: Tensor::from_vec(prefix, (n, 1, c), &Device::Cpu)? };
+    let z0 = z0.broadcast_as((n, d))?.contiguous()?;
+    let goal = goal.broadcast_as((n, d))?.contiguous()?;
+    let plans = gd(&wrapped, &z0, &goal, bounds, &GdOptions { horizon: opts.horizon - 1, record_iterates: false, ..opts.clone() })?;
+    Ok(plans.plans.iter().map(|p| p.losses.iter().copied().fold(p.final_loss, f32::min)).collect())
+}
