@@ -107,6 +107,7 @@ test("every export survives hostile arguments, and a plan afterwards is unchange
     probe(`Model.fromManifest(${describe(v)}, entry)`, () => se.Model.fromManifest(v, entry));
   }
   probe("envNames()", () => se.envNames());
+  probe("memoryBytes()", () => se.memoryBytes());
 
   // Objects used after free() throw instead of touching freed memory.
   const doomed = new se.Env("pusht");

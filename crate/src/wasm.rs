@@ -62,6 +62,12 @@ pub fn start() {
     console_error_panic_hook::set_once();
 }
 
+/// Size of this module's linear memory in bytes (it only grows; for leak checks and soak tests).
+#[wasm_bindgen(js_name = memoryBytes)]
+pub fn memory_bytes() -> f64 {
+    (core::arch::wasm32::memory_size(0) * 65536) as f64
+}
+
 /// The environment names, in display order.
 #[wasm_bindgen(js_name = envNames)]
 pub fn env_names() -> Vec<String> {
