@@ -61,9 +61,12 @@ pub struct EvalArgs {
     /// Use the validation pairs instead of the evaluation pairs (for choosing hyperparameters).
     #[arg(long)]
     validation: bool,
-    /// GD returns its last iterate (the paper's rule) instead of the lowest-cost one.
+    /// GD returns the lowest-cost iterate instead of the last one (the paper's rule).
     #[arg(long)]
-    final_iterate: bool,
+    keep_best: bool,
+    /// GD learning rate (the paper's 0.1 by default).
+    #[arg(long, default_value_t = 0.1)]
+    lr: f64,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -79,9 +82,9 @@ pub struct EvalArgs {
     weights: PathBuf,
 }
 
-fn planner_named(name: &str, final_iterate: bool) -> Result<Planner> {
+fn planner_named(name: &str, keep_best: bool, lr: f64) -> Result<Planner> {
     Ok(match name {
-        "gd" => Planner::Gd(GdOptions { keep_best: !final_iterate, ..GdOptions::default() }),
+        "gd" => Planner::Gd(GdOptions { keep_best, lr, ..GdOptions::default() }),
         "cem" => Planner::Cem(CemOptions::default()),
         other => bail!("--planner must be gd or cem, got '{other}'"),
     })
@@ -146,7 +149,7 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
         bail!("no models given and none shipped for {env} in {}", a.weights.display());
     }
     let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
-    let out = evaluate(env, &models, &planner_named(&a.planner, a.final_iterate)?, mode_named(&a.mode)?, a.episodes, &seeds, salt)?;
+    let out = evaluate(env, &models, &planner_named(&a.planner, a.keep_best, a.lr)?, mode_named(&a.mode)?, a.episodes, &seeds, salt)?;
     if a.json {
         println!("{out}");
     } else {
