@@ -202,7 +202,14 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
             writeln!(md, "| {env} | {} | {} | {} | {} | {:.1} | {:.1} |", m.name, pct(o), pct(p), paper_row(env, &m.variant), o["plan_ms_mean"].as_f64().unwrap_or(0.0), p["plan_ms_mean"].as_f64().unwrap_or(0.0))?;
             writeln!(cem_md, "| {env} | {} | {} | {:.1} | {} | {:.1} |", m.name, pct(o), o["plan_ms_mean"].as_f64().unwrap_or(0.0), pct(c), c["plan_ms_mean"].as_f64().unwrap_or(0.0))?;
         }
-        json.extend([ol, mpc, cem_ol]);
+        // The pairs are reproducible from the seeds (`eval --json` prints them); keep the file small.
+        let mut blocks = [ol, mpc, cem_ol];
+        for b in &mut blocks {
+            if let Some(o) = b.as_object_mut() {
+                o.remove("pairs");
+            }
+        }
+        json.extend(blocks);
     }
     let which = if salt == EVAL_SALT { "evaluation" } else { "validation" };
     let seeds_s = seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
