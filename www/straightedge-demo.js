@@ -434,7 +434,15 @@ class StraightedgeDemo extends HTMLElement {
   }
 
   /** Accepts `states` ({ start?, goal? }) if the simulator accepts every one; else shows why. */
-  async commit(states, { quiet = false } = {}) {
+  async commit(states, opts = {}) {
+    // Plan waits for an edit in flight (its checks are round trips to the worker), so a plan
+    // pressed right after an edit plans for the edited pair instead of being overtaken by it.
+    const edit = this.commitNow(states, opts);
+    this.pendingEdit = edit.catch(() => {});
+    return edit;
+  }
+
+  async commitNow(states, { quiet = false } = {}) {
     if (!this.editable()) {
       await this.refreshImages();
       return false;
@@ -443,7 +451,7 @@ class StraightedgeDemo extends HTMLElement {
     try {
       const checked = {};
       for (const [k, st] of Object.entries(states)) checked[k] = Array.from((await this.client.call("check", { env, state: st })).state);
-      if (this.s.env !== env) return false;
+      if (this.s.env !== env || this.s.busy) return false;
       Object.assign(this.s, checked);
       if (!quiet) this.clearError();
       this.invalidateResults();
@@ -466,6 +474,12 @@ class StraightedgeDemo extends HTMLElement {
 
   async placeAt(x, y) {
     if (!this.editable()) return;
+    const run = this.placeNow(x, y);
+    this.pendingEdit = run;
+    return run;
+  }
+
+  async placeNow(x, y) {
     const which = this.s.mode;
     try {
       const { state } = await this.client.call("place", { env: this.s.env, context: this.s[which], x, y });
@@ -490,13 +504,16 @@ class StraightedgeDemo extends HTMLElement {
   async randomPair() {
     if (!this.editable()) return;
     const seed = Math.floor(Math.random() * 1e9);
-    try {
-      const { start, goal } = await this.client.call("sample", { env: this.s.env, seed });
-      await this.commit({ start: Array.from(start), goal: Array.from(goal) });
-      this.message(`Random reachable pair (seed ${seed}).`);
-    } catch (err) {
-      this.error(err);
-    }
+    const run = (async () => {
+      try {
+        const { start, goal } = await this.client.call("sample", { env: this.s.env, seed });
+        if (await this.commit({ start: Array.from(start), goal: Array.from(goal) })) this.message(`Random reachable pair (seed ${seed}).`);
+      } catch (err) {
+        this.error(err);
+      }
+    })();
+    this.pendingEdit = run;
+    return run;
   }
 
   async refreshImages(preview = null) {
@@ -699,6 +716,8 @@ class StraightedgeDemo extends HTMLElement {
   }
 
   async plan() {
+    if (this.s.busy) return;
+    await this.pendingEdit;
     if (this.s.busy) return;
     const variants = this.variants();
     const missing = variants.filter((v) => !this.s.loaded[v]);
