@@ -123,3 +123,38 @@ fn steps_are_neither_terminated_nor_truncated() {
         assert_eq!(env.state(), step.state, "{kind}");
     }
 }
+
+/// Datasets are the same natively and in wasm: the sha256 of the frames, states and actions of a
+/// small `gen-data` dataset of every env (recorded natively; the file's header is a map whose
+/// order is not fixed, so the content is hashed, not the file).
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn native_and_wasm_datasets_are_identical() {
+    const DATASETS: [(EnvKind, &str); 5] = [
+        (EnvKind::Wall, "51ab4104a86a0ec2cc0e73a2f09151d14891f176afecedc7e4acb2dc448ee8cc"),
+        (EnvKind::Umaze, "d3d3fc61751ae8081da9477890ba541a5255003e75d9ec680dbd1c0ad33f27cc"),
+        (EnvKind::Medium, "d656d90ad52a07cfdf779d3e2c276455089e4695477ad8335f92000d18613623"),
+        // No teleport fires in these short trajectories: the same data as UMaze.
+        (EnvKind::Teleport, "d3d3fc61751ae8081da9477890ba541a5255003e75d9ec680dbd1c0ad33f27cc"),
+        (EnvKind::Pusht, "0aa6e5e044fcf764637da3dbd394cbaae64fb2bde814f8c74df71452078c3df3"),
+    ];
+    let got: Vec<(EnvKind, String)> = EnvKind::ALL
+        .iter()
+        .map(|&k| {
+            let d = straightedge::env::dataset::generate(k, 3, 12, 5, 64, |_| {}).unwrap();
+            let mut h = Sha256::new();
+            for e in 0..3 {
+                for t in 0..=12 {
+                    h.update(d.frame(e, t));
+                    d.state(e, t).iter().for_each(|v| h.update(v.to_bits().to_le_bytes()));
+                    if t < 12 {
+                        d.action(e, t).iter().for_each(|v| h.update(v.to_bits().to_le_bytes()));
+                    }
+                }
+            }
+            (k, format!("{:x}", h.finalize()))
+        })
+        .collect();
+    eprintln!("datasets: {got:?}");
+    assert_eq!(got, DATASETS.iter().map(|(k, h)| (*k, h.to_string())).collect::<Vec<_>>());
+}
