@@ -415,24 +415,20 @@ pub fn run_conditioning(a: ConditioningArgs) -> Result<()> {
         let bounds = Bounds::for_model(&m.model, &sim.action_space());
         let mut logs = Vec::new();
         let mut ranks = Vec::new();
-        let mut logs99 = Vec::new();
         for pair in &pairs {
             let z0 = plan::observe(&m.model, sim.as_ref(), &[&pair.start])?;
             let c = plan::conditioning::at_start(&m.model, &z0, &bounds.zero, 5)?;
             logs.push(c.condition.log10());
-            logs99.push(c.condition99.log10());
             ranks.push(c.rank as f64);
         }
         let (mean_log, std_log) = eval::mean_std(&logs);
         let mut sorted = logs.clone();
         sorted.sort_by(f64::total_cmp);
         let median = 10f64.powf(sorted[sorted.len() / 2]);
-        let (mean99, std99) = eval::mean_std(&logs99);
-        eprintln!("{}: median κ_eff {median:.3e} (log10 mean {mean_log:.2} ± {std_log:.2}), mean rank {:.1}; κ_99 log10 mean {mean99:.2} ± {std99:.2}", m.name, eval::mean_std(&ranks).0);
+        eprintln!("{}: median κ_eff {median:.3e} (log10 mean {mean_log:.2} ± {std_log:.2}), mean rank {:.1}", m.name, eval::mean_std(&ranks).0);
         models.push(serde_json::json!({
             "model": m.name, "variant": m.variant, "condition_median": median,
             "log10_condition_mean": mean_log, "log10_condition_std": std_log, "rank_mean": eval::mean_std(&ranks).0,
-            "log10_condition99_mean": mean99, "log10_condition99_std": std99,
         }));
     }
     let out = serde_json::json!({

@@ -15,9 +15,6 @@ pub struct Conditioning {
     /// σ_max(JᵀJ) / σ_min⁺(JᵀJ) (= (σ_max(J) / σ_min⁺(J))²), over the singular values of J
     /// above [`RANK_TOLERANCE`] · σ_max (the numerical rank of an f32 Jacobian).
     pub condition: f64,
-    /// The same ratio over the leading singular values that hold 99 % of JᵀJ's trace (Σσ²):
-    /// insensitive to the tolerance and to directions the plan barely moves.
-    pub condition99: f64,
     /// Singular values of J, descending.
     pub singular_values: Vec<f64>,
     /// Rank used (singular values above the tolerance).
@@ -67,15 +64,7 @@ pub fn condition(jac: &[f32], rows: usize, cols: usize) -> Result<Conditioning> 
         (Some(hi), Some(lo)) => (hi / lo).powi(2),
         _ => f64::INFINITY,
     };
-    let total: f64 = sv.iter().map(|s| s * s).sum();
-    let mut acc = 0.0;
-    let mut k = 0;
-    while k < sv.len() && acc < 0.99 * total {
-        acc += sv[k] * sv[k];
-        k += 1;
-    }
-    let condition99 = if k > 0 && sv[k - 1] > 0.0 { (max / sv[k - 1]).powi(2) } else { f64::INFINITY };
-    Ok(Conditioning { condition, condition99, rank: kept.len(), singular_values: sv })
+    Ok(Conditioning { condition, rank: kept.len(), singular_values: sv })
 }
 
 /// Conditioning at the normalised zero plan of horizon `horizon` (the start of GD planning).
