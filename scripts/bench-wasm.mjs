@@ -10,7 +10,7 @@ const ROOT = join(dirname(fileURLToPath(import.meta.url)), "..");
 const pkg = createRequire(import.meta.url)(join(ROOT, "pkg-node", "straightedge.js"));
 const reps = Number(process.argv[2] ?? 5);
 const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
-// The native bench draws its pair from seed EVAL_SALT (crate/src/eval/mod.rs).
+// The same pair as the native bench: seed EVAL_SALT (crate/src/eval/mod.rs) mod 2^53 − 1.
 const PAIR_SEED = Number(0x6576_616c_7061_6972n % 9007199254740991n);
 
 // V8 tiers wasm up over the first calls (a fresh process's first plans are 10–30× slower), so

@@ -102,6 +102,18 @@ fn default_models(dir: &Path, env: EnvKind) -> Vec<PathBuf> {
     ["straight", "plain"].iter().map(|v| dir.join(format!("{}-global-{v}.safetensors", env.name()))).filter(|p| p.exists()).collect()
 }
 
+/// `--models A,B` if given, else the shipped straight and plain models of `env` in `dir`.
+fn model_paths(models: Option<&str>, dir: &Path, env: EnvKind) -> Result<Vec<PathBuf>> {
+    let paths: Vec<PathBuf> = match models {
+        Some(list) => list.split(',').map(PathBuf::from).collect(),
+        None => default_models(dir, env),
+    };
+    if paths.is_empty() {
+        bail!("no models given and none shipped for {env} in {}", dir.display());
+    }
+    Ok(paths)
+}
+
 /// Evaluates models on one env; returns the JSON of the shape.
 fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, episodes: usize, seeds: &[u64], salt: u64) -> Result<serde_json::Value> {
     let mut results = Vec::new();
@@ -141,13 +153,7 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
         return run_all(&a, &seeds, salt);
     }
     let env = a.env.context("--env is required")?;
-    let paths: Vec<PathBuf> = match &a.models {
-        Some(list) => list.split(',').map(PathBuf::from).collect(),
-        None => default_models(&a.weights, env),
-    };
-    if paths.is_empty() {
-        bail!("no models given and none shipped for {env} in {}", a.weights.display());
-    }
+    let paths = model_paths(a.models.as_deref(), &a.weights, env)?;
     let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
     let out = evaluate(env, &models, &planner_named(&a.planner, a.keep_best, a.lr)?, mode_named(&a.mode)?, a.episodes, &seeds, salt)?;
     if a.json {
@@ -269,13 +275,7 @@ pub fn run_heatmap(a: HeatmapArgs, goal_xy: impl Fn(&str) -> Result<[f32; 2]>) -
         (None, None) => bail!("give --goal X,Y or --goal-seed S"),
     };
     let goal = sim.place_agent(&context, gx, gy)?;
-    let paths: Vec<PathBuf> = match &a.models {
-        Some(list) => list.split(',').map(PathBuf::from).collect(),
-        None => default_models(&a.weights, a.env),
-    };
-    if paths.is_empty() {
-        bail!("no models given and none shipped for {} in {}", a.env, a.weights.display());
-    }
+    let paths = model_paths(a.models.as_deref(), &a.weights, a.env)?;
     let mut panels = Vec::new();
     let mut models = Vec::new();
     let mut geo = None;
@@ -339,7 +339,8 @@ pub fn run_bench(a: BenchArgs) -> Result<()> {
         for path in default_models(&a.weights, env) {
             let m = load(&path, env)?;
             let mut sim = env::make(env);
-            let pair = sim.sample_start_goal(EVAL_SALT)?;
+            // The same pair as scripts/bench-wasm.mjs (a JS seed must be below 2^53).
+            let pair = sim.sample_start_goal(EVAL_SALT % ((1 << 53) - 1))?;
             let bounds = Bounds::for_model(&m.model, &sim.action_space());
             let z0 = plan::observe(&m.model, sim.as_ref(), &[&pair.start])?;
             let zg = plan::observe(&m.model, sim.as_ref(), &[&pair.goal])?;
@@ -400,13 +401,7 @@ pub struct ConditioningArgs {
 
 /// Runs `conditioning`.
 pub fn run_conditioning(a: ConditioningArgs) -> Result<()> {
-    let paths: Vec<PathBuf> = match &a.models {
-        Some(list) => list.split(',').map(PathBuf::from).collect(),
-        None => default_models(&a.weights, a.env),
-    };
-    if paths.is_empty() {
-        bail!("no models given and none shipped for {} in {}", a.env, a.weights.display());
-    }
+    let paths = model_paths(a.models.as_deref(), &a.weights, a.env)?;
     let pairs = eval::pairs(a.env, a.seed, a.episodes, EVAL_SALT)?;
     let sim = env::make(a.env);
     let mut models = Vec::new();
@@ -470,13 +465,7 @@ pub struct LandscapeArgs {
 
 /// Runs `landscape`.
 pub fn run_landscape(a: LandscapeArgs) -> Result<()> {
-    let paths: Vec<PathBuf> = match &a.models {
-        Some(list) => list.split(',').map(PathBuf::from).collect(),
-        None => default_models(&a.weights, a.env),
-    };
-    if paths.is_empty() {
-        bail!("no models given and none shipped for {} in {}", a.env, a.weights.display());
-    }
+    let paths = model_paths(a.models.as_deref(), &a.weights, a.env)?;
     let pairs = eval::pairs(a.env, 0, a.pair + 1, EVAL_SALT)?;
     let pair = &pairs[a.pair];
     let sim = env::make(a.env);

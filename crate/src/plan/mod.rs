@@ -266,17 +266,22 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
     let (mut losses, mut iterates) = (Vec::with_capacity(opts.steps + 1), Vec::new());
     let mut best: Vec<(f32, Vec<f32>)> = vec![(f32::INFINITY, Vec::new()); b];
     for it in 0..=opts.steps {
-        let current = rows(var.as_tensor())?;
         let z = dynamics.rollout(&z0, var.as_tensor())?;
         let per = cost(&z, &goal, opts.cost)?;
         let values: Vec<f32> = per.to_vec1()?;
-        for (p, &v) in values.iter().enumerate() {
-            if v < best[p].0 || (it == opts.steps && !opts.keep_best) {
-                best[p] = (v, current[p].clone());
+        // The iterate leaves the tensor only when something keeps it: the best-so-far, the
+        // recording, or the last one (the default), not on every step of the plan.
+        let last = it == opts.steps;
+        if opts.keep_best || opts.record_iterates || last {
+            let current = rows(var.as_tensor())?;
+            for (p, &v) in values.iter().enumerate() {
+                if (opts.keep_best && v < best[p].0) || (last && !opts.keep_best) {
+                    best[p] = (v, current[p].clone());
+                }
             }
-        }
-        if opts.record_iterates {
-            iterates.push(current);
+            if opts.record_iterates {
+                iterates.push(current);
+            }
         }
         if it == opts.steps {
             break;
