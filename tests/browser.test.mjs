@@ -1,7 +1,8 @@
 // The demo page in headless Chromium, end to end: it loads without console errors, start and
 // goal are placed by clicking the canvas, both models plan and the simulator executes the plan,
 // the heatmaps are drawn with ρ, bad placements are refused visibly, PushT plans, tampered
-// weights are refused naming the file, a dead worker is recovered from, and the custom element
+// weights are refused naming the file, a dead worker is recovered from, the action-space loss
+// landscape is computed with progress, and the custom element
 // works embedded under a sub-path. Screenshots go to tests/artifacts/.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
@@ -344,4 +345,49 @@ test("embedded under a sub-path, the element plans; tampered weights are refused
   assert.ok(await demo(bad.page).locator(".err").isVisible());
   await bad.page.screenshot({ path: join(ARTIFACTS, "6-tampered.png") });
   await bad.page.close();
+});
+
+test("the action-space loss landscape is computed on request, with progress, for both models", async () => {
+  const { page, errors } = await open(server.url);
+  await waitReady(page, "umaze");
+  await setSelect(page, "models", "both");
+  await setSelect(page, "planner", "gd");
+  await setSelect(page, "loop", "open");
+  await demo(page).locator("button[name=mode-start]").click();
+  await clickWorld(page, "umaze", ...SOLVABLE.start);
+  await demo(page).locator("button[name=mode-goal]").click();
+  await clickWorld(page, "umaze", ...SOLVABLE.goal);
+  await page.waitForFunction((g) => Math.abs(document.querySelector("straightedge-demo").goal[1] - g[1]) < 0.05, SOLVABLE.goal);
+  await plan(page);
+  // Record every progress value the bar shows while the rows come in.
+  await page.evaluate(() => {
+    const bar = document.querySelector("straightedge-demo").shadowRoot.querySelector(".lprog");
+    window.__progress = [];
+    new MutationObserver(() => window.__progress.push({ value: bar.value, hidden: bar.hidden })).observe(bar, { attributes: true });
+  });
+  const t0 = Date.now();
+  await demo(page).locator("canvas.env").focus();
+  await page.keyboard.press("l"); // the keyboard shortcut of the button
+  await page.waitForFunction(() => document.querySelector("straightedge-demo").dataset.landscape === "done", null, { timeout: 3 * TIMEOUT });
+  console.log(`# landscape (15 × 15, both models) in ${Date.now() - t0} ms: ${await shadowText(page, ".land .ltext")}`);
+  const progress = await page.evaluate(() => window.__progress);
+  const shown = progress.filter((p) => !p.hidden && p.value > 0 && p.value < 1);
+  assert.ok(shown.length >= 3, `the progress bar showed too few intermediate values: ${JSON.stringify(progress)}`);
+  assert.ok(shown.every((p, i) => i === 0 || p.value >= shown[i - 1].value), "progress went backwards");
+  assert.equal(progress.at(-1).hidden, true, "the progress bar stays up after the landscape is done");
+  for (const kind of ["straight", "plain"]) {
+    assert.equal(await page.evaluate((k) => document.querySelector("straightedge-demo").shadowRoot.querySelector(`.land figure[data-kind=${k}]`)?.dataset.drawn, kind), "true", `${kind} landscape has missing cells`);
+    assert.ok((await colours(page, `.land figure[data-kind=${kind}] canvas`)) >= 5, `${kind} landscape is blank`);
+    assert.match(await shadowText(page, `.land figure[data-kind=${kind}] .lrange`), /^cost \d.* – \d/);
+  }
+  await page.screenshot({ path: join(ARTIFACTS, "7-landscape.png"), fullPage: true });
+  // Moving the goal marks the landscape as belonging to the earlier pair; a new request works.
+  await clickWorld(page, "umaze", 3, 1);
+  await page.waitForFunction(() => /earlier/.test(document.querySelector("straightedge-demo").shadowRoot.querySelector(".land .lrange").textContent), null, { timeout: TIMEOUT });
+  await setSelect(page, "models", "straight");
+  await demo(page).locator("button[name=landscape]").click();
+  await page.waitForFunction(() => document.querySelector("straightedge-demo").dataset.landscape === "done", null, { timeout: 3 * TIMEOUT });
+  assert.equal(await demo(page).locator(".land figure").count(), 1);
+  assert.deepEqual(errors, []);
+  await page.close();
 });

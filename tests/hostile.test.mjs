@@ -68,7 +68,7 @@ test("every export survives hostile arguments, and a plan afterwards is unchange
     sampleStartGoal: 1, isFree: 2, placeAgent: 2, grid: 0, geodesic: 3, rollout: 2, stateNames: 0,
   };
   const modelMethods = {
-    config: 0, encode: 2, encodeState: 2, encodeStates: 3, decodeRgba: 2, plan: 4, planBatch: 5, mpc: 4, heatmap: 2, conditioning: 3,
+    config: 0, encode: 2, encodeState: 2, encodeStates: 3, decodeRgba: 2, plan: 4, planBatch: 5, mpc: 4, heatmap: 2, conditioning: 3, landscape: 7,
   };
   const other = new se.Env("wall");
   const objects = [env, other, start, goal];
@@ -80,12 +80,13 @@ test("every export survives hostile arguments, and a plan afterwards is unchange
     decodeRgba: [new Float32Array(model.latentDim), 1], plan: [env, start, goal, { steps: 3 }],
     planBatch: [env, Float32Array.from(start), Float32Array.from(goal), 1, { steps: 3 }],
     mpc: [env, start, goal, { steps: 3, budget: 1 }], heatmap: [env, goal], conditioning: [env, start, 2],
+    landscape: [env, start, goal, 3, 0, 1, { steps: 2 }],
   };
   const sweep = (target, methods, label) => {
     for (const [name, arity] of Object.entries(methods)) {
       for (let pos = 0; pos < arity; pos++) {
         for (const v of [...VALUES, ...objects]) {
-          if (name === "mpc" || name === "conditioning" || name === "heatmap") {
+          if (name === "mpc" || name === "conditioning" || name === "heatmap" || name === "landscape") {
             // Slow calls: skip the array-size sweep of values that would merely be refused anyway.
             if (v instanceof Float32Array && v.length === HUGE && pos !== 1) continue;
           }

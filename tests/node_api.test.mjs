@@ -64,7 +64,7 @@ test("a shipped model loads from bytes, encodes, and refuses bad bytes", async (
   env.free();
 });
 
-test("the planner, MPC, heatmap, decoder and conditioning work from JS and refuse bad input", async () => {
+test("the planner, MPC, heatmap, decoder, conditioning and landscape work from JS and refuse bad input", async () => {
   const { readFileSync } = await import("node:fs");
   const { join } = await import("node:path");
   const { ROOT } = await import("./helpers.mjs");
@@ -114,6 +114,18 @@ test("the planner, MPC, heatmap, decoder and conditioning work from JS and refus
 
   const cond = model.conditioning(env, start);
   assert.ok(cond.condition >= 1 && cond.singularValues.length > 0);
+
+  // The loss landscape: row blocks compose to the whole grid; bad grids are refused.
+  const whole = model.landscape(env, start, goal, 4, 0, 4, { steps: 20 });
+  assert.equal(whole.values.length, 16);
+  assert.deepEqual([whole.low, whole.high], [[-1, -1], [1, 1]]);
+  assert.ok(whole.values.every((v) => Number.isFinite(v) && v >= 0));
+  const parts = [...model.landscape(env, start, goal, 4, 0, 1, { steps: 20 }).values, ...model.landscape(env, start, goal, 4, 1, 4, { steps: 20 }).values];
+  parts.forEach((v, k) => assert.ok(Math.abs(v - whole.values[k]) <= 1e-4 * Math.max(1e-3, whole.values[k]), `row blocks differ at ${k}: ${v} vs ${whole.values[k]}`));
+  assert.throws(() => model.landscape(env, start, goal, 4, 3, 9, {}), /rowEnd must be|rows 3..9/);
+  assert.throws(() => model.landscape(env, start, goal, 4, 2, 2, {}), /rows 2..2/);
+  assert.throws(() => model.landscape(env, start, goal, 2.5, 0, 1, {}), /side must be an integer/);
+  assert.throws(() => model.landscape(env, start, goal, 4, 0, 4, { planner: "cem" }), /GD planner only/);
 
   assert.throws(() => model.plan(env, [NaN, 1, 0, 0], goal), /NaN|finite/);
   assert.throws(() => model.plan(env, start, goal, { planner: "magic" }), /planner must be "gd" or "cem"/);

@@ -49,6 +49,9 @@ const HANDLE = [0, 240 / 7 + 45 + 22];
 const OPENING_SEED = { umaze: 31, teleport: 4 };
 const DEFAULTS = { horizon: 5, steps: 100, lr: 0.1, samples: 200, elites: 30, iterations: 10 };
 const EDIT = 512; // editor canvas backing size
+/** Landscape grid: cells per action axis, and grid rows per worker call (progress between). */
+const LAND_SIDE = 15;
+const LAND_ROWS = 3;
 const SPEEDS = [0.25, 0.5, 1, 2, 4];
 const STEPS_PER_SECOND = 10;
 
@@ -126,6 +129,13 @@ const TEMPLATE = `
     <figure class="times"><figcaption>Plan time</figcaption><canvas></canvas></figure>
     <figure class="pca"><figcaption>Executed trajectory in latent space (PCA)</figcaption><canvas></canvas><small class="pcatext"></small></figure>
     <figure class="cond" hidden><figcaption>Planning Hessian condition number</figcaption><canvas></canvas></figure>
+    <figure class="land"><figcaption>Action-space loss landscape</figcaption>
+      <p><button type="button" name="landscape" title="Compute the landscape for the current start and goal (key L)">Compute landscape <kbd>L</kbd></button>
+        <progress class="lprog" max="1" value="0" hidden></progress> <output class="ltext"></output></p>
+      <div class="lpanels"></div>
+      <small>Each cell fixes the plan's first action (x → right, y ↓ down, as on the map; ${LAND_SIDE} × ${LAND_SIDE} over the
+        action box) and lets GD optimise the rest; its colour is the lowest cost reached (dark = low, each model on its own
+        scale). ☆ marks the first action of the model's last GD plan. A single smooth basin is what makes gradient planning work.</small></figure>
   </section>
 </div>`;
 
@@ -232,11 +242,13 @@ class StraightedgeDemo extends HTMLElement {
       playing: false,
       iter: null,
       heat: null,
+      land: null, // { env, start, goal, side, low, high, maps: { variant: Float32Array }, done }
       busy: false,
     };
     this.images = { start: null, goal: null };
     this.renderSeq = 0;
     this.heatSeq = 0;
+    this.landSeq = 0;
     this.ready = new Promise((r) => (this._resolveReady = r));
   }
 
@@ -328,6 +340,11 @@ class StraightedgeDemo extends HTMLElement {
     this.s.results = [];
     this.s.iter = null;
     this.heatSeq++; // drop maps still on their way for the previous env
+    this.landSeq++; // and stop a landscape in progress
+    this.s.land = null;
+    this.$(".lprog").hidden = true;
+    this.$(".ltext").textContent = "";
+    this.$("[name=landscape]").disabled = false;
     this.clearHeatmaps("The maps appear once the models are loaded.", "computing…");
     this.dataset.env = name;
     this.dataset.state = "loading";
@@ -1077,6 +1094,128 @@ class StraightedgeDemo extends HTMLElement {
       const cctx = fitCanvas(this.$(".cond canvas"), w, 70);
       barChart(cctx, w, 70, cond.map((r) => ({ label: LABELS[r.variant], color: COLORS[r.variant], value: Math.log10(Math.max(1, r.conditioning.condition)), text: `κ = ${fmt(r.conditioning.condition)}` })));
     }
+    this.drawLandscape();
+  }
+
+  // ── Action-space loss landscape (on request; rows computed a few at a time) ──
+
+  /** Whether the landscape on show was computed for the current env, start and goal. */
+  landscapeCurrent() {
+    const l = this.s.land;
+    const same = (a, b) => a && b && a.length === b.length && a.every((v, i) => v === b[i]);
+    return !!l && l.env === this.s.env && same(l.start, this.s.start) && same(l.goal, this.s.goal);
+  }
+
+  async computeLandscape() {
+    const variants = this.variants().filter((v) => this.s.loaded[v]);
+    if (!variants.length || !this.s.start || !this.s.goal) {
+      this.error(new Error("Cannot compute the landscape: load a model and place a start and a goal first."));
+      return;
+    }
+    const seq = ++this.landSeq;
+    const { env, start, goal } = this.s;
+    const num = (n) => Number(this.$(`[name=${n}]`).value);
+    const options = { horizon: num("horizon"), steps: num("steps"), lr: num("lr") };
+    const land = { env, start: Array.from(start), goal: Array.from(goal), side: LAND_SIDE, low: null, high: null, maps: {}, ms: {}, done: false };
+    this.s.land = land;
+    const bar = this.$(".lprog");
+    const total = variants.length * LAND_SIDE;
+    let rows = 0;
+    bar.hidden = false;
+    bar.value = 0;
+    this.$("[name=landscape]").disabled = true;
+    this.dataset.landscape = "computing";
+    this.clearError();
+    try {
+      for (const variant of variants) {
+        const values = new Float32Array(LAND_SIDE * LAND_SIDE).fill(NaN);
+        land.maps[variant] = values;
+        land.ms[variant] = 0;
+        for (let r0 = 0; r0 < LAND_SIDE; r0 += LAND_ROWS) {
+          const rowEnd = Math.min(LAND_SIDE, r0 + LAND_ROWS);
+          const out = await this.client.call("landscape", { env, variant, start, goal, side: LAND_SIDE, rowStart: r0, rowEnd, options });
+          if (seq !== this.landSeq) return; // superseded by a newer request or an env switch
+          if (!this.landscapeCurrent()) {
+            this.$(".ltext").textContent = "Stopped: the start or goal moved (press again for the new pair).";
+            this.dataset.landscape = "stale";
+            return;
+          }
+          values.set(out.values, r0 * LAND_SIDE);
+          land.low = out.low;
+          land.high = out.high;
+          land.ms[variant] += out.ms;
+          rows += rowEnd - r0;
+          bar.value = rows / total;
+          this.$(".ltext").textContent = `${LABELS[variant]}: ${rows % LAND_SIDE || LAND_SIDE} / ${LAND_SIDE} rows`;
+          this.drawLandscape();
+        }
+      }
+      land.done = true;
+      this.$(".ltext").textContent = "Computed in " + variants.map((v) => `${LABELS[v]} ${fmt(land.ms[v] / 1000)} s`).join(", ") + ".";
+      this.dataset.landscape = "done";
+    } catch (err) {
+      if (seq !== this.landSeq) return;
+      this.dataset.landscape = "error";
+      this.$(".ltext").textContent = "";
+      this.error(new Error(`Landscape failed: ${err.message}`));
+    } finally {
+      if (seq === this.landSeq) {
+        bar.hidden = true;
+        this.$("[name=landscape]").disabled = false;
+      }
+      this.drawLandscape();
+    }
+  }
+
+  drawLandscape() {
+    const box = this.$(".lpanels");
+    const l = this.s.land;
+    if (!l || l.env !== this.s.env) {
+      box.innerHTML = "";
+      return;
+    }
+    const variants = Object.keys(l.maps);
+    if (box.dataset.key !== variants.join()) {
+      box.dataset.key = variants.join();
+      box.innerHTML = variants
+        .map((v) => `<figure data-kind="${v}"><canvas width="180" height="180" aria-label="${LABELS[v]} model: loss landscape"></canvas><figcaption><b style="color:${COLORS[v]}">${LABELS[v]}</b> <span class="lrange"></span></figcaption></figure>`)
+        .join("");
+    }
+    const current = this.landscapeCurrent();
+    for (const v of variants) {
+      const fig = box.querySelector(`[data-kind=${v}]`);
+      const values = l.maps[v];
+      const ctx = fig.querySelector("canvas").getContext("2d");
+      let lo = Infinity;
+      let hi = -Infinity;
+      for (const x of values) if (Number.isFinite(x)) (lo = Math.min(lo, x)), (hi = Math.max(hi, x));
+      const n = l.side;
+      const img = new ImageData(n, n);
+      for (let k = 0; k < n * n; k++) {
+        const x = values[k];
+        const c = Number.isFinite(x) ? viridis(hi > lo ? (x - lo) / (hi - lo) : 0) : [235, 235, 235];
+        img.data.set([...c, 255], 4 * k);
+      }
+      const tmp = document.createElement("canvas");
+      tmp.width = tmp.height = n;
+      tmp.getContext("2d").putImageData(img, 0, 0);
+      ctx.imageSmoothingEnabled = false;
+      ctx.clearRect(0, 0, 180, 180);
+      ctx.globalAlpha = current ? 1 : 0.4;
+      ctx.drawImage(tmp, 0, 0, 180, 180);
+      ctx.globalAlpha = 1;
+      const r = this.s.results.find((x) => x.variant === v && x.planner === "gd");
+      if (current && r && l.low && r.actions.length >= 2 * r.frameskip) {
+        const mean = [0, 1].map((k) => {
+          let sum = 0;
+          for (let t = 0; t < r.frameskip; t++) sum += r.actions[2 * t + k];
+          return sum / r.frameskip;
+        });
+        star(ctx, ((mean[0] - l.low[0]) / (l.high[0] - l.low[0])) * 180, ((mean[1] - l.low[1]) / (l.high[1] - l.low[1])) * 180, 8);
+      }
+      fig.querySelector(".lrange").textContent = Number.isFinite(lo) ? `cost ${fmt(lo)} – ${fmt(hi)}${current ? "" : " (for an earlier start/goal)"}` : "";
+      fig.dataset.drawn = String(values.every(Number.isFinite));
+    }
   }
 
   // ── Events and keyboard ──
@@ -1089,6 +1228,7 @@ class StraightedgeDemo extends HTMLElement {
     on("[name=random]", "click", () => this.randomPair());
     on(".err", "click", () => this.clearError());
     on("[name=plan]", "click", () => this.plan());
+    on("[name=landscape]", "click", () => this.computeLandscape());
     on("[name=models]", "change", () => this.setBusy(this.s.busy));
     on("[name=replay]", "click", () => ((this.s.t = 0), this.play()));
     on("[name=play]", "click", () => (this.s.playing ? this.stop() : this.play()));
@@ -1127,6 +1267,7 @@ class StraightedgeDemo extends HTMLElement {
         g: () => (this.setMode("goal"), this.drawEditor()),
         r: () => this.randomPair(),
         p: () => this.plan(),
+        l: () => this.computeLandscape(),
         ",": () => this.stepBy(-1),
         ".": () => this.stepBy(1),
         home: () => ((this.s.t = 0), this.play()),

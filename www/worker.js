@@ -422,6 +422,12 @@ const commands = {
     }
     return { results };
   },
+  /** Rows `rowStart..rowEnd` of the action-space loss landscape of one model (GD options). */
+  landscape({ env: name, variant, start, goal, side, rowStart, rowEnd, options = {} }) {
+    if (typeof se.Model.prototype.landscape !== "function") throw new Error("this build of the wasm package has no Model.landscape");
+    const out = model(name, variant).landscape(env(name), Float32Array.from(start), Float32Array.from(goal), side, rowStart, rowEnd, options);
+    return { ...out, values: Float32Array.from(out.values) };
+  },
   details({ env: name, variants }) {
     return { details: variants.map((v) => detailsOne(name, v)) };
   },

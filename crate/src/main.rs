@@ -130,6 +130,10 @@ enum Command {
         /// Per-dimension latent std below which the hinge acts.
         #[arg(long, default_value_t = 1.0)]
         var_target: f32,
+        /// What the variance hinge measures: per-dim (each dimension's std), total (their
+        /// root mean square) or temporal (the same, of deviations from each window's mean).
+        #[arg(long, default_value = "per-dim")]
+        var_kind: straightedge::train::VarKind,
         /// Encoder learning rate.
         #[arg(long, default_value_t = 3e-4)]
         lr_encoder: f64,
@@ -298,6 +302,7 @@ fn run(cli: Cli) -> Result<()> {
             windows,
             var_weight,
             var_target,
+            var_kind,
             lr_encoder,
             lr_predictor,
             lr_decoder,
@@ -335,6 +340,7 @@ fn run(cli: Cli) -> Result<()> {
                         lambda,
                         var_weight,
                         var_target,
+                        var_kind,
                         epochs,
                         batch,
                         windows,

@@ -533,6 +533,60 @@ impl Model {
         })
     }
 
+    /// The paper's action-space loss landscape from `start` to `goal`: the first action is fixed
+    /// to each cell of a `side × side` grid over the action box (constant over its chunk), the
+    /// rest of the plan is optimised by GD (all cells of the rows in one batch), and each cell
+    /// gets the lowest cost reached. Only grid rows `rowStart..rowEnd` are computed, so a caller
+    /// can report progress between calls. Returns `{ side, rowStart, rowEnd, low, high (the action
+    /// box: cell (i, j) has first action low + (i + ½, j + ½)/side · (high − low)), values (per
+    /// cell, row-major within the rows), ms }`. Options as for `plan` (GD only; `horizon` ≥ 2).
+    pub fn landscape(&self, env: &Env, start: Vec<f32>, goal: Vec<f32>, side: f64, row_start: f64, row_end: f64, options: JsValue) -> Result<JsValue, JsError> {
+        let int = |v: f64, what: &str, max: f64| -> Result<usize, JsError> {
+            if v.is_finite() && v.fract() == 0.0 && (0.0..=max).contains(&v) {
+                Ok(v as usize)
+            } else {
+                Err(JsError::new(&format!("{what} must be an integer from 0 to {max}, got {v}")))
+            }
+        };
+        let side = int(side, "side", 64.0)?;
+        let (r0, r1) = (int(row_start, "rowStart", 64.0)?, int(row_end, "rowEnd", 64.0)?);
+        let opts = PlanOptions::parse(options)?;
+        let Planner::Gd(gd) = opts.planner(Cost::Terminal)? else {
+            return Err(JsError::new("the landscape is defined for the GD planner only"));
+        };
+        let z = self.latents(env, &[&start, &goal])?;
+        let narrow = |lo| z.narrow(0, lo, 1).map_err(|e| JsError::new(&e.to_string()));
+        let space = env.0.action_space();
+        let bounds = Bounds::for_model(&self.model, &space);
+        let fs = self.model.cfg.frameskip;
+        let t = Instant::now();
+        let values = plan::landscape::landscape(
+            &self.dynamics,
+            &narrow(0)?,
+            &narrow(1)?,
+            &bounds,
+            side,
+            r0..r1,
+            |ax, ay| self.model.normalize_actions(&[ax, ay].repeat(fs)),
+            space.low,
+            space.high,
+            &gd,
+        )
+        .map_err(err)?;
+        #[derive(Serialize)]
+        #[serde(rename_all = "camelCase")]
+        struct LandscapeOut {
+            side: usize,
+            row_start: usize,
+            row_end: usize,
+            low: [f32; 2],
+            high: [f32; 2],
+            values: Vec<f32>,
+            ms: f64,
+        }
+        js(&LandscapeOut { side, row_start: r0, row_end: r1, low: space.low, high: space.high, values, ms: t.elapsed().as_secs_f64() * 1e3 })
+    }
+
     /// The planning problem's conditioning at the start of GD from `start` (the paper's
     /// Theorem): `{ condition (σ_max/σ_min⁺ of JᵀJ, J = ∂ẑ_H/∂actions at the zero plan),
     /// singularValues (of J), rank }`. `horizon` defaults to 5.

@@ -197,3 +197,41 @@ fn plans_are_identical_natively_and_in_wasm() {
     assert!(worst <= 1e-5, "plan differs from the native recording by {worst}: {got:?}");
     assert!((p.final_loss - FINAL).abs() <= 1e-5, "final loss {} vs {FINAL}", p.final_loss);
 }
+
+/// The action-space landscape on the straight linear toy, whose goal needs every action at +1
+/// along x: fixing the first action's x lower leaves a deficit no later action can make up, so
+/// the minimum cost falls monotonically towards the right column, to the analytic residual,
+/// while the first action's y can be undone later. Computed row by row it equals the whole grid.
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn the_landscape_is_lowest_where_the_first_action_must_be_and_rows_compose() {
+    use straightedge::plan::landscape::landscape;
+    let m = linear(true);
+    let z0 = [0.2, -0.1, 0.4];
+    let all_right = vec![1.0f32, 0.0].repeat(5);
+    let z = m.rollout(&t(&z0, 1), &Tensor::from_vec(all_right, (1, 5, C), &Device::Cpu).unwrap()).unwrap();
+    let goal: Vec<f32> = z.narrow(1, 5, 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    let bounds = Bounds { low: vec![-1.0; C], high: vec![1.0; C], zero: vec![0.0; C] };
+    let side = 5;
+    let run = |rows: std::ops::Range<usize>| {
+        landscape(&m, &t(&z0, 1), &t(&goal, 1), &bounds, side, rows, |ax, ay| vec![ax, ay], [-1.0; 2], [1.0; 2], &GdOptions::default()).unwrap()
+    };
+    let whole = run(0..side);
+    assert_eq!(whole.len(), side * side);
+    for j in 0..side {
+        let row = &whole[j * side..(j + 1) * side];
+        for i in 1..side {
+            assert!(row[i] < row[i - 1], "row {j}: cost should fall towards ax = +1: {row:?}");
+        }
+        // ax = 0.8 leaves 0.2 of B's first column b₁ unreached; the y actions cancel what of it
+        // lies along b₂: MSE = 0.2² · (‖b₁‖² − (b₁·b₂)²/‖b₂‖²) / 3 = 0.04 · 1.2 / 3.
+        let deficit = 0.04 * 1.2 / 3.0;
+        assert!((row[side - 1] - deficit).abs() < 0.2 * deficit, "row {j}: best cell {} vs the analytic {deficit}", row[side - 1]);
+    }
+    let pieces: Vec<f32> = [0..2, 2..3, 3..5].into_iter().flat_map(run).collect();
+    for (a, b) in whole.iter().zip(&pieces) {
+        assert!((a - b).abs() <= 1e-5 * a.abs().max(1e-3), "row-by-row {b} differs from the whole grid's {a}");
+    }
+    let bad = landscape(&m, &t(&z0, 1), &t(&goal, 1), &bounds, side, 3..7, |ax, ay| vec![ax, ay], [-1.0; 2], [1.0; 2], &GdOptions::default());
+    assert!(bad.unwrap_err().to_string().contains("rows 3..7"));
+}

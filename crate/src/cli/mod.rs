@@ -482,7 +482,7 @@ pub fn run_landscape(a: LandscapeArgs) -> Result<()> {
         let zg = plan::observe(&m.model, sim.as_ref(), &[&pair.goal])?;
         let t = Instant::now();
         let fs = m.model.cfg.frameskip;
-        let values = plan::landscape::landscape(&fast, &z0, &zg, &bounds, a.side, |ax, ay| m.model.normalize_actions(&[ax, ay].repeat(fs)), space.low, space.high, &GdOptions::default())?;
+        let values = plan::landscape::landscape(&fast, &z0, &zg, &bounds, a.side, 0..a.side, |ax, ay| m.model.normalize_actions(&[ax, ay].repeat(fs)), space.low, space.high, &GdOptions::default())?;
         let ms = t.elapsed().as_secs_f64() * 1e3;
         let free = &GdOptions::default();
         let best = Planner::Gd(free.clone()).plan(&fast, &z0, &zg, &bounds)?;

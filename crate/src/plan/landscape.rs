@@ -1,6 +1,9 @@
 //! The paper's action-space loss landscape: fix the first action chunk on a grid of constant
 //! raw actions, optimise the rest of the sequence by GD (all grid cells in one batch), and map
-//! the minimum cost reached from each cell.
+//! the minimum cost reached from each cell. Rows of the grid can be computed separately (the
+//! browser does a few at a time, reporting progress between them).
+
+use std::ops::Range;
 
 use candle_core::{Device, Tensor};
 
@@ -27,13 +30,15 @@ impl Dynamics for WithPrefix<'_> {
 
 /// The landscape on a `side × side` grid of first chunks. `first(ax, ay)` gives the normalised
 /// chunk for grid cell (i, j), whose raw action is `low + (i + ½)/side · (high − low)` per axis
-/// (i along x, j along y). Returns the per-cell minimum cost, row-major (`j · side + i`).
+/// (i along x, j along y). Only the grid rows `rows` (values of j) are computed. Returns their
+/// per-cell minimum cost, row-major (`(j − rows.start) · side + i`).
 pub fn landscape(
     dynamics: &dyn Dynamics,
     z0: &Tensor,
     goal: &Tensor,
     bounds: &Bounds,
     side: usize,
+    rows: Range<usize>,
     first: impl Fn(f32, f32) -> Vec<f32>,
     low: [f32; 2],
     high: [f32; 2],
@@ -42,9 +47,12 @@ pub fn landscape(
     if !(2..=64).contains(&side) || opts.horizon < 2 {
         return Err(Error::InvalidArgument(format!("landscape needs a grid side of 2..=64 and a horizon ≥ 2 (got {side}, {})", opts.horizon)));
     }
-    let (n, c, d) = (side * side, dynamics.chunk_dim(), dynamics.latent_dim());
+    if rows.start >= rows.end || rows.end > side {
+        return Err(Error::InvalidArgument(format!("landscape rows {}..{} are not a non-empty range within 0..{side}", rows.start, rows.end)));
+    }
+    let (n, c, d) = (side * rows.len(), dynamics.chunk_dim(), dynamics.latent_dim());
     let mut prefix = Vec::with_capacity(n * c);
-    for j in 0..side {
+    for j in rows {
         for i in 0..side {
             let ax = low[0] + (i as f32 + 0.5) / side as f32 * (high[0] - low[0]);
             let ay = low[1] + (j as f32 + 0.5) / side as f32 * (high[1] - low[1]);

@@ -59,6 +59,35 @@ impl LearningRates {
     }
 }
 
+/// The spread the variance hinge keeps at or above `var_target`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VarKind {
+    /// Each dimension's std over the batch (VICReg). With a LayerNorm'd latent it demands an
+    /// isotropic spread over every dimension.
+    #[default]
+    PerDim,
+    /// The root-mean-square std over all dimensions: collapse is still forbidden, but the latent
+    /// may concentrate its spread in a few directions (a low-dimensional, straight manifold).
+    Total,
+    /// Like `Total`, on each latent's deviation from its own window's mean: the latent must
+    /// change *within* a trajectory, so a static feature (Wall's door, which differs between
+    /// trajectories but not along one) cannot satisfy the hinge on its own.
+    Temporal,
+}
+
+impl std::str::FromStr for VarKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "per-dim" => Ok(VarKind::PerDim),
+            "total" => Ok(VarKind::Total),
+            "temporal" => Ok(VarKind::Temporal),
+            other => Err(Error::InvalidArgument(format!("variance hinge must be per-dim, total or temporal, got '{other}'"))),
+        }
+    }
+}
+
 /// What a training run does (stored in checkpoints, so a resume continues the same run).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainOptions {
@@ -71,6 +100,9 @@ pub struct TrainOptions {
     /// a lower one only forbids collapse.
     #[serde(default = "one")]
     pub var_target: f32,
+    /// What the hinge measures (see [`VarKind`]).
+    #[serde(default)]
+    pub var_kind: VarKind,
     /// Epochs to train in total.
     pub epochs: usize,
     /// Samples per batch.
@@ -97,6 +129,7 @@ impl Default for TrainOptions {
             lambda: 1.0,
             var_weight: 1.0,
             var_target: 1.0,
+            var_kind: VarKind::PerDim,
             epochs: 10,
             batch: 32,
             windows: 2,
@@ -340,7 +373,15 @@ impl<'a> Trainer<'a> {
         let flat = z.reshape((b * WINDOW, cfg.latent_dim))?;
         let centred = flat.broadcast_sub(&flat.mean_keepdim(0)?)?;
         let std = (centred.sqr()?.mean(0)? + 1e-4)?.sqrt()?;
-        let var = std.affine(-1.0, f64::from(self.options.var_target))?.relu()?.mean_all()?;
+        let target = f64::from(self.options.var_target);
+        let var = match self.options.var_kind {
+            VarKind::PerDim => std.affine(-1.0, target)?.relu()?.mean_all()?,
+            VarKind::Total => (centred.sqr()?.mean_all()? + 1e-4)?.sqrt()?.affine(-1.0, target)?.relu()?,
+            VarKind::Temporal => {
+                let dev = z.broadcast_sub(&z.mean_keepdim(1)?)?;
+                (dev.sqr()?.mean_all()? + 1e-4)?.sqrt()?.affine(-1.0, target)?.relu()?
+            }
+        };
         // The decoder learns from the first frame of (at most) DECODED samples per batch: it is
         // for pictures only, and at 64 × 64 it would otherwise cost half as much as the encoder.
         let nd = b.min(DECODED);
