@@ -4,7 +4,9 @@
 # budget; only λ differs), resuming from runs/*.ckpt after an interruption, then rebuilds
 # weights/manifest.json. Usage: scripts/train-all.sh [ENV ...]   (default: all five)
 # λ = 1 for the straightened models: on the validation split of Wall it straightened within a few
-# hundred steps where the paper's 0.1 barely moved (see README). About 11 minutes per model here. Run it in the background; rerun to resume.
+# hundred steps where the paper's 0.1 barely moved (see README). Residual predictors (ẑ_{t+1} =
+# z_t + f): at this budget an absolute predictor's error was as large as the latent's motion.
+# About 11 minutes per model here. Run it in the background; rerun to resume.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -35,7 +37,7 @@ for env in "${@:-wall umaze medium teleport pusht}"; do
       if [ -f "weights/$name.safetensors" ] && [ -z "${FORCE:-}" ]; then
         echo "weights/$name.safetensors exists (FORCE=1 to retrain)"; continue
       fi
-      "$BIN" train --env "$e" --lambda "$l" --epochs "$epochs" --windows "$windows" --seed 0 \
+      "$BIN" train --env "$e" --lambda "$l" --epochs "$epochs" --windows "$windows" --seed 0 --residual \
         --data "$data" --out "weights/$name.safetensors" --checkpoint "runs/$name.ckpt" "${resume[@]}"
       "$BIN" manifest --dir weights
     done

@@ -134,6 +134,9 @@ enum Command {
         /// root mean square) or temporal (the same, of deviations from each window's mean).
         #[arg(long, default_value = "per-dim")]
         var_kind: straightedge::train::VarKind,
+        /// Residual predictor: it outputs the latent's change (see `Config::residual`).
+        #[arg(long)]
+        residual: bool,
         /// Encoder learning rate.
         #[arg(long, default_value_t = 3e-4)]
         lr_encoder: f64,
@@ -303,6 +306,7 @@ fn run(cli: Cli) -> Result<()> {
             var_weight,
             var_target,
             var_kind,
+            residual,
             lr_encoder,
             lr_predictor,
             lr_decoder,
@@ -347,7 +351,8 @@ fn run(cli: Cli) -> Result<()> {
                         seed,
                         lr: LearningRates { encoder: lr_encoder, action_encoder: lr_predictor, predictor: lr_predictor, decoder: lr_decoder },
                     };
-                    Trainer::new(straightedge::model::Config::global(env), &dataset, options)?
+                    let cfg = straightedge::model::Config { residual, ..straightedge::model::Config::global(env) };
+                    Trainer::new(cfg, &dataset, options)?
                 }
             };
             trainer.options.epochs = epochs;
@@ -381,6 +386,7 @@ fn run(cli: Cli) -> Result<()> {
                 "val_pred_loss": last.val_pred,
                 "val_cosine": last.val_cos,
                 "latent_std": last.latent_std,
+                "val_stay_loss": last.val_stay,
                 "options": trainer.options,
             });
             let dtype = if f32 { candle_core::DType::F32 } else { candle_core::DType::F16 };

@@ -29,7 +29,7 @@ fn noise(n: usize, seed: u64) -> Vec<f32> {
 /// A small random model whose every tensor is drawn deterministically (the VarMap's own
 /// initialisation is unseeded), with norms, biases and positions away from their usual
 /// constants so every term of the backward pass matters.
-fn random_model(layers: usize, history: usize) -> WorldModel {
+fn random_model(layers: usize, history: usize, residual: bool) -> WorldModel {
     let cfg = Config {
         channels: vec![4, 8, 8, 8],
         res_stages: 1,
@@ -41,6 +41,7 @@ fn random_model(layers: usize, history: usize) -> WorldModel {
         pred_mlp: 32,
         decoder_channels: 16,
         history,
+        residual,
         ..Config::global(EnvKind::Umaze)
     };
     let vm = VarMap::new();
@@ -111,9 +112,12 @@ fn check_against_reference(model: &WorldModel, label: &str, z_scale: f32) {
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 fn fast_rollout_matches_the_reference_on_random_models() {
-    check_against_reference(&random_model(2, 3), "2 blocks, K=3", 1.0);
-    check_against_reference(&random_model(1, 2), "1 block, K=2", 1.0);
-    check_against_reference(&random_model(3, 4), "3 blocks, K=4", 1.0);
+    check_against_reference(&random_model(2, 3, false), "2 blocks, K=3", 1.0);
+    check_against_reference(&random_model(1, 2, false), "1 block, K=2", 1.0);
+    check_against_reference(&random_model(3, 4, false), "3 blocks, K=4", 1.0);
+    // A residual predictor (ẑ_{t+1} = z_t + f): the identity path's gradient too.
+    check_against_reference(&random_model(2, 3, true), "2 blocks, K=3, residual", 1.0);
+    check_against_reference(&random_model(1, 2, true), "1 block, K=2, residual", 1.0);
 }
 
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]

@@ -9,7 +9,7 @@ use straightedge::env::dataset::{self, Dataset};
 use straightedge::env::EnvKind;
 use straightedge::model::{weights, Config};
 use straightedge::train::adamw::{AdamW, AdamWParams};
-use straightedge::train::{TrainOptions, Trainer};
+use straightedge::train::{TrainOptions, Trainer, VarKind};
 #[cfg(target_arch = "wasm32")]
 use wasm_bindgen_test::wasm_bindgen_test;
 
@@ -60,6 +60,53 @@ fn tiny_training_lowers_the_loss_and_straightening_raises_the_cosine() {
         logs[1].val_cos,
         logs[0].val_cos
     );
+}
+
+/// The variance hinges and the stay-put baseline, recomputed by hand from the batch's latents:
+/// per-dim averages each dimension's shortfall, total hinges the RMS std, temporal the RMS of
+/// deviations from each window's own mean (zero for a latent that never changes in a window).
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn variance_hinges_and_the_stay_baseline_follow_their_definitions() {
+    let data = tiny_data();
+    let windows = [(0, 0), (1, 3), (2, 1), (3, 5)];
+    for kind in [VarKind::PerDim, VarKind::Total, VarKind::Temporal] {
+        let target = 2.0; // above any LayerNorm'd spread, so every hinge is active
+        let t = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { var_kind: kind, var_target: target, ..options(1.0) }).unwrap();
+        let (frames, chunks) = t.batch_for(&windows).unwrap();
+        let terms = t.loss_terms(&frames, &chunks).unwrap();
+        let z: Vec<Vec<f32>> = t.model.encode(&frames).unwrap().to_vec2().unwrap();
+        let d = z[0].len();
+        let n = z.len() as f32;
+        let mean: Vec<f32> = (0..d).map(|k| z.iter().map(|r| r[k]).sum::<f32>() / n).collect();
+        let var: Vec<f32> = (0..d).map(|k| z.iter().map(|r| (r[k] - mean[k]).powi(2)).sum::<f32>() / n).collect();
+        let expected = match kind {
+            VarKind::PerDim => var.iter().map(|v| (target - (v + 1e-4).sqrt()).max(0.0)).sum::<f32>() / d as f32,
+            VarKind::Total => (target - (var.iter().sum::<f32>() / d as f32 + 1e-4).sqrt()).max(0.0),
+            VarKind::Temporal => {
+                let mut dev = 0f32;
+                for w in z.chunks(4) {
+                    for k in 0..d {
+                        let m = w.iter().map(|r| r[k]).sum::<f32>() / 4.0;
+                        dev += w.iter().map(|r| (r[k] - m).powi(2)).sum::<f32>();
+                    }
+                }
+                (target - (dev / (n * d as f32) + 1e-4).sqrt()).max(0.0)
+            }
+        };
+        let got: f32 = terms.var.to_scalar().unwrap();
+        assert!((got - expected).abs() < 1e-4, "{kind:?}: hinge {got} vs {expected} by hand");
+        let mut stay = 0f32;
+        for w in z.chunks(4) {
+            for t in 0..3 {
+                stay += (0..d).map(|k| (w[t + 1][k] - w[t][k]).powi(2)).sum::<f32>();
+            }
+        }
+        let stay = stay / (windows.len() * 3 * d) as f32;
+        let got: f32 = terms.stay.to_scalar().unwrap();
+        assert!((got - stay).abs() < 1e-5 * stay.max(1.0), "stay-put MSE {got} vs {stay} by hand");
+    }
+    assert!("sideways".parse::<VarKind>().unwrap_err().to_string().contains("per-dim, total or temporal"));
 }
 
 #[cfg(not(target_arch = "wasm32"))]

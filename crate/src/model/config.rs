@@ -45,6 +45,11 @@ pub struct Config {
     pub action_mean: Vec<f32>,
     /// Per-component std of env actions in the training data.
     pub action_std: Vec<f32>,
+    /// The predictor outputs the change of the latent: ẑ_{t+1} = z_t + f(z_{≤t}, a_{≤t}). Staying
+    /// put is then the starting point, so a small budget goes into learning the action's effect
+    /// instead of into reproducing the whole latent. (Absent in older files: false.)
+    #[serde(default)]
+    pub residual: bool,
 }
 
 impl Config {
@@ -72,6 +77,7 @@ impl Config {
             decoder_channels: 64,
             action_mean: vec![0.0; 2],
             action_std: vec![1.0; 2],
+            residual: false,
         }
     }
 

@@ -57,6 +57,8 @@ pub struct Predictor {
     pub(crate) blocks: Vec<Block>,
     pub(crate) norm: LayerNorm,
     pub(crate) out: Linear,
+    /// Adds the input latent to each output (see `Config::residual`).
+    pub(crate) residual: bool,
 }
 
 /// The additive block-causal mask for `t` frames of one token each.
@@ -76,6 +78,7 @@ impl Predictor {
             blocks: (0..cfg.pred_layers).map(|i| Block::new(cfg, vb.pp(format!("block{i}")))).collect::<Result<Vec<_>>>()?,
             norm: layer_norm(d, 1e-5, vb.pp("norm"))?,
             out: linear(d, cfg.latent_dim, vb.pp("out"))?,
+            residual: cfg.residual,
         })
     }
 
@@ -88,6 +91,11 @@ impl Predictor {
         for b in &self.blocks {
             x = b.forward(&x, &mask)?;
         }
-        self.out.forward(&self.norm.forward(&x)?)
+        let delta = self.out.forward(&self.norm.forward(&x)?)?;
+        if self.residual {
+            z + delta
+        } else {
+            Ok(delta)
+        }
     }
 }

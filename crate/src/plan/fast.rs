@@ -259,6 +259,8 @@ struct Weights {
     blocks: Vec<Block>,
     norm: Norm,
     out: Lin,
+    /// The prediction is the previous latent plus the output head's (`Config::residual`).
+    residual: bool,
 }
 
 // ── The rollout's cache ──────────────────────────────────────────────────────
@@ -367,6 +369,7 @@ impl Weights {
                 .collect::<Result<Vec<_>>>()?,
             norm: Norm::new(&pr.norm)?,
             out: Lin::new(&pr.out)?,
+            residual: cfg.residual,
         };
         if w.pos.len() != w.k * p || p % heads != 0 || w.act_fc.i != w.c || w.act_fc.o != a || w.out.o != d {
             return Err(Error::InvalidArgument("world model weights do not match its config".into()));
@@ -407,8 +410,13 @@ impl Weights {
                 }
                 let (o0, preds) = self.block_forward(&mut seg, j0, j1, x, b);
                 for (n, j) in (o0..j1).enumerate() {
-                    let pred = preds[n * b * d..(n + 1) * b * d].to_vec();
+                    let mut pred = preds[n * b * d..(n + 1) * b * d].to_vec();
                     debug_assert_eq!(zs.len(), lo + j + 1);
+                    if self.residual {
+                        for (o, z) in pred.iter_mut().zip(&zs[lo + j]) {
+                            *o += z;
+                        }
+                    }
                     let mut zi = vec![0f32; b * p];
                     if lo + j + 1 < h {
                         self.in_z.fwd(&pred, &mut zi);
@@ -559,6 +567,13 @@ impl Weights {
                         self.in_z.bwd_acc(xs, &mut zs[s]);
                     }
                     let dnf = self.out.bwd(&dz[s]);
+                    if self.residual {
+                        // Latent s − 1 feeds latent s directly too (its producer comes later here).
+                        let (lower, upper) = dz.split_at_mut(s);
+                        for (o, v) in lower[s - 1].iter_mut().zip(&upper[0]) {
+                            *o += v;
+                        }
+                    }
                     let rows = j * b..(j + 1) * b;
                     self.norm.bwd_acc(&dnf, &seg.xhf[rows.start * p..rows.end * p], &seg.rf[rows.clone()], &mut dx[(j - j0) * b * p..(j + 1 - j0) * b * p]);
                 }

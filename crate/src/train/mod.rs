@@ -162,6 +162,10 @@ pub struct EpochLog {
     pub val_cos: f32,
     /// Validation latent std (mean over dims of the per-dim std): near 0 means collapse.
     pub latent_std: f32,
+    /// Validation MSE of predicting "the latent stays put" (z_{t+1} ≈ z_t): the baseline
+    /// `val_pred` must beat for the predictor to have learned the actions' effect.
+    #[serde(default)]
+    pub val_stay: f32,
     /// Wall-clock seconds of training so far.
     pub seconds: f64,
 }
@@ -181,6 +185,8 @@ pub struct BatchLosses {
     pub cos: f32,
     /// Latent std.
     pub std: f32,
+    /// MSE of the stay-put prediction.
+    pub stay: f32,
 }
 
 /// The loss terms of one batch, as scalar tensors.
@@ -197,6 +203,8 @@ pub struct LossTerms {
     pub mean_cos: Tensor,
     /// Mean per-dimension latent std.
     pub std: Tensor,
+    /// MSE of predicting z_{t+1} by z_t (a baseline for `pred`).
+    pub stay: Tensor,
 }
 
 /// A training run in memory.
@@ -389,7 +397,8 @@ impl<'a> Trainer<'a> {
         let idx = Tensor::from_vec(first, nd, &Device::Cpu)?;
         let recon = self.model.decoder_forward(&flat.index_select(&idx, 0)?.detach())?;
         let dec = (recon - frames.index_select(&idx, 0)?.detach())?.sqr()?.mean_all()?;
-        Ok(LossTerms { pred: pred_loss, curv, var, dec, mean_cos, std: std.mean_all()? })
+        let stay = (z.narrow(1, 1, WINDOW - 1)? - z.narrow(1, 0, WINDOW - 1)?)?.detach().sqr()?.mean_all()?;
+        Ok(LossTerms { pred: pred_loss, curv, var, dec, mean_cos, std: std.mean_all()?, stay })
     }
 
     /// Forward pass and losses on one batch; returns the total loss tensor and the numbers.
@@ -402,6 +411,7 @@ impl<'a> Trainer<'a> {
             dec: t.dec.to_scalar()?,
             cos: t.mean_cos.to_scalar()?,
             std: t.std.to_scalar()?,
+            stay: t.stay.to_scalar()?,
         };
         let mut total = (&t.pred + &t.dec)?;
         if train && self.options.lambda > 0.0 {
@@ -454,6 +464,7 @@ impl<'a> Trainer<'a> {
             val_curv: val.curv,
             val_cos: val.cos,
             latent_std: val.std,
+            val_stay: val.stay,
             seconds: self.seconds(),
         };
         self.logs.push(log.clone());
@@ -474,9 +485,10 @@ impl<'a> Trainer<'a> {
             acc.dec += l.dec * k;
             acc.cos += l.cos * k;
             acc.std += l.std * k;
+            acc.stay += l.stay * k;
             n += k;
         }
-        Ok(BatchLosses { pred: acc.pred / n, curv: acc.curv / n, var: acc.var / n, dec: acc.dec / n, cos: acc.cos / n, std: acc.std / n })
+        Ok(BatchLosses { pred: acc.pred / n, curv: acc.curv / n, var: acc.var / n, dec: acc.dec / n, cos: acc.cos / n, std: acc.std / n, stay: acc.stay / n })
     }
 
     fn named_vars(&self) -> Result<HashMap<String, Tensor>> {
