@@ -148,6 +148,20 @@ async function plan(page) {
   return await planned;
 }
 
+/** On the UMaze page: models, GD, open loop, and the SOLVABLE pair placed by clicking the canvas. */
+async function placeSolvable(page, models) {
+  await waitReady(page, "umaze");
+  await setSelect(page, "models", models);
+  await setSelect(page, "planner", "gd");
+  await setSelect(page, "loop", "open");
+  await demo(page).locator("button[name=mode-start]").click();
+  await clickWorld(page, "umaze", ...SOLVABLE.start);
+  await page.waitForFunction((s) => Math.abs(document.querySelector("straightedge-demo").start[0] - s[0]) < 0.05, SOLVABLE.start);
+  await demo(page).locator("button[name=mode-goal]").click();
+  await clickWorld(page, "umaze", ...SOLVABLE.goal);
+  await page.waitForFunction((g) => Math.abs(document.querySelector("straightedge-demo").goal[1] - g[1]) < 0.05, SOLVABLE.goal);
+}
+
 test("cold load: no console errors, the default env renders, and the first plan is timed", async () => {
   const { page, errors } = await open(server.url);
   await waitReady(page, "umaze");
@@ -177,16 +191,7 @@ test("cold load: no console errors, the default env renders, and the first plan 
 
 test("click a start and a goal, plan with GD: the straightened model reaches the goal, the unstraightened completes; heatmaps show ρ", async () => {
   const { page, errors } = await open(server.url);
-  await waitReady(page, "umaze");
-  await setSelect(page, "models", "straight");
-  await setSelect(page, "planner", "gd");
-  await setSelect(page, "loop", "open");
-  await demo(page).locator("button[name=mode-start]").click();
-  await clickWorld(page, "umaze", ...SOLVABLE.start);
-  await page.waitForFunction((s) => Math.abs(document.querySelector("straightedge-demo").start[0] - s[0]) < 0.05, SOLVABLE.start);
-  await demo(page).locator("button[name=mode-goal]").click();
-  await clickWorld(page, "umaze", ...SOLVABLE.goal);
-  await page.waitForFunction((g) => Math.abs(document.querySelector("straightedge-demo").goal[1] - g[1]) < 0.05, SOLVABLE.goal);
+  await placeSolvable(page, "straight");
   const straight = await plan(page);
   assert.equal(straight.results.length, 1);
   assert.equal(straight.results[0].success, true, "the straightened plan did not reach the goal");
@@ -349,15 +354,7 @@ test("embedded under a sub-path, the element plans; tampered weights are refused
 
 test("the action-space loss landscape is computed on request, with progress, for both models", async () => {
   const { page, errors } = await open(server.url);
-  await waitReady(page, "umaze");
-  await setSelect(page, "models", "both");
-  await setSelect(page, "planner", "gd");
-  await setSelect(page, "loop", "open");
-  await demo(page).locator("button[name=mode-start]").click();
-  await clickWorld(page, "umaze", ...SOLVABLE.start);
-  await demo(page).locator("button[name=mode-goal]").click();
-  await clickWorld(page, "umaze", ...SOLVABLE.goal);
-  await page.waitForFunction((g) => Math.abs(document.querySelector("straightedge-demo").goal[1] - g[1]) < 0.05, SOLVABLE.goal);
+  await placeSolvable(page, "both");
   await plan(page);
   // Record every progress value the bar shows while the rows come in.
   await page.evaluate(() => {
