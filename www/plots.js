@@ -19,6 +19,23 @@ export function viridis(t) {
   return VIRIDIS[i].map((c, k) => Math.round(c + (VIRIDIS[i + 1][k] - c) * f));
 }
 
+/**
+ * A `width × height` canvas with one pixel per grid cell (row-major `values`): viridis of
+ * `unit(v)` where `v` is finite, `missing` (RGB) elsewhere. Draw it scaled, without smoothing.
+ */
+export function gridCanvas(values, width, height, unit, missing) {
+  const img = new ImageData(width, height);
+  for (let k = 0; k < width * height; k++) {
+    const v = values[k];
+    img.data.set([...(Number.isFinite(v) ? viridis(unit(v)) : missing), 255], 4 * k);
+  }
+  const c = document.createElement("canvas");
+  c.width = width;
+  c.height = height;
+  c.getContext("2d").putImageData(img, 0, 0);
+  return c;
+}
+
 /** A canvas sized for its CSS box at the device pixel ratio; returns its 2-D context in CSS px. */
 export function fitCanvas(canvas, cssWidth, cssHeight) {
   const dpr = Math.min(2, globalThis.devicePixelRatio || 1);

@@ -8,7 +8,7 @@
 // resolved against the page; default: weights/ next to this script), `panels` (comma list of
 // plan, heatmaps, plots; default all). Every URL is relative, so it works from any sub-path.
 // All wasm work happens in a module Worker (worker.js); this file only draws and listens.
-import { COLORS, LABELS, barChart, fitCanvas, fmt, lineChart, pathPlot, star, viridis } from "./plots.js";
+import { COLORS, LABELS, barChart, fitCanvas, fmt, gridCanvas, lineChart, pathPlot, star, viridis } from "./plots.js";
 
 const ENVS = [
   ["wall", "Wall"],
@@ -217,6 +217,14 @@ function bitmapOf(rgba, size) {
   c.width = c.height = size;
   c.getContext("2d").putImageData(rgbaImage(rgba, size), 0, 0);
   return c;
+}
+
+/** The cells of a landscape as a picture, each model on its own scale (low → dark). */
+function landscapePicture(values, side) {
+  let lo = Infinity;
+  let hi = -Infinity;
+  for (const x of values) if (Number.isFinite(x)) (lo = Math.min(lo, x)), (hi = Math.max(hi, x));
+  return { canvas: gridCanvas(values, side, side, (x) => (hi > lo ? (x - lo) / (hi - lo) : 0), [235, 235, 235]), lo, hi };
 }
 
 // ── The element ──
@@ -1011,18 +1019,8 @@ class StraightedgeDemo extends HTMLElement {
       }
       let max = 0;
       for (const v of data) if (Number.isFinite(v) && v > max) max = v;
-      const img = new ImageData(h.width, h.height);
-      for (let k = 0; k < h.width * h.height; k++) {
-        const v = data[k];
-        const c = Number.isFinite(v) ? viridis(max > 0 ? v / max : 0) : [150, 150, 150];
-        img.data.set([...c, 255], 4 * k);
-      }
-      const tmp = document.createElement("canvas");
-      tmp.width = h.width;
-      tmp.height = h.height;
-      tmp.getContext("2d").putImageData(img, 0, 0);
       ctx.imageSmoothingEnabled = false;
-      ctx.drawImage(tmp, 0, 0, 240, 240);
+      ctx.drawImage(gridCanvas(data, h.width, h.height, (v) => (max > 0 ? v / max : 0), [150, 150, 150]), 0, 0, 240, 240);
       const g = h.grid;
       const gx = ((this.s.goal[0] - g.x0) / (g.cell * h.width)) * 240;
       const gy = ((this.s.goal[1] - g.y0) / (g.cell * h.height)) * 240;
@@ -1116,7 +1114,7 @@ class StraightedgeDemo extends HTMLElement {
     const { env, start, goal } = this.s;
     const num = (n) => Number(this.$(`[name=${n}]`).value);
     const options = { horizon: num("horizon"), steps: num("steps"), lr: num("lr") };
-    const land = { env, start: Array.from(start), goal: Array.from(goal), side: LAND_SIDE, low: null, high: null, maps: {}, ms: {}, done: false };
+    const land = { env, start: Array.from(start), goal: Array.from(goal), side: LAND_SIDE, low: null, high: null, maps: {}, pictures: {}, ms: {}, done: false };
     this.s.land = land;
     const bar = this.$(".lprog");
     const total = variants.length * LAND_SIDE;
@@ -1141,6 +1139,7 @@ class StraightedgeDemo extends HTMLElement {
             return;
           }
           values.set(out.values, r0 * LAND_SIDE);
+          land.pictures[variant] = landscapePicture(values, LAND_SIDE);
           land.low = out.low;
           land.high = out.high;
           land.ms[variant] += out.ms;
@@ -1184,25 +1183,14 @@ class StraightedgeDemo extends HTMLElement {
     const current = this.landscapeCurrent();
     for (const v of variants) {
       const fig = box.querySelector(`[data-kind=${v}]`);
+      if (!l.pictures[v]) continue; // its first rows are still on their way
       const values = l.maps[v];
+      const { canvas, lo, hi } = l.pictures[v];
       const ctx = fig.querySelector("canvas").getContext("2d");
-      let lo = Infinity;
-      let hi = -Infinity;
-      for (const x of values) if (Number.isFinite(x)) (lo = Math.min(lo, x)), (hi = Math.max(hi, x));
-      const n = l.side;
-      const img = new ImageData(n, n);
-      for (let k = 0; k < n * n; k++) {
-        const x = values[k];
-        const c = Number.isFinite(x) ? viridis(hi > lo ? (x - lo) / (hi - lo) : 0) : [235, 235, 235];
-        img.data.set([...c, 255], 4 * k);
-      }
-      const tmp = document.createElement("canvas");
-      tmp.width = tmp.height = n;
-      tmp.getContext("2d").putImageData(img, 0, 0);
       ctx.imageSmoothingEnabled = false;
       ctx.clearRect(0, 0, 180, 180);
       ctx.globalAlpha = current ? 1 : 0.4;
-      ctx.drawImage(tmp, 0, 0, 180, 180);
+      ctx.drawImage(canvas, 0, 0, 180, 180);
       ctx.globalAlpha = 1;
       const r = this.s.results.find((x) => x.variant === v && x.planner === "gd");
       if (current && r && l.low && r.actions.length >= 2 * r.frameskip) {

@@ -47,13 +47,18 @@ fn env_kind(name: &JsValue) -> Result<EnvKind, JsError> {
     name.parse().map_err(err)
 }
 
-/// A frame size in pixels: an integer in 8..=2048.
-fn frame_size(value: f64) -> Result<usize, JsError> {
-    if value.is_finite() && value.fract() == 0.0 && (8.0..=2048.0).contains(&value) {
+/// A JS number that must be a whole number in `lo..=hi` (`what` names it in the error).
+fn whole(value: f64, what: &str, lo: usize, hi: usize) -> Result<usize, JsError> {
+    if value.is_finite() && value.fract() == 0.0 && (lo as f64..=hi as f64).contains(&value) {
         Ok(value as usize)
     } else {
-        Err(JsError::new(&format!("size must be an integer from 8 to 2048, got {value}")))
+        Err(JsError::new(&format!("{what} must be an integer from {lo} to {hi}, got {value}")))
     }
+}
+
+/// A frame size in pixels: an integer in 8..=2048.
+fn frame_size(value: f64) -> Result<usize, JsError> {
+    whole(value, "size", 8, 2048)
 }
 
 /// Sets up readable panic messages in the console (once per page).
@@ -541,15 +546,8 @@ impl Model {
     /// box: cell (i, j) has first action low + (i + ½, j + ½)/side · (high − low)), values (per
     /// cell, row-major within the rows), ms }`. Options as for `plan` (GD only; `horizon` ≥ 2).
     pub fn landscape(&self, env: &Env, start: Vec<f32>, goal: Vec<f32>, side: f64, row_start: f64, row_end: f64, options: JsValue) -> Result<JsValue, JsError> {
-        let int = |v: f64, what: &str, max: f64| -> Result<usize, JsError> {
-            if v.is_finite() && v.fract() == 0.0 && (0.0..=max).contains(&v) {
-                Ok(v as usize)
-            } else {
-                Err(JsError::new(&format!("{what} must be an integer from 0 to {max}, got {v}")))
-            }
-        };
-        let side = int(side, "side", 64.0)?;
-        let (r0, r1) = (int(row_start, "rowStart", 64.0)?, int(row_end, "rowEnd", 64.0)?);
+        let side = whole(side, "side", 0, 64)?;
+        let (r0, r1) = (whole(row_start, "rowStart", 0, 64)?, whole(row_end, "rowEnd", 0, 64)?);
         let opts = PlanOptions::parse(options)?;
         let Planner::Gd(gd) = opts.planner(Cost::Terminal)? else {
             return Err(JsError::new("the landscape is defined for the GD planner only"));
