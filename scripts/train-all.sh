@@ -6,7 +6,10 @@
 # λ = 1 for the straightened models: on the validation split of Wall it straightened within a few
 # hundred steps where the paper's 0.1 barely moved (see README). Residual predictors (ẑ_{t+1} =
 # z_t + f): at this budget an absolute predictor's error was as large as the latent's motion.
-# About 11 minutes per model here. Run it in the background; rerun to resume.
+# UMaze, Medium and Teleport train 20 epochs (about 19 minutes each with the straight and plain
+# runs side by side); Wall and PushT keep session 3's 10 (see README). VARIANTS=straight (or plain)
+# trains one variant only, so the two can run at once on the two cores. Run it in the
+# background; rerun to resume.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -17,9 +20,9 @@ mkdir -p data runs weights
 # env: episodes steps data-seed epochs windows λ
 declare -A SPEC=(
   [wall]="1920 50 0 10 2 1.0"
-  [umaze]="2000 100 0 10 2 1.0"
-  [medium]="4000 100 0 10 1 1.0"
-  [teleport]="2000 100 0 10 2 1.0"
+  [umaze]="2000 100 0 20 2 1.0"
+  [medium]="4000 100 0 20 1 1.0"
+  [teleport]="2000 100 0 20 2 1.0"
   [pusht]="3000 100 0 10 1 1.0"
 )
 
@@ -30,7 +33,7 @@ for env in "${@:-wall umaze medium teleport pusht}"; do
     if [ ! -f "$data" ]; then
       "$BIN" gen-data --env "$e" --episodes "$episodes" --steps "$steps" --seed "$dseed" --out "$data"
     fi
-    for variant in straight plain; do
+    for variant in ${VARIANTS:-straight plain}; do
       name="$e-global-$variant"
       l=$lambda; [ "$variant" = plain ] && l=0
       resume=(); [ -f "runs/$name.ckpt" ] && resume=(--resume "runs/$name.ckpt")

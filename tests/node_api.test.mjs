@@ -2,7 +2,9 @@
 // naming the problem instead of trapping.
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { loadNodePackage } from "./helpers.mjs";
+import { readFileSync } from "node:fs";
+import { join } from "node:path";
+import { ROOT, loadNodePackage } from "./helpers.mjs";
 
 const se = loadNodePackage();
 
@@ -139,4 +141,19 @@ test("the planner, MPC, heatmap, decoder, conditioning and landscape work from J
   assert.deepEqual(model.plan(env, start, goal, { planner: "gd" }).actions, plan.actions);
   model.free();
   env.free();
+});
+
+test("the TypeScript declarations name every parameter in camelCase, as the docs do", () => {
+  const dts = readFileSync(join(ROOT, "pkg-node", "straightedge.d.ts"), "utf8");
+  // Parameters of exported functions, constructors and methods (not the raw wasm exports).
+  const params = [];
+  for (const m of dts.matchAll(/^\s*(?:export function |constructor|static )?\w*\(([^)]*)\)\s*:?/gm)) {
+    if (/^\s*readonly /.test(m[0])) continue;
+    for (const p of m[1].split(",")) {
+      const name = p.trim().split(/[?:]/)[0];
+      if (name) params.push(name);
+    }
+  }
+  assert.ok(params.includes("rowStart") && params.includes("envName") && params.includes("seed"), params.join(" "));
+  assert.deepEqual(params.filter((p) => p.includes("_")), []);
 });

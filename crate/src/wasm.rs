@@ -105,7 +105,7 @@ impl Env {
     }
 
     /// Starts a new episode from a seed; returns the state.
-    pub fn reset(&mut self, seed_value: f64) -> Result<Vec<f32>, JsError> {
+    pub fn reset(&mut self, #[wasm_bindgen(js_name = "seed")] seed_value: f64) -> Result<Vec<f32>, JsError> {
         Ok(self.0.reset(seed(seed_value)?))
     }
 
@@ -153,7 +153,7 @@ impl Env {
 
     /// `{ start, goal }`: an evaluation pair, the goal reachable within 25 steps.
     #[wasm_bindgen(js_name = sampleStartGoal)]
-    pub fn sample_start_goal(&mut self, seed_value: f64) -> Result<JsValue, JsError> {
+    pub fn sample_start_goal(&mut self, #[wasm_bindgen(js_name = "seed")] seed_value: f64) -> Result<JsValue, JsError> {
         js(&self.0.sample_start_goal(seed(seed_value)?).map_err(err)?)
     }
 
@@ -333,7 +333,7 @@ impl Model {
     /// Loads a model file for the named environment (refuses other envs' models, truncated or
     /// corrupted bytes, and tensors that do not match the file's config).
     #[wasm_bindgen(constructor)]
-    pub fn new(bytes: Vec<u8>, #[wasm_bindgen(unchecked_param_type = "string")] env_name: JsValue) -> Result<Model, JsError> {
+    pub fn new(bytes: Vec<u8>, #[wasm_bindgen(js_name = "envName", unchecked_param_type = "string")] env_name: JsValue) -> Result<Model, JsError> {
         console_error_panic_hook::set_once();
         let env = env_kind(&env_name)?;
         Model::wrap(weights::load(&bytes, Some(env)).map_err(err)?)
@@ -545,7 +545,16 @@ impl Model {
     /// can report progress between calls. Returns `{ side, rowStart, rowEnd, low, high (the action
     /// box: cell (i, j) has first action low + (i + ½, j + ½)/side · (high − low)), values (per
     /// cell, row-major within the rows), ms }`. Options as for `plan` (GD only; `horizon` ≥ 2).
-    pub fn landscape(&self, env: &Env, start: Vec<f32>, goal: Vec<f32>, side: f64, row_start: f64, row_end: f64, options: JsValue) -> Result<JsValue, JsError> {
+    pub fn landscape(
+        &self,
+        env: &Env,
+        start: Vec<f32>,
+        goal: Vec<f32>,
+        side: f64,
+        #[wasm_bindgen(js_name = "rowStart")] row_start: f64,
+        #[wasm_bindgen(js_name = "rowEnd")] row_end: f64,
+        options: JsValue,
+    ) -> Result<JsValue, JsError> {
         let side = whole(side, "side", 0, 64)?;
         let (r0, r1) = (whole(row_start, "rowStart", 0, 64)?, whole(row_end, "rowEnd", 0, 64)?);
         let opts = PlanOptions::parse(options)?;

@@ -2,7 +2,9 @@
 //! so it never shapes the representation.
 
 use candle_core::{Module, Result, Tensor};
-use candle_nn::{conv2d, linear, Conv2d, Conv2dConfig, Linear, VarBuilder};
+use candle_nn::{linear, Linear, VarBuilder};
+
+use super::conv::Conv;
 
 use super::Config;
 
@@ -10,8 +12,8 @@ use super::Config;
 /// (nearest ×2 upsampling, 3×3 conv, ReLU) stages.
 pub struct Decoder {
     fc: Linear,
-    convs: Vec<Conv2d>,
-    out: Conv2d,
+    convs: Vec<Conv>,
+    out: Conv,
     c0: usize,
 }
 
@@ -19,17 +21,16 @@ impl Decoder {
     /// Builds (or loads) the decoder.
     pub fn new(cfg: &Config, vb: VarBuilder) -> Result<Self> {
         let c0 = cfg.decoder_channels;
-        let pad = Conv2dConfig { padding: 1, ..Default::default() };
         let mut c = c0;
         let convs = (0..4)
             .map(|i| {
                 let next = (c / 2).max(8);
-                let conv = conv2d(c, next, 3, pad, vb.pp(format!("up{i}")))?;
+                let conv = Conv::new(c, next, 3, 1, 1, vb.pp(format!("up{i}")))?;
                 c = next;
                 Ok(conv)
             })
             .collect::<Result<Vec<_>>>()?;
-        Ok(Decoder { fc: linear(cfg.latent_dim, c0 * 16, vb.pp("fc"))?, convs, out: conv2d(c, 3, 3, pad, vb.pp("out"))?, c0 })
+        Ok(Decoder { fc: linear(cfg.latent_dim, c0 * 16, vb.pp("fc"))?, convs, out: Conv::new(c, 3, 3, 1, 1, vb.pp("out"))?, c0 })
     }
 }
 

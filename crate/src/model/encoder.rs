@@ -1,7 +1,9 @@
 //! The image encoder: a small residual CNN trained from scratch, frame → global latent.
 
 use candle_core::{Module, Result, Tensor};
-use candle_nn::{conv2d, linear, Conv2d, Conv2dConfig, Linear, VarBuilder};
+use candle_nn::{linear, Linear, VarBuilder};
+
+use super::conv::Conv;
 
 use super::norm::{layer_norm, LayerNorm};
 
@@ -9,14 +11,13 @@ use super::Config;
 
 /// A 3×3 residual block: x + conv(relu(conv(x))), then ReLU.
 struct ResBlock {
-    a: Conv2d,
-    b: Conv2d,
+    a: Conv,
+    b: Conv,
 }
 
 impl ResBlock {
     fn new(c: usize, vb: VarBuilder) -> Result<Self> {
-        let cfg = Conv2dConfig { padding: 1, ..Default::default() };
-        Ok(ResBlock { a: conv2d(c, c, 3, cfg, vb.pp("a"))?, b: conv2d(c, c, 3, cfg, vb.pp("b"))? })
+        Ok(ResBlock { a: Conv::new(c, c, 3, 1, 1, vb.pp("a"))?, b: Conv::new(c, c, 3, 1, 1, vb.pp("b"))? })
     }
 }
 
@@ -28,7 +29,7 @@ impl Module for ResBlock {
 
 /// One stage: a stride-2 4×4 convolution (halving the side), ReLU, optionally a residual block.
 struct Stage {
-    down: Conv2d,
+    down: Conv,
     res: Option<ResBlock>,
 }
 
@@ -53,7 +54,6 @@ pub struct Encoder {
 impl Encoder {
     /// Builds (or loads, depending on `vb`) the encoder.
     pub fn new(cfg: &Config, vb: VarBuilder) -> Result<Self> {
-        let down = Conv2dConfig { padding: 1, stride: 2, ..Default::default() };
         let first_res = cfg.channels.len() - cfg.res_stages;
         let mut c_in = 3;
         let stages = cfg
@@ -63,7 +63,7 @@ impl Encoder {
             .map(|(i, &c)| {
                 let vb = vb.pp(format!("stage{i}"));
                 let stage = Stage {
-                    down: conv2d(c_in, c, 4, down, vb.pp("down"))?,
+                    down: Conv::new(c_in, c, 4, 2, 1, vb.pp("down"))?,
                     res: if i >= first_res { Some(ResBlock::new(c, vb.pp("res"))?) } else { None },
                 };
                 c_in = c;

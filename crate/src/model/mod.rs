@@ -2,6 +2,7 @@
 //! and a picture-only decoder; plus loading and saving self-describing weights.
 
 mod config;
+mod conv;
 mod decoder;
 mod encoder;
 pub(crate) mod norm;
