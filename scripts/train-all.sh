@@ -6,7 +6,7 @@
 # λ = 1 for the straightened models: on the validation split of Wall it straightened within a few
 # hundred steps where the paper's 0.1 barely moved (see README). Residual predictors (ẑ_{t+1} =
 # z_t + f): at this budget an absolute predictor's error was as large as the latent's motion.
-# UMaze, Medium and Teleport train 20 epochs (about 19 minutes each with the straight and plain
+# UMaze and Teleport train 16 epochs, Medium 14 (about 19 minutes each with the straight and plain
 # runs side by side); Wall and PushT keep session 3's 10 (see README). VARIANTS=straight (or plain)
 # trains one variant only, so the two can run at once on the two cores. Run it in the
 # background; rerun to resume.
@@ -20,9 +20,9 @@ mkdir -p data runs weights
 # env: episodes steps data-seed epochs windows λ
 declare -A SPEC=(
   [wall]="1920 50 0 10 2 1.0"
-  [umaze]="2000 100 0 20 2 1.0"
-  [medium]="4000 100 0 20 1 1.0"
-  [teleport]="2000 100 0 20 2 1.0"
+  [umaze]="2000 100 0 16 2 1.0"
+  [medium]="4000 100 0 14 1 1.0"
+  [teleport]="2000 100 0 16 2 1.0"
   [pusht]="3000 100 0 10 1 1.0"
 )
 
