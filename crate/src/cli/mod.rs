@@ -185,10 +185,46 @@ fn pct(r: &serde_json::Value) -> String {
     format!("{:.1} ± {:.1}", 100.0 * r["success_mean"].as_f64().unwrap_or(f64::NAN), 100.0 * r["success_std"].as_f64().unwrap_or(f64::NAN))
 }
 
+/// Goal seeds of the heatmap table (scene: reset seed 0): 1–8 with the evaluation pairs, 101–106
+/// with the validation pairs (so a choice made on validation goals is never made on 1–8).
+fn heatmap_goal_seeds(salt: u64) -> Vec<u64> {
+    if salt == EVAL_SALT {
+        (1..=8).collect()
+    } else {
+        (101..=106).collect()
+    }
+}
+
+/// The heatmaps of `models` for the goals of `goal_seeds`, one JSON object per goal in
+/// `straightedge heatmap --json`'s shape. Goals that fall inside the scene's walls (another door)
+/// are skipped.
+fn heatmaps(env: EnvKind, models: &[Loaded], goal_seeds: &[u64]) -> Result<Vec<serde_json::Value>> {
+    let mut sim = env::make(env);
+    let context = sim.reset(0);
+    let mut goals = Vec::new();
+    for &s in goal_seeds {
+        let g = sim.sample_start_goal(s)?.goal;
+        if let Ok(goal) = sim.place_agent(&context, g[0], g[1]) {
+            goals.push((s, goal));
+        }
+    }
+    let mut per_goal = vec![Vec::new(); goals.len()];
+    for m in models {
+        let emb = heatmap::GridEmbedding::new(&m.model, sim.as_ref(), &context)?;
+        for ((_, goal), out) in goals.iter().zip(&mut per_goal) {
+            let h = heatmap::heatmap(&m.model, sim.as_ref(), &emb, goal)?;
+            out.push(serde_json::json!({"model": m.name, "variant": m.variant, "spearman": h.spearman, "pearson": h.pearson}));
+        }
+    }
+    Ok(goals.iter().zip(per_goal).map(|((s, g), models)| serde_json::json!({"env": env.name(), "goal": [g[0], g[1]], "goal_seed": s, "models": models})).collect())
+}
+
 fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     let started = Instant::now();
     let mut md = String::new();
     let mut cem_md = String::new();
+    let mut heat_md = String::new();
+    let goal_seeds = heatmap_goal_seeds(salt);
     let mut json = Vec::new();
     let gd = Planner::Gd(GdOptions::default());
     let cem = Planner::Cem(CemOptions::default());
@@ -203,6 +239,15 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
         let ol = evaluate(env, &models, &gd, Mode::OpenLoop, a.episodes, seeds, salt)?;
         let mpc = evaluate(env, &models, &gd, Mode::Mpc, a.episodes, seeds, salt)?;
         let cem_ol = evaluate(env, &models, &cem, Mode::OpenLoop, a.episodes, seeds, salt)?;
+        let heat = heatmaps(env, &models, &goal_seeds)?;
+        for (i, m) in models.iter().enumerate() {
+            let of = |key: &str| heat.iter().filter_map(|h| h["models"][i][key].as_f64()).collect::<Vec<_>>();
+            let (rho, r) = (of("spearman"), of("pearson"));
+            let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+            let (lo, hi) = rho.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+            writeln!(heat_md, "| {env} | {} | {:.2} | {lo:.2} – {hi:.2} | {:.2} | {} |", m.name, mean(&rho), mean(&r), rho.len())?;
+        }
+        json.extend(heat);
         for (i, m) in models.iter().enumerate() {
             let (o, p, c) = (&ol["results"][i], &mpc["results"][i], &cem_ol["results"][i]);
             writeln!(md, "| {env} | {} | {} | {} | {} | {:.1} | {:.1} |", m.name, pct(o), pct(p), paper_row(env, &m.variant), o["plan_ms_mean"].as_f64().unwrap_or(0.0), p["plan_ms_mean"].as_f64().unwrap_or(0.0))?;
@@ -226,6 +271,10 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     writeln!(text, "| env | model | open loop % | MPC % | paper OL / MPC % | OL ms/plan | MPC ms/plan |\n|---|---|---|---|---|---|---|\n{md}")?;
     writeln!(text, "## GD versus CEM (open loop; CEM 200 samples, top 30, 10 iterations)\n")?;
     writeln!(text, "| env | model | GD % | GD ms/plan | CEM % | CEM ms/plan |\n|---|---|---|---|---|---|\n{cem_md}")?;
+    let goals_s = goal_seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
+    writeln!(text, "## Heatmaps (latent vs geodesic distance; scene of reset seed 0, goal seeds {goals_s})\n")?;
+    writeln!(text, "Per model: Spearman ρ of the squared latent distance from the goal's embedding to every free cell's (agent at rest there) against the 8-connected A* geodesic distance, as `straightedge heatmap --env ENV --goal-seed S`; mean and range over the goals, and the mean Pearson r. Goals inside the scene's walls are skipped (the `goals` column counts the rest).\n")?;
+    writeln!(text, "| env | model | Spearman ρ mean | ρ range | Pearson r mean | goals |\n|---|---|---|---|---|---|\n{heat_md}")?;
     std::fs::write(&a.out, text).with_context(|| format!("cannot write {}", a.out.display()))?;
     let json_path = a.out.with_extension("json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&json)?)?;
