@@ -9,7 +9,7 @@ use straightedge::env::dataset::{self, Dataset};
 use straightedge::env::EnvKind;
 use straightedge::model::{weights, Config};
 use straightedge::train::adamw::{AdamW, AdamWParams};
-use straightedge::train::{TrainOptions, Trainer, VarKind};
+use straightedge::train::{LearningRates, TrainOptions, Trainer, VarKind};
 #[cfg(target_arch = "wasm32")]
 use wasm_bindgen_test::wasm_bindgen_test;
 
@@ -40,10 +40,15 @@ fn options(lambda: f32) -> TrainOptions {
 #[cfg(not(target_arch = "wasm32"))]
 #[test]
 fn tiny_training_lowers_the_loss_and_straightening_raises_the_cosine() {
-    let data = tiny_data();
+    // 80 episodes (8 for validation: with 4 the validation cosine was noise), every group at
+    // lr 1e-3 and a weak variance hinge (0.1): at the defaults a model this small barely moved
+    // its latents in 120 steps, and which twin came out straighter depended on the seed (session
+    // 4: for seeds 3 and 4 this setting gives margins of 0.14 and 0.33).
+    let data = dataset::generate(EnvKind::Wall, 80, 24, 1, 64, |_| {}).unwrap();
     let mut logs = Vec::new();
     for lambda in [0.0, 1.0] {
-        let mut t = Trainer::new(tiny(EnvKind::Wall), &data, options(lambda)).unwrap();
+        let lr = LearningRates { encoder: 1e-3, action_encoder: 1e-3, predictor: 1e-3, decoder: 3e-4 };
+        let mut t = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { var_weight: 0.1, lr, ..options(lambda) }).unwrap();
         let first = t.validate().unwrap();
         for _ in 0..12 {
             t.run_epoch(|_, _, _| {}).unwrap();
