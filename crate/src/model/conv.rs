@@ -6,7 +6,7 @@
 //! two took most of a training step. When the weights are being trained, [`Conv::forward`]
 //! instead gathers the patches with one `index_select` (whose backward is one `index_add`) and
 //! multiplies them by the kernel matrix, so the gradients are two gemms and one scatter-add (one
-//! UMaze epoch: 70 s → 50 s alone, in about half the CPU time). Inference (weights not
+//! UMaze epoch: 70 s → 50 s alone, on about one core). Inference (weights not
 //! tracked) keeps candle's `conv2d`. Weights, names and initialisation are candle_nn's `Conv2d`.
 
 use std::sync::Mutex;
