@@ -44,7 +44,7 @@ const HANDLE = [0, 240 / 7 + 45 + 22];
 /**
  * The evaluation pair (sampleStartGoal seed) each env opens with: ones where open-loop GD with
  * the straightened model reaches the goal and its twin does not (UMaze: 1.2 units short;
- * Teleport: 0.55 short; both plans take the maze's connecting arm, not the teleport), checked
+ * Teleport: 0.55 short; the straightened plan takes the connecting arm, not the teleport), checked
  * through pkg-node with the shipped models. Chosen to show the effect; Random pair is unbiased.
  */
 const OPENING_SEED = { umaze: 29, teleport: 4 };
