@@ -2,7 +2,7 @@
 // heads straight for the goal (Wall: the position step that would land on it, clipped to the
 // action box; mazes: a PD force on the position error), for the 25 env steps a plan gets, and
 // the simulator judges success as in `straightedge eval`. It knows nothing of walls or doors,
-// so it solves exactly the pairs a straight line solves.
+// so it solves roughly the pairs a straight line solves.
 // Usage: node scripts/greedy-baseline.mjs [PAIRS]   (needs pkg-node/, built by scripts/test.sh)
 import { createRequire } from "node:module";
 import { dirname, join } from "node:path";

@@ -6,8 +6,8 @@
 # λ = 1 for the straightened models: on the validation split of Wall it straightened within a few
 # hundred steps where the paper's 0.1 barely moved (see README). Residual predictors (ẑ_{t+1} =
 # z_t + f): at this budget an absolute predictor's error was as large as the latent's motion.
-# UMaze and Teleport train 16 epochs, Medium 14 (about 19 minutes each with the straight and plain
-# runs side by side); Wall and PushT keep session 3's 10 (see README). VARIANTS=straight (or plain)
+# UMaze and Teleport train 16 epochs, Medium 14 (18–20.5 minutes each with the straight and plain
+# runs side by side); Wall and PushT 10 (the shipped PushT pair predates --residual: see README). VARIANTS=straight (or plain)
 # trains one variant only, so the two can run at once on the two cores. Run it in the
 # background; rerun to resume.
 set -euo pipefail

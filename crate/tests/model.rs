@@ -40,10 +40,9 @@ fn options(lambda: f32) -> TrainOptions {
 #[cfg(not(target_arch = "wasm32"))]
 #[test]
 fn tiny_training_lowers_the_loss_and_straightening_raises_the_cosine() {
-    // 80 episodes (8 for validation: with 4 the validation cosine was noise), every group at
-    // lr 1e-3 and a weak variance hinge (0.1): at the defaults a model this small barely moved
-    // its latents in 120 steps, and which twin came out straighter depended on the seed (session
-    // 4: for seeds 3 and 4 this setting gives margins of 0.14 and 0.33).
+    // 80 episodes (8 for validation), every group at lr 1e-3 and a weak variance hinge (0.1): at
+    // the defaults (44 episodes, 4 for validation) which twin came out straighter depended on the
+    // seed (session 4: for seeds 3 and 4 this setting gives margins of 0.14 and 0.33).
     let data = dataset::generate(EnvKind::Wall, 80, 24, 1, 64, |_| {}).unwrap();
     let mut logs = Vec::new();
     for lambda in [0.0, 1.0] {

@@ -3,7 +3,7 @@
 //! candle's CPU `conv2d` forward is a tiled im2col + gemm, but its backward runs the input
 //! gradient through a direct `conv_transpose2d` kernel (one dot product per output element) and
 //! the kernel gradient through a convolution with the batch as channels; on this machine those
-//! two took most of a training step. When the weights are being trained, [`Conv::forward`]
+//! two were the largest part of a training step (perf). When the weights are being trained, [`Conv::forward`]
 //! instead gathers the patches with one `index_select` (whose backward is one `index_add`) and
 //! multiplies them by the kernel matrix, so the gradients are two gemms and one scatter-add (one
 //! UMaze epoch: 70 s → 50 s alone, on about one core). Inference (weights not
@@ -11,7 +11,7 @@
 
 use std::sync::Mutex;
 
-use candle_core::{DType, Device, Module, Result, Tensor};
+use candle_core::{Device, Module, Result, Tensor};
 use candle_nn::{conv2d, Conv2d, Conv2dConfig, VarBuilder};
 
 /// A square-kernel convolution `[B, C_in, H, W]` → `[B, C_out, H', W']` with bias.
@@ -85,7 +85,7 @@ impl Conv {
 
 impl Module for Conv {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        if self.inner.weight().track_op() && x.dtype() == DType::F32 {
+        if self.inner.weight().track_op() {
             self.forward_gemm(x)
         } else {
             self.inner.forward(x)
@@ -96,7 +96,7 @@ impl Module for Conv {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use candle_core::Var;
+    use candle_core::{DType, Var};
     use candle_nn::VarMap;
 
     /// The gemm path equals candle's conv2d in value and in every gradient (input, weight, bias),
