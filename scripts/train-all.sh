@@ -8,8 +8,9 @@
 # z_t + f): at this budget an absolute predictor's error was as large as the latent's motion.
 # UMaze and Teleport train 16 epochs, Medium 14 (18–20.5 minutes each with the straight and plain
 # runs side by side); Wall and PushT 10 (the shipped PushT pair predates --residual: see README). VARIANTS=straight (or plain)
-# trains one variant only, so the two can run at once on the two cores. Run it in the
-# background; rerun to resume.
+# trains one variant only, so the two can run at once on the two cores. LATENT=spatial trains the
+# spatial pair (<env>-spatial-*: an 8 × 8 × 8 token grid, the agg curvature variant; same data,
+# epochs and λ as the global pair). Run it in the background; rerun to resume.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -34,13 +35,14 @@ for env in "${@:-wall umaze medium teleport pusht}"; do
       "$BIN" gen-data --env "$e" --episodes "$episodes" --steps "$steps" --seed "$dseed" --out "$data"
     fi
     for variant in ${VARIANTS:-straight plain}; do
-      name="$e-global-$variant"
+      latent="${LATENT:-global}"
+      name="$e-$latent-$variant"
       l=$lambda; [ "$variant" = plain ] && l=0
       resume=(); [ -f "runs/$name.ckpt" ] && resume=(--resume "runs/$name.ckpt")
       if [ -f "weights/$name.safetensors" ] && [ -z "${FORCE:-}" ]; then
         echo "weights/$name.safetensors exists (FORCE=1 to retrain)"; continue
       fi
-      "$BIN" train --env "$e" --lambda "$l" --epochs "$epochs" --windows "$windows" --seed 0 --residual \
+      "$BIN" train --env "$e" --latent "$latent" --lambda "$l" --epochs "$epochs" --windows "$windows" --seed 0 --residual \
         --data "$data" --out "weights/$name.safetensors" --checkpoint "runs/$name.ckpt" "${resume[@]}"
       "$BIN" manifest --dir weights
     done

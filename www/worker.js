@@ -115,7 +115,7 @@ async function weightBytes(base, entry, progress) {
   return { bytes, cached };
 }
 
-async function loadModels({ env: envName, variants, weights }, progress) {
+async function loadModels({ env: envName, variants, weights, latent = "global" }, progress) {
   // Only the current env's models stay in wasm memory (switching back reloads from the cache).
   for (const [key, { model: m }] of models) {
     if (!key.startsWith(`${envName}/`)) {
@@ -128,9 +128,9 @@ async function loadModels({ env: envName, variants, weights }, progress) {
   const out = [];
   const missing = [];
   for (const variant of variants) {
-    const entry = list.models.find((m) => m.env === envName && m.variant === variant);
+    const entry = list.models.find((m) => m.env === envName && m.variant === variant && (m.latent ?? "global") === latent);
     if (!entry) {
-      missing.push(`${envName}-global-${variant}.safetensors`);
+      missing.push(`${envName}-${latent}-${variant}.safetensors`);
       continue;
     }
     const key = `${envName}/${variant}`;

@@ -12,6 +12,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use straightedge::env::geodesic::{distance_map, Neighbors};
 use straightedge::env::render::rgba_to_rgb;
 use straightedge::env::{dataset, make, rng, state_from_json, EnvKind};
+use straightedge::model::{CurvKind, LatentKind};
 use straightedge::model::weights::{self, DatasetInfo, Manifest, ManifestEntry};
 use straightedge::train::{self, LearningRates, TrainOptions, Trainer};
 
@@ -90,16 +91,18 @@ enum Command {
         /// wall, umaze, medium, teleport or pusht.
         #[arg(long)]
         env: EnvKind,
-        /// Latent kind: global (one vector per frame).
+        /// Latent kind: global (one vector per frame) or spatial (an 8 × 8 × 8 token grid with
+        /// an aggregation head; see `Config::spatial`).
         #[arg(long, default_value = "global")]
-        latent: String,
+        latent: LatentKind,
         /// Curvature weight λ.
         #[arg(long)]
         lambda: f32,
-        /// Curvature variant. With global latents (one token per frame) patch, mean and flatten
-        /// are the same cosine; agg needs spatial latents.
-        #[arg(long, default_value = "flatten")]
-        curv: String,
+        /// Curvature variant: agg, patch, mean or flatten (default: agg for spatial latents,
+        /// flatten for global ones). With global latents (one token per frame) patch, mean and
+        /// flatten are the same cosine; agg needs spatial latents.
+        #[arg(long)]
+        curv: Option<CurvKind>,
         /// Total epochs (an epoch draws --windows random windows from every training episode).
         #[arg(long, default_value_t = 20)]
         epochs: usize,
@@ -167,6 +170,9 @@ enum Command {
         /// Env steps per trajectory.
         #[arg(long, default_value_t = 50)]
         steps: usize,
+        /// Curvature variant measured (default: the one the model was trained with).
+        #[arg(long)]
+        curv: Option<CurvKind>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -312,13 +318,13 @@ fn run(cli: Cli) -> Result<()> {
             lr_decoder,
             f32,
         } => {
-            if latent != "global" {
-                bail!("--latent {latent}: only global latents are available");
-            }
-            match curv.as_str() {
-                "patch" | "mean" | "flatten" => {}
-                "agg" => bail!("--curv agg needs spatial latents (a learned head over tokens); use flatten with global latents"),
-                other => bail!("--curv must be agg, patch, mean or flatten, got '{other}'"),
+            let base = match latent {
+                LatentKind::Global => straightedge::model::Config::global(env),
+                LatentKind::Spatial => straightedge::model::Config::spatial(env),
+            };
+            let curv = curv.unwrap_or(base.curv);
+            if curv == CurvKind::Agg && latent == LatentKind::Global {
+                bail!("--curv agg needs spatial latents (a learned head over tokens); use flatten with global latents");
             }
             if !(lambda.is_finite() && lambda >= 0.0) {
                 bail!("--lambda must be a finite number >= 0, got {lambda}");
@@ -351,7 +357,7 @@ fn run(cli: Cli) -> Result<()> {
                         seed,
                         lr: LearningRates { encoder: lr_encoder, action_encoder: lr_predictor, predictor: lr_predictor, decoder: lr_decoder },
                     };
-                    let cfg = straightedge::model::Config { residual, ..straightedge::model::Config::global(env) };
+                    let cfg = straightedge::model::Config { residual, curv, ..base };
                     Trainer::new(cfg, &dataset, options)?
                 }
             };
@@ -376,10 +382,10 @@ fn run(cli: Cli) -> Result<()> {
             bar.finish_and_clear();
             let last = trainer.logs.last().context("no epoch was trained")?.clone();
             let summary = serde_json::json!({
-                "latent": "global",
+                "latent": trainer.model.cfg.latent.name(),
                 "variant": if trainer.options.lambda > 0.0 { "straight" } else { "plain" },
                 "lambda": trainer.options.lambda,
-                "curv": curv,
+                "curv": trainer.model.cfg.curv.name(),
                 "dataset": DatasetInfo { seed: dataset.seed, episodes: dataset.episodes, steps: dataset.steps },
                 "train_seconds": last.seconds,
                 "epochs": trainer.epoch,
@@ -395,7 +401,7 @@ fn run(cli: Cli) -> Result<()> {
             eprintln!("wrote {} ({} bytes)", out.display(), bytes.len());
             println!("{summary}");
         }
-        Command::Curvature { env, model, seed, trajectories, steps, json: _ } => {
+        Command::Curvature { env, model, seed, trajectories, steps, curv, json: _ } => {
             let bytes = std::fs::read(&model).with_context(|| format!("cannot read {}", model.display()))?;
             let wm = weights::load(&bytes, Some(env))?;
             let mut sim = make(env);
@@ -407,12 +413,17 @@ fn run(cli: Cli) -> Result<()> {
                     frames.extend(rgba_to_rgb(&sim.render_state(s, size)));
                 }
             }
-            let mut cos = train::trajectory_cosines(&wm, &frames, trajectories, steps + 1)?;
+            let curv = curv.unwrap_or(wm.cfg.curv);
+            if curv == CurvKind::Agg && wm.cfg.agg_dim == 0 {
+                bail!("--curv agg: {} has global latents and no aggregation head", model.display());
+            }
+            let mut cos = train::trajectory_cosines(&wm, &frames, trajectories, steps + 1, curv)?;
             cos.sort_by(f32::total_cmp);
             let mean = cos.iter().sum::<f32>() / cos.len().max(1) as f32;
             let out = serde_json::json!({
                 "env": env.name(),
                 "model": model.display().to_string(),
+                "curv": curv.name(),
                 "mean": mean,
                 "q25": quantile(&cos, 0.25),
                 "median": quantile(&cos, 0.5),

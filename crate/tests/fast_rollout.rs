@@ -44,6 +44,11 @@ fn random_model(layers: usize, history: usize, residual: bool) -> WorldModel {
         residual,
         ..Config::global(EnvKind::Umaze)
     };
+    randomised(cfg)
+}
+
+/// A model of `cfg` with every tensor drawn deterministically (see [`random_model`]).
+fn randomised(cfg: Config) -> WorldModel {
     let vm = VarMap::new();
     let model = WorldModel::new(cfg, |g| VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu).pp(g)).unwrap();
     let data = vm.data().lock().unwrap();
@@ -120,6 +125,27 @@ fn fast_rollout_matches_the_reference_on_random_models() {
     // A residual predictor (ẑ_{t+1} = z_t + f): the identity path's gradient too.
     check_against_reference(&random_model(2, 3, true), "2 blocks, K=3, residual", 1.0);
     check_against_reference(&random_model(1, 2, true), "1 block, K=2, residual", 1.0);
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn fast_rollout_matches_the_reference_on_a_random_spatial_model() {
+    // The predictor sees the flattened token grid (128 values here) as one token per frame.
+    let cfg = Config {
+        channels: vec![4, 8, 8],
+        head_hidden: 32,
+        latent_dim: 8 * 8 * 2,
+        token_channels: 2,
+        agg_dim: 16,
+        pred_dim: 16,
+        pred_layers: 2,
+        pred_heads: 2,
+        pred_mlp: 32,
+        decoder_channels: 16,
+        residual: true,
+        ..Config::spatial(EnvKind::Umaze)
+    };
+    check_against_reference(&randomised(cfg), "spatial 8×8×2, residual", 1.0);
 }
 
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]

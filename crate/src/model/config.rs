@@ -50,6 +50,95 @@ pub struct Config {
     /// instead of into reproducing the whole latent. (Absent in older files: false.)
     #[serde(default)]
     pub residual: bool,
+    /// What the encoder outputs (absent in older files: global).
+    #[serde(default)]
+    pub latent: LatentKind,
+    /// Spatial latents: channels per token (the grid is the last stage's feature map, so
+    /// `latent_dim` = side² · token_channels). 0 for global latents.
+    #[serde(default)]
+    pub token_channels: usize,
+    /// Output size of the aggregation head (an MLP over the token grid, trained only through
+    /// the `agg` curvature loss); 0 = no head (global latents).
+    #[serde(default)]
+    pub agg_dim: usize,
+    /// The curvature variant the model was trained with; `curvature` and the validation cosine
+    /// measure this one. (Absent in older files: flatten.)
+    #[serde(default)]
+    pub curv: CurvKind,
+}
+
+/// The encoder's output kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LatentKind {
+    /// One vector per frame (an MLP head over the CNN's last feature map, LayerNorm).
+    #[default]
+    Global,
+    /// A grid of tokens: the CNN's last feature map projected to a few channels per cell,
+    /// LayerNorm'd per token, flattened token-major (row, column, channel).
+    Spatial,
+}
+
+impl LatentKind {
+    /// `global` or `spatial`.
+    pub fn name(self) -> &'static str {
+        match self {
+            LatentKind::Global => "global",
+            LatentKind::Spatial => "spatial",
+        }
+    }
+}
+
+impl std::str::FromStr for LatentKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "global" => Ok(LatentKind::Global),
+            "spatial" => Ok(LatentKind::Spatial),
+            other => Err(Error::InvalidArgument(format!("latent kind must be global or spatial, got '{other}'"))),
+        }
+    }
+}
+
+/// How the cosine of successive latent velocities is taken (the paper's four variants). With
+/// global latents (one token per frame) patch, mean and flatten are the same cosine.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CurvKind {
+    /// One cosine over the whole latent.
+    #[default]
+    Flatten,
+    /// A cosine per token (tokens whose velocities vanish are masked), averaged.
+    Patch,
+    /// The cosine of the tokens' mean.
+    Mean,
+    /// The cosine after the learned aggregation head (spatial latents only).
+    Agg,
+}
+
+impl CurvKind {
+    /// `flatten`, `patch`, `mean` or `agg`.
+    pub fn name(self) -> &'static str {
+        match self {
+            CurvKind::Flatten => "flatten",
+            CurvKind::Patch => "patch",
+            CurvKind::Mean => "mean",
+            CurvKind::Agg => "agg",
+        }
+    }
+}
+
+impl std::str::FromStr for CurvKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "flatten" => Ok(CurvKind::Flatten),
+            "patch" => Ok(CurvKind::Patch),
+            "mean" => Ok(CurvKind::Mean),
+            "agg" => Ok(CurvKind::Agg),
+            other => Err(Error::InvalidArgument(format!("curvature variant must be agg, patch, mean or flatten, got '{other}'"))),
+        }
+    }
 }
 
 impl Config {
@@ -78,6 +167,46 @@ impl Config {
             action_mean: vec![0.0; 2],
             action_std: vec![1.0; 2],
             residual: false,
+            latent: LatentKind::Global,
+            token_channels: 0,
+            agg_dim: 0,
+            curv: CurvKind::Flatten,
+        }
+    }
+
+    /// The spatial preset: a 3-stage CNN (8→16→32 channels, a residual block on the 8 × 8
+    /// stage; ≈2.6 M multiply-adds a frame by count, fewer than the global encoder's head and
+    /// fourth stage) whose 8 × 8 map is projected to 8 channels per cell: an 8 × 8 × 8 token grid
+    /// (512 values, the paper's 14 × 14 × 8 scaled to our 64 px frames), with a 128-d aggregation
+    /// head for the `agg` curvature loss (the paper's best variant). The predictor is the global
+    /// preset's frame-level transformer over the flattened grid (one token per frame): a
+    /// token-level predictor over 3 × 64 tokens would cost ~30× more per plan, far beyond the
+    /// browser's budget.
+    pub fn spatial(env: EnvKind) -> Self {
+        Config {
+            channels: vec![8, 16, 32],
+            latent_dim: 8 * 8 * 8,
+            latent: LatentKind::Spatial,
+            token_channels: 8,
+            agg_dim: 128,
+            curv: CurvKind::Agg,
+            ..Self::global(env)
+        }
+    }
+
+    /// Tokens per frame (1 for global latents).
+    pub fn tokens(&self) -> usize {
+        match self.latent {
+            LatentKind::Global => 1,
+            LatentKind::Spatial => self.final_side() * self.final_side(),
+        }
+    }
+
+    /// Channels per token (`latent_dim` for global latents).
+    pub fn token_dim(&self) -> usize {
+        match self.latent {
+            LatentKind::Global => self.latent_dim,
+            LatentKind::Spatial => self.token_channels,
         }
     }
 
@@ -89,7 +218,8 @@ impl Config {
         let env: EnvKind = env.parse()?;
         match kind {
             "global" => Ok(Self::global(env)),
-            _ => Err(Error::InvalidArgument(format!("unknown latent kind '{kind}' in preset '{name}' (available: global)"))),
+            "spatial" => Ok(Self::spatial(env)),
+            _ => Err(Error::InvalidArgument(format!("unknown latent kind '{kind}' in preset '{name}' (available: global, spatial)"))),
         }
     }
 
@@ -150,6 +280,31 @@ impl Config {
         }
         if self.history == 0 || self.latent_dim == 0 || self.frameskip == 0 {
             return bad("history, latent_dim and frameskip must be positive".into());
+        }
+        if self.agg_dim > 1024 || self.token_channels > 512 {
+            return bad(format!("agg_dim {} / token_channels {} too large (≤ 1024 / 512)", self.agg_dim, self.token_channels));
+        }
+        match self.latent {
+            LatentKind::Global => {
+                if self.token_channels != 0 || self.agg_dim != 0 {
+                    return bad("token_channels and agg_dim are for spatial latents; global latents have neither".into());
+                }
+                if self.curv == CurvKind::Agg {
+                    return bad("the agg curvature needs spatial latents (an aggregation head over tokens)".into());
+                }
+            }
+            LatentKind::Spatial => {
+                let side = self.final_side();
+                if self.token_channels == 0 || self.latent_dim != side * side * self.token_channels {
+                    return bad(format!(
+                        "spatial latent_dim {} must be the {side} × {side} grid times token_channels {}",
+                        self.latent_dim, self.token_channels
+                    ));
+                }
+                if self.agg_dim == 0 {
+                    return bad("spatial latents need an aggregation head (agg_dim > 0)".into());
+                }
+            }
         }
         Ok(())
     }

@@ -1,4 +1,5 @@
-//! The image encoder: a small residual CNN trained from scratch, frame → global latent.
+//! The image encoder: a small residual CNN trained from scratch, frame → global latent or a
+//! grid of tokens (with the aggregation head that the `agg` curvature loss straightens).
 
 use candle_core::{Module, Result, Tensor};
 use candle_nn::{linear, Linear, VarBuilder};
@@ -7,6 +8,7 @@ use super::conv::Conv;
 
 use super::norm::{layer_norm, LayerNorm};
 
+use super::config::LatentKind;
 use super::Config;
 
 /// A 3×3 residual block: x + conv(relu(conv(x))), then ReLU.
@@ -43,12 +45,20 @@ impl Module for Stage {
     }
 }
 
-/// Frames `[B, 3, S, S]` in `[0, 1]` → latents `[B, latent_dim]` (LayerNorm'd).
+/// What follows the stages.
+enum Head {
+    /// Flatten, MLP, LayerNorm: one vector.
+    Global { fc1: Linear, fc2: Linear, norm: LayerNorm },
+    /// A 1×1 convolution to the token channels, LayerNorm per token, flattened token-major; and
+    /// the aggregation head (tokens → `agg_dim`).
+    Spatial { tokens: Conv, norm: LayerNorm, agg1: Linear, agg2: Linear, channels: usize },
+}
+
+/// Frames `[B, 3, S, S]` in `[0, 1]` → latents `[B, latent_dim]` (LayerNorm'd: the whole vector
+/// for global latents, each token for spatial ones).
 pub struct Encoder {
     stages: Vec<Stage>,
-    fc1: Linear,
-    fc2: Linear,
-    norm: LayerNorm,
+    head: Head,
 }
 
 impl Encoder {
@@ -71,12 +81,30 @@ impl Encoder {
             })
             .collect::<Result<Vec<_>>>()?;
         let flat = c_in * cfg.final_side() * cfg.final_side();
-        Ok(Encoder {
-            stages,
-            fc1: linear(flat, cfg.head_hidden, vb.pp("fc1"))?,
-            fc2: linear(cfg.head_hidden, cfg.latent_dim, vb.pp("fc2"))?,
-            norm: layer_norm(cfg.latent_dim, 1e-5, vb.pp("norm"))?,
-        })
+        let head = match cfg.latent {
+            LatentKind::Global => Head::Global {
+                fc1: linear(flat, cfg.head_hidden, vb.pp("fc1"))?,
+                fc2: linear(cfg.head_hidden, cfg.latent_dim, vb.pp("fc2"))?,
+                norm: layer_norm(cfg.latent_dim, 1e-5, vb.pp("norm"))?,
+            },
+            LatentKind::Spatial => Head::Spatial {
+                tokens: Conv::new(c_in, cfg.token_channels, 1, 1, 0, vb.pp("tokens"))?,
+                norm: layer_norm(cfg.token_channels, 1e-5, vb.pp("norm_tokens"))?,
+                agg1: linear(cfg.latent_dim, cfg.head_hidden, vb.pp("agg1"))?,
+                agg2: linear(cfg.head_hidden, cfg.agg_dim, vb.pp("agg2"))?,
+                channels: cfg.token_channels,
+            },
+        };
+        Ok(Encoder { stages, head })
+    }
+
+    /// The aggregation head: spatial latents `[.., latent_dim]` → `[.., agg_dim]`. Global
+    /// latents have no head (an error names it).
+    pub fn aggregate(&self, z: &Tensor) -> Result<Tensor> {
+        match &self.head {
+            Head::Spatial { agg1, agg2, .. } => agg2.forward(&agg1.forward(z)?.relu()?),
+            Head::Global { .. } => Err(candle_core::Error::Msg("a global-latent model has no aggregation head".into())),
+        }
     }
 }
 
@@ -86,7 +114,15 @@ impl Module for Encoder {
         for s in &self.stages {
             h = s.forward(&h)?;
         }
-        let h = h.flatten_from(1)?;
-        self.norm.forward(&self.fc2.forward(&self.fc1.forward(&h)?.relu()?)?)
+        match &self.head {
+            Head::Global { fc1, fc2, norm } => norm.forward(&fc2.forward(&fc1.forward(&h.flatten_from(1)?)?.relu()?)?),
+            Head::Spatial { tokens, norm, channels, .. } => {
+                let t = tokens.forward(&h)?; // [B, C, H, W]
+                let (b, c, hh, ww) = t.dims4()?;
+                debug_assert_eq!(c, *channels);
+                let t = t.permute((0, 2, 3, 1))?.reshape((b, hh * ww, c))?;
+                norm.forward(&t)?.reshape((b, hh * ww * c))
+            }
+        }
     }
 }

@@ -9,7 +9,7 @@ pub(crate) mod norm;
 mod predictor;
 pub mod weights;
 
-pub use config::Config;
+pub use config::{Config, CurvKind, LatentKind};
 pub use decoder::Decoder;
 pub use encoder::Encoder;
 pub use predictor::{causal_mask, Predictor};
@@ -138,6 +138,27 @@ impl WorldModel {
             zs.push(pred.narrow(1, t - lo, 1)?);
         }
         Ok(Tensor::cat(&zs, 1)?)
+    }
+
+    /// The aggregation head's output `[.., agg_dim]` for spatial latents `[.., D]` (an error for a
+    /// global-latent model, which has none).
+    pub fn aggregate(&self, z: &Tensor) -> Result<Tensor> {
+        Ok(self.encoder.aggregate(z)?)
+    }
+
+    /// The cosines of successive velocities of latent trajectories `z` `[B, T, D]` under the
+    /// curvature variant `kind`, and their 0/1 mask (as [`velocity_cosines`]); one row per
+    /// trajectory, or per trajectory and token for `patch`.
+    pub fn curvature_cosines(&self, z: &Tensor, kind: CurvKind) -> Result<(Tensor, Tensor)> {
+        let (b, t, d) = z.dims3()?;
+        let (n, c) = (self.cfg.tokens(), self.cfg.token_dim());
+        debug_assert_eq!(n * c, d);
+        match kind {
+            CurvKind::Flatten => velocity_cosines(z),
+            CurvKind::Patch => velocity_cosines(&z.reshape((b, t, n, c))?.transpose(1, 2)?.contiguous()?.reshape((b * n, t, c))?),
+            CurvKind::Mean => velocity_cosines(&z.reshape((b, t, n, c))?.mean(2)?),
+            CurvKind::Agg => velocity_cosines(&self.aggregate(z)?),
+        }
     }
 
     /// The decoder's output `[n, 3, S, S]` in [0, 1] for latents `[n, D]`.

@@ -26,7 +26,7 @@ use web_time::Instant;
 
 use crate::env::dataset::Dataset;
 use crate::env::rng::{self as erng};
-use crate::model::{velocity_cosines, weights, Config, WorldModel, GROUPS};
+use crate::model::{weights, Config, CurvKind, WorldModel, GROUPS};
 use crate::{Error, Result};
 use adamw::{AdamW, AdamWParams};
 
@@ -374,7 +374,7 @@ impl<'a> Trainer<'a> {
         let pred = self.model.predict(&z.narrow(1, 0, WINDOW - 1)?, chunks)?;
         let target = z.narrow(1, 1, WINDOW - 1)?.detach();
         let pred_loss = (pred - target)?.sqr()?.mean_all()?;
-        let (cos, mask) = velocity_cosines(&z)?;
+        let (cos, mask) = self.model.curvature_cosines(&z, cfg.curv)?;
         let n_pairs = mask.sum_all()?.to_scalar::<f32>()?;
         let mean_cos = ((&cos * &mask)?.sum_all()? / f64::from(n_pairs.max(1.0)))?;
         let curv = mean_cos.affine(-1.0, 1.0)?;
@@ -593,11 +593,11 @@ impl<'a> Trainer<'a> {
 /// The `format` metadata value of checkpoints.
 pub const CHECKPOINT_FORMAT: &str = "straightedge-checkpoint-v1";
 
-/// Cosine similarity of successive latent velocities along trajectories (the paper's Fig. 5):
-/// every frameskip-th frame of each trajectory is encoded, and each consecutive velocity pair
-/// with both norms above 1e-6 contributes one cosine. `frames` holds `n` trajectories of `t`
-/// frames each (RGB bytes).
-pub fn trajectory_cosines(model: &WorldModel, frames: &[u8], n: usize, t: usize) -> Result<Vec<f32>> {
+/// Cosine similarity of successive latent velocities along trajectories (the paper's Fig. 5),
+/// under the curvature variant `kind`: every frameskip-th frame of each trajectory is encoded,
+/// and each consecutive velocity pair (per token, for `patch`) with both norms above 1e-6
+/// contributes one cosine. `frames` holds `n` trajectories of `t` frames each (RGB bytes).
+pub fn trajectory_cosines(model: &WorldModel, frames: &[u8], n: usize, t: usize, kind: CurvKind) -> Result<Vec<f32>> {
     let mut out = Vec::new();
     let s = model.cfg.image_size;
     let per = s * s * 3;
@@ -609,7 +609,7 @@ pub fn trajectory_cosines(model: &WorldModel, frames: &[u8], n: usize, t: usize)
             continue;
         }
         let z = model.encode_rgb(&picked, m)?.unsqueeze(0)?;
-        let (cos, mask) = velocity_cosines(&z)?;
+        let (cos, mask) = model.curvature_cosines(&z, kind)?;
         let (cos, mask): (Vec<f32>, Vec<f32>) = (cos.flatten_all()?.to_vec1()?, mask.flatten_all()?.to_vec1()?);
         out.extend(cos.iter().zip(&mask).filter(|(_, &k)| k > 0.0).map(|(c, _)| *c));
     }
