@@ -221,6 +221,7 @@ struct PlanOptions {
     init_std: Option<f32>,
     seed: Option<u64>,
     budget: Option<usize>,
+    agg_weight: Option<f32>,
 }
 
 impl PlanOptions {
@@ -247,6 +248,7 @@ impl PlanOptions {
                     cost,
                     record_iterates: self.record_iterates,
                     keep_best: self.keep_best,
+                    agg_weight: self.agg_weight.unwrap_or(d.agg_weight),
                 })
             }
             "cem" => {
@@ -260,6 +262,7 @@ impl PlanOptions {
                     cost,
                     seed: self.seed.unwrap_or(d.seed),
                     record_iterates: self.record_iterates,
+                    agg_weight: self.agg_weight.unwrap_or(d.agg_weight),
                 })
             }
             other => return Err(JsError::new(&format!("planner must be \"gd\" or \"cem\", got \"{other}\""))),

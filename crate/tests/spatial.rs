@@ -203,3 +203,48 @@ fn head_values(t: &Trainer, head: &str) -> Vec<Vec<f32>> {
     names.sort();
     names.into_iter().map(|k| vars[k].flatten_all().unwrap().to_vec1().unwrap()).collect()
 }
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn the_combined_cost_adds_the_aggregated_goal_distance() {
+    use straightedge::plan::{self, fast::FastRollout, Bounds, Cost, Dynamics, GdOptions};
+    let data = dataset::generate(EnvKind::Umaze, 12, 16, 2, 64, |_| {}).unwrap();
+    let model = Trainer::new(tiny_spatial(EnvKind::Umaze), &data, options(0.1)).unwrap().model;
+    let sim = straightedge::env::make(EnvKind::Umaze);
+    let (s0, sg): (&[f32], &[f32]) = (&[1.2, 1.1, 0.0, 0.0], &[3.0, 2.9, 0.0, 0.0]);
+    let z0 = plan::observe(&model, sim.as_ref(), &[s0]).unwrap();
+    let zg = plan::observe(&model, sim.as_ref(), &[sg]).unwrap();
+    let chunks = Tensor::zeros((1, 5, 10), DType::F32, &Device::Cpu).unwrap();
+    let fast = FastRollout::new(&model).unwrap();
+    let z = fast.rollout(&z0, &chunks).unwrap();
+    for kind in [Cost::Terminal, Cost::Weighted] {
+        let base: f32 = plan::cost(&z, &zg, kind).unwrap().to_vec1::<f32>().unwrap()[0];
+        let agg: f32 = plan::cost(&model.aggregate(&z).unwrap(), &model.aggregate(&zg).unwrap(), kind).unwrap().to_vec1::<f32>().unwrap()[0];
+        assert!(agg > 0.0 && base > 0.0);
+        for dynamics in [&model as &dyn Dynamics, &fast as &dyn Dynamics] {
+            let got: f32 = plan::objective(dynamics, &z, &zg, kind, 0.1).unwrap().to_vec1::<f32>().unwrap()[0];
+            assert!((got - (base + 0.1 * agg)).abs() <= 1e-5 * got.abs().max(1.0), "{kind:?}: {got} vs {base} + 0.1 · {agg}");
+            let alone: f32 = plan::objective(dynamics, &z, &zg, kind, 0.0).unwrap().to_vec1::<f32>().unwrap()[0];
+            assert_eq!(alone, base);
+        }
+    }
+    // GD on the combined cost lowers it, through the fused rollout as through autograd.
+    let bounds = Bounds::for_model(&model, &sim.action_space());
+    let opts = GdOptions { agg_weight: 0.1, steps: 30, ..GdOptions::default() };
+    let quick = plan::gd(&fast, &z0, &zg, &bounds, &opts).unwrap().plans.remove(0);
+    let reference = plan::gd(&model, &z0, &zg, &bounds, &opts).unwrap().plans.remove(0);
+    assert!(quick.final_loss < quick.losses[0], "GD did not lower the combined cost: {:?}", quick.losses);
+    let e = quick.chunks.iter().zip(&reference.chunks).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(e <= 1e-3, "fused and autograd plans differ by {e}");
+    // A global model has no head; a negative or NaN weight is refused.
+    let global = Trainer::new(Config { channels: vec![4, 8, 8, 8], latent_dim: 16, head_hidden: 32, pred_dim: 16, pred_heads: 2, pred_mlp: 32, pred_layers: 1, decoder_channels: 16, ..Config::global(EnvKind::Umaze) }, &data, options(0.1)).unwrap().model;
+    let zg16 = plan::observe(&global, sim.as_ref(), &[sg]).unwrap();
+    let z016 = plan::observe(&global, sim.as_ref(), &[s0]).unwrap();
+    let gb = Bounds::for_model(&global, &sim.action_space());
+    let e = plan::gd(&global, &z016, &zg16, &gb, &opts).unwrap_err().to_string();
+    assert!(e.contains("spatial-latent model"), "{e}");
+    for w in [-0.1, f32::NAN] {
+        let e = plan::gd(&fast, &z0, &zg, &bounds, &GdOptions { agg_weight: w, ..opts.clone() }).unwrap_err().to_string();
+        assert!(e.contains("aggWeight"), "{e}");
+    }
+}

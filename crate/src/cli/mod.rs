@@ -67,6 +67,10 @@ pub struct EvalArgs {
     /// GD learning rate (the paper's 0.1 by default).
     #[arg(long, default_value_t = 0.1)]
     lr: f64,
+    /// Weight of the aggregated goal cost for spatial models (the paper's combined cost
+    /// L_spatial + 0.1·L_agg is --agg-weight 0.1); 0 = the latent cost alone.
+    #[arg(long, default_value_t = 0.0)]
+    agg_weight: f32,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -82,10 +86,10 @@ pub struct EvalArgs {
     weights: PathBuf,
 }
 
-fn planner_named(name: &str, keep_best: bool, lr: f64) -> Result<Planner> {
+fn planner_named(name: &str, keep_best: bool, lr: f64, agg_weight: f32) -> Result<Planner> {
     Ok(match name {
-        "gd" => Planner::Gd(GdOptions { keep_best, lr, ..GdOptions::default() }),
-        "cem" => Planner::Cem(CemOptions::default()),
+        "gd" => Planner::Gd(GdOptions { keep_best, lr, agg_weight, ..GdOptions::default() }),
+        "cem" => Planner::Cem(CemOptions { agg_weight, ..CemOptions::default() }),
         other => bail!("--planner must be gd or cem, got '{other}'"),
     })
 }
@@ -160,7 +164,7 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
     let env = a.env.context("--env is required")?;
     let paths = model_paths(a.models.as_deref(), &a.weights, env)?;
     let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
-    let out = evaluate(env, &models, &planner_named(&a.planner, a.keep_best, a.lr)?, mode_named(&a.mode)?, a.episodes, &seeds, salt)?;
+    let out = evaluate(env, &models, &planner_named(&a.planner, a.keep_best, a.lr, a.agg_weight)?, mode_named(&a.mode)?, a.episodes, &seeds, salt)?;
     if a.json {
         println!("{out}");
     } else {

@@ -45,13 +45,27 @@ impl Module for Stage {
     }
 }
 
+/// The aggregation head of spatial latents: the flattened token grid → `agg_dim` (Linear, ReLU,
+/// Linear), trained only through the `agg` curvature loss.
+#[derive(Clone, Debug)]
+pub struct AggHead {
+    l1: Linear,
+    l2: Linear,
+}
+
+impl Module for AggHead {
+    fn forward(&self, z: &Tensor) -> Result<Tensor> {
+        self.l2.forward(&self.l1.forward(z)?.relu()?)
+    }
+}
+
 /// What follows the stages.
 enum Head {
     /// Flatten, MLP, LayerNorm: one vector.
     Global { fc1: Linear, fc2: Linear, norm: LayerNorm },
     /// A 1×1 convolution to the token channels, LayerNorm per token, flattened token-major; and
     /// the aggregation head (tokens → `agg_dim`).
-    Spatial { tokens: Conv, norm: LayerNorm, agg1: Linear, agg2: Linear, channels: usize },
+    Spatial { tokens: Conv, norm: LayerNorm, agg: AggHead, channels: usize },
 }
 
 /// Frames `[B, 3, S, S]` in `[0, 1]` → latents `[B, latent_dim]` (LayerNorm'd: the whole vector
@@ -90,8 +104,7 @@ impl Encoder {
             LatentKind::Spatial => Head::Spatial {
                 tokens: Conv::new(c_in, cfg.token_channels, 1, 1, 0, vb.pp("tokens"))?,
                 norm: layer_norm(cfg.token_channels, 1e-5, vb.pp("norm_tokens"))?,
-                agg1: linear(cfg.latent_dim, cfg.head_hidden, vb.pp("agg1"))?,
-                agg2: linear(cfg.head_hidden, cfg.agg_dim, vb.pp("agg2"))?,
+                agg: AggHead { l1: linear(cfg.latent_dim, cfg.head_hidden, vb.pp("agg1"))?, l2: linear(cfg.head_hidden, cfg.agg_dim, vb.pp("agg2"))? },
                 channels: cfg.token_channels,
             },
         };
@@ -101,9 +114,17 @@ impl Encoder {
     /// The aggregation head: spatial latents `[.., latent_dim]` → `[.., agg_dim]`. Global
     /// latents have no head (an error names it).
     pub fn aggregate(&self, z: &Tensor) -> Result<Tensor> {
+        match self.agg_head() {
+            Some(agg) => agg.forward(z),
+            None => Err(candle_core::Error::Msg("a global-latent model has no aggregation head".into())),
+        }
+    }
+
+    /// The aggregation head, if the latents are spatial.
+    pub fn agg_head(&self) -> Option<&AggHead> {
         match &self.head {
-            Head::Spatial { agg1, agg2, .. } => agg2.forward(&agg1.forward(z)?.relu()?),
-            Head::Global { .. } => Err(candle_core::Error::Msg("a global-latent model has no aggregation head".into())),
+            Head::Spatial { agg, .. } => Some(agg),
+            Head::Global { .. } => None,
         }
     }
 }

@@ -11,7 +11,7 @@ pub mod weights;
 
 pub use config::{Config, CurvKind, LatentKind};
 pub use decoder::Decoder;
-pub use encoder::Encoder;
+pub use encoder::{AggHead, Encoder};
 pub use predictor::{causal_mask, Predictor};
 
 use candle_core::{Device, Module, Result as CResult, Tensor, D};

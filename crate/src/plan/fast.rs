@@ -20,7 +20,7 @@ use candle_nn::Linear;
 
 use super::Dynamics;
 use crate::model::norm::LayerNorm;
-use crate::model::WorldModel;
+use crate::model::{AggHead, WorldModel};
 use crate::{Error, Result};
 
 // ── Layers as plain buffers ──────────────────────────────────────────────────
@@ -721,12 +721,14 @@ impl CustomOp2 for RolloutOp {
 #[derive(Clone)]
 pub struct FastRollout {
     w: Arc<Weights>,
+    agg: Option<AggHead>,
 }
 
 impl FastRollout {
-    /// Copies the action encoder and predictor weights of `model`.
+    /// Copies the action encoder and predictor weights of `model` (and shares its aggregation
+    /// head, for the combined cost).
     pub fn new(model: &WorldModel) -> Result<FastRollout> {
-        Ok(FastRollout { w: Arc::new(Weights::new(model)?) })
+        Ok(FastRollout { w: Arc::new(Weights::new(model)?), agg: model.encoder.agg_head().cloned() })
     }
 }
 
@@ -740,6 +742,9 @@ impl Dynamics for FastRollout {
     fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor> {
         let (z0, chunks) = (z0.to_dtype(DType::F32)?.contiguous()?, chunks.to_dtype(DType::F32)?.contiguous()?);
         Ok(z0.apply_op2(&chunks, RolloutOp { w: self.w.clone(), cache: Mutex::new(None) })?)
+    }
+    fn agg_head(&self) -> Option<&AggHead> {
+        self.agg.as_ref()
     }
 }
 

@@ -26,6 +26,9 @@ impl Dynamics for WithPrefix<'_> {
     fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor> {
         self.inner.rollout(z0, &Tensor::cat(&[&self.prefix, chunks], 1)?)
     }
+    fn agg_head(&self) -> Option<&crate::model::AggHead> {
+        self.inner.agg_head()
+    }
 }
 
 /// The landscape on a `side × side` grid of first chunks. `first(ax, ay)` gives the normalised

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use web_time::Instant;
 
 use crate::env::{render, rng, ActionSpace, Environment};
-use crate::model::WorldModel;
+use crate::model::{AggHead, WorldModel};
 use crate::{Error, Result};
 
 /// What a planner needs of a world model: an autoregressive latent rollout.
@@ -29,6 +29,10 @@ pub trait Dynamics {
     fn chunk_dim(&self) -> usize;
     /// From `z0` `[B, D]` under chunks `[B, H, C]` → latents `[B, H + 1, D]` (z0 first).
     fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor>;
+    /// The aggregation head of spatial latents (for the combined cost), if there is one.
+    fn agg_head(&self) -> Option<&AggHead> {
+        None
+    }
 }
 
 impl Dynamics for WorldModel {
@@ -40,6 +44,9 @@ impl Dynamics for WorldModel {
     }
     fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor> {
         WorldModel::rollout(self, z0, chunks)
+    }
+    fn agg_head(&self) -> Option<&AggHead> {
+        self.encoder.agg_head()
     }
 }
 
@@ -110,11 +117,14 @@ pub struct GdOptions {
     /// one: the first Adam steps at lr 0.1 can overshoot a goal that the zero plan nearly
     /// reaches, and cosine decay does not always bring the plan back.
     pub keep_best: bool,
+    /// Weight w of the aggregated goal cost added to the latent one (spatial models only): the
+    /// paper's combined cost L_spatial + w·L_agg (it uses w = 0.1); 0 = the latent cost alone.
+    pub agg_weight: f32,
 }
 
 impl Default for GdOptions {
     fn default() -> Self {
-        GdOptions { horizon: 5, steps: 100, lr: 0.1, cost: Cost::Terminal, record_iterates: false, keep_best: false }
+        GdOptions { horizon: 5, steps: 100, lr: 0.1, cost: Cost::Terminal, record_iterates: false, keep_best: false, agg_weight: 0.0 }
     }
 }
 
@@ -138,11 +148,13 @@ pub struct CemOptions {
     pub seed: u64,
     /// Keep the mean sequence of every iteration.
     pub record_iterates: bool,
+    /// Weight of the aggregated goal cost (see [`GdOptions::agg_weight`]).
+    pub agg_weight: f32,
 }
 
 impl Default for CemOptions {
     fn default() -> Self {
-        CemOptions { horizon: 5, samples: 200, elites: 30, iterations: 10, init_std: 1.0, cost: Cost::Terminal, seed: 0, record_iterates: false }
+        CemOptions { horizon: 5, samples: 200, elites: 30, iterations: 10, init_std: 1.0, cost: Cost::Terminal, seed: 0, record_iterates: false, agg_weight: 0.0 }
     }
 }
 
@@ -186,6 +198,27 @@ pub fn cost(z: &Tensor, goal: &Tensor, cost: Cost) -> Result<Tensor> {
     })
 }
 
+/// The planning objective per plan `[B]`: [`cost`] on the latents, plus `agg_weight` times the
+/// same cost after the aggregation head (the paper's L_spatial + 0.1·L_agg) when it is positive.
+pub fn objective(dynamics: &dyn Dynamics, z: &Tensor, goal: &Tensor, kind: Cost, agg_weight: f32) -> Result<Tensor> {
+    use candle_core::Module;
+    let base = cost(z, goal, kind)?;
+    if agg_weight == 0.0 {
+        return Ok(base);
+    }
+    let head = dynamics.agg_head().ok_or_else(|| {
+        Error::InvalidArgument("aggWeight needs a spatial-latent model (this one has no aggregation head)".into())
+    })?;
+    Ok((base + (cost(&head.forward(z)?, &head.forward(goal)?, kind)? * f64::from(agg_weight))?)?)
+}
+
+fn check_agg_weight(w: f32) -> Result<()> {
+    if !(w.is_finite() && w >= 0.0) {
+        return Err(Error::InvalidArgument(format!("aggWeight must be a finite number ≥ 0, got {w}")));
+    }
+    Ok(())
+}
+
 fn check_pair(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, horizon: usize) -> Result<usize> {
     let (b, d) = z0.dims2()?;
     if goal.dims2()? != (b, d) || d != dynamics.latent_dim() {
@@ -223,12 +256,13 @@ fn finish(
     goal: &Tensor,
     chunks: &Tensor,
     kind: Cost,
+    agg_weight: f32,
     mut losses: Vec<Vec<f32>>,
     iterates: Vec<Vec<Vec<f32>>>,
     start: Instant,
 ) -> Result<Plans> {
     let z = dynamics.rollout(z0, chunks)?;
-    let last: Vec<f32> = cost(&z, goal, kind)?.to_vec1()?;
+    let last: Vec<f32> = objective(dynamics, &z, goal, kind, agg_weight)?.to_vec1()?;
     losses.push(last.clone());
     let (chunk_rows, z_rows) = (rows(chunks)?, rows(&z)?);
     let plans = (0..chunk_rows.len())
@@ -257,6 +291,7 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
     if opts.steps > 10_000 || !(opts.lr.is_finite() && opts.lr > 0.0) {
         return Err(Error::InvalidArgument(format!("steps must be ≤ 10000 and lr a positive number (got {}, {})", opts.steps, opts.lr)));
     }
+    check_agg_weight(opts.agg_weight)?;
     let (lo, hi) = bounds.tensors()?;
     let (z0, goal) = (z0.detach(), goal.detach());
     let init = Tensor::from_vec(bounds.zero.clone(), (1, 1, c), &Device::Cpu)?.broadcast_as((b, opts.horizon, c))?.contiguous()?;
@@ -267,7 +302,7 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
     let mut best: Vec<(f32, Vec<f32>)> = vec![(f32::INFINITY, Vec::new()); b];
     for it in 0..=opts.steps {
         let z = dynamics.rollout(&z0, var.as_tensor())?;
-        let per = cost(&z, &goal, opts.cost)?;
+        let per = objective(dynamics, &z, &goal, opts.cost, opts.agg_weight)?;
         let values: Vec<f32> = per.to_vec1()?;
         // The iterate leaves the tensor only when something keeps it: the best-so-far, the
         // recording, or the last one (the default), not on every step of the plan.
@@ -292,7 +327,7 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
         var.set(&var.as_tensor().broadcast_maximum(&lo)?.broadcast_minimum(&hi)?)?;
     }
     let chunks = Tensor::from_vec(best.into_iter().flat_map(|(_, c)| c).collect::<Vec<_>>(), (b, opts.horizon, c), &Device::Cpu)?;
-    finish(dynamics, &z0, &goal, &chunks, opts.cost, losses, iterates, start)
+    finish(dynamics, &z0, &goal, &chunks, opts.cost, opts.agg_weight, losses, iterates, start)
 }
 
 /// Plans by the cross-entropy method: a diagonal Gaussian over the chunks, refitted to the best
@@ -311,6 +346,7 @@ pub fn cem(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds,
             opts.iterations, opts.init_std
         )));
     }
+    check_agg_weight(opts.agg_weight)?;
     let d = dynamics.latent_dim();
     let len = h * c;
     let mut mean: Vec<Vec<f32>> = vec![(0..len).map(|i| bounds.zero[i % c]).collect(); b];
@@ -333,7 +369,7 @@ pub fn cem(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds,
             }
         }
         let chunks = Tensor::from_vec(samples.clone(), (b * n, h, c), &Device::Cpu)?;
-        let costs: Vec<f32> = cost(&dynamics.rollout(&z0_rep, &chunks)?, &goal_rep, opts.cost)?.to_vec1()?;
+        let costs: Vec<f32> = objective(dynamics, &dynamics.rollout(&z0_rep, &chunks)?, &goal_rep, opts.cost, opts.agg_weight)?.to_vec1()?;
         let mut best = vec![0f32; b];
         for p in 0..b {
             let mut order: Vec<usize> = (0..n).collect();
@@ -353,7 +389,7 @@ pub fn cem(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds,
         iterates.push(mean.clone());
     }
     let chunks = Tensor::from_vec(mean.concat(), (b, h, c), &Device::Cpu)?;
-    finish(dynamics, &z0.detach(), &goal.detach(), &chunks, opts.cost, losses, iterates, start)
+    finish(dynamics, &z0.detach(), &goal.detach(), &chunks, opts.cost, opts.agg_weight, losses, iterates, start)
 }
 
 /// Which planner, with its settings.
