@@ -7,7 +7,8 @@
 # hundred steps where the paper's 0.1 barely moved (see README). Residual predictors (ẑ_{t+1} =
 # z_t + f): at this budget an absolute predictor's error was as large as the latent's motion.
 # UMaze and Teleport train 16 epochs (19.3–20.5 minutes each with the straight and plain runs side
-# by side, session 4), Medium 18 (session 5, one candle thread each); Wall and PushT 10. VARIANTS=straight (or plain)
+# by side, session 4), Medium 14 (18 fit the budget with one candle thread each, but did not plan
+# better on the validation pairs: see README); Wall and PushT 10. VARIANTS=straight (or plain)
 # trains one variant only, so the two can run at once on the two cores. LATENT=spatial trains the
 # spatial pair (<env>-spatial-*: an 8 × 8 × 8 token grid, the agg curvature variant; same data,
 # epochs and λ as the global pair). Run it in the background; rerun to resume.
@@ -25,7 +26,7 @@ mkdir -p data runs weights
 declare -A SPEC=(
   [wall]="1920 50 0 10 2 1.0"
   [umaze]="2000 100 0 16 2 1.0"
-  [medium]="4000 100 0 18 1 1.0"
+  [medium]="4000 100 0 14 1 1.0"
   [teleport]="2000 100 0 16 2 1.0"
   [pusht]="3000 100 0 10 1 1.0"
 )

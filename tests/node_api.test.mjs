@@ -133,6 +133,9 @@ test("the planner, MPC, heatmap, decoder, conditioning and landscape work from J
   assert.throws(() => model.plan(env, start, goal, { planner: "magic" }), /planner must be "gd" or "cem"/);
   assert.throws(() => model.plan(env, start, goal, { stepz: 3 }), /plan options.*stepz/);
   assert.throws(() => model.plan(env, start, goal, { horizon: 0 }), /horizon/);
+  // The combined cost needs a spatial model's aggregation head; the shipped models are global.
+  assert.throws(() => model.plan(env, start, goal, { aggWeight: 0.1 }), /aggWeight needs a spatial-latent model/);
+  assert.throws(() => model.plan(env, start, goal, { planner: "cem", aggWeight: -1 }), /aggWeight must be a finite number/);
   assert.throws(() => model.plan(new se.Env("wall"), [1, 1, 30], [2, 2, 30]), /this model is for umaze/);
   assert.throws(() => model.heatmap(env, [2, 1, 0, 0]), /inside a wall/);
   assert.throws(() => model.decodeRgba(new Float32Array(3), 1), /latents/);
