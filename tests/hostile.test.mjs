@@ -25,6 +25,8 @@ const VALUES = [
   { steps: 1e9 },
   { horizon: 1e6 },
   { budget: 1e9 },
+  { aggWeight: NaN },
+  { aggWeight: 1e300 },
   [],
   [NaN, NaN, NaN, NaN],
   [1e30, -1e30, 0, 0],
