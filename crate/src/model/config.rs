@@ -175,13 +175,13 @@ impl Config {
     }
 
     /// The spatial preset: a 3-stage CNN (8→16→32 channels, a residual block on the 8 × 8
-    /// stage; ≈2.6 M multiply-adds a frame by count, fewer than the global encoder's head and
-    /// fourth stage) whose 8 × 8 map is projected to 8 channels per cell: an 8 × 8 × 8 token grid
-    /// (512 values, the paper's 14 × 14 × 8 scaled to our 64 px frames), with a 128-d aggregation
-    /// head for the `agg` curvature loss (the paper's best variant). The predictor is the global
-    /// preset's frame-level transformer over the flattened grid (one token per frame): a
-    /// token-level predictor over 3 × 64 tokens would cost ~30× more per plan, far beyond the
-    /// browser's budget.
+    /// stage; ≈2.6 M multiply-adds a frame by count, against the global encoder's ≈3.4 M) whose
+    /// 8 × 8 map is projected to 8 channels per cell: an 8 × 8 × 8 token grid (512 values, the
+    /// paper's 14 × 14 × 8 scaled to our 64 px frames), with a 128-d aggregation head for the
+    /// `agg` curvature loss (the paper's best variant). The predictor is the global preset's
+    /// frame-level transformer over the flattened grid (one token per frame): a token-level
+    /// predictor over 3 × 64 tokens would need ≈60× the multiply-adds per plan by count (not
+    /// measured), far beyond the browser's budget.
     pub fn spatial(env: EnvKind) -> Self {
         Config {
             channels: vec![8, 16, 32],
