@@ -180,8 +180,8 @@ impl Config {
     /// paper's 14 × 14 × 8 scaled to our 64 px frames), with a 128-d aggregation head for the
     /// `agg` curvature loss (the paper's best variant). The predictor is the global preset's
     /// frame-level transformer over the flattened grid (one token per frame): a token-level
-    /// predictor over 3 × 64 tokens would need ≈60× the multiply-adds per plan by count (not
-    /// measured), far beyond the browser's budget.
+    /// predictor over 3 × 64 tokens would need at least 64× the multiply-adds per plan (the
+    /// linear layers alone, by count; not measured), far beyond the browser's budget.
     pub fn spatial(env: EnvKind) -> Self {
         Config {
             channels: vec![8, 16, 32],
