@@ -143,8 +143,7 @@ impl WorldModel {
     /// The aggregation head's output `[.., agg_dim]` for spatial latents `[.., D]` (an error for a
     /// global-latent model, which has none).
     pub fn aggregate(&self, z: &Tensor) -> Result<Tensor> {
-        let head = self.encoder.agg_head().ok_or_else(|| crate::Error::InvalidArgument("a global-latent model has no aggregation head".into()))?;
-        Ok(head.forward(z)?)
+        Ok(self.encoder.aggregate(z)?)
     }
 
     /// The cosines of successive velocities of latent trajectories `z` `[B, T, D]` under the
