@@ -6,6 +6,9 @@
 # λ = 1 for the straightened models: on the validation split of Wall it straightened within a few
 # hundred steps where the paper's 0.1 barely moved (see README). Residual predictors (ẑ_{t+1} =
 # z_t + f): at this budget an absolute predictor's error was as large as the latent's motion.
+# Medium (session 6) trains with a cosine learning-rate schedule and, for the straightened model, a
+# curvature warm-up (λ = 0 for the first quarter, full λ from half-way): without it, straightening
+# reshaped the fresh encoder's barely-moving latent into one that jumps between frames (README).
 # UMaze and Teleport train 16 epochs (19.3–20.5 minutes each with the straight and plain runs side
 # by side, session 4), Medium 14 (18 fit the budget with one candle thread each, but did not plan
 # better on the validation pairs: see README); Wall and PushT 10. VARIANTS=straight (or plain)
@@ -22,18 +25,19 @@ BIN="$ROOT/target/release/straightedge"
 export CANDLE_NUM_THREADS="${CANDLE_NUM_THREADS:-1}"
 mkdir -p data runs weights
 
-# env: episodes steps data-seed epochs windows λ
+# env: episodes steps data-seed epochs windows λ lr-schedule curv-warmup (the warm-up only
+# matters to the straightened model; its twin has λ = 0 throughout)
 declare -A SPEC=(
-  [wall]="1920 50 0 10 2 1.0"
-  [umaze]="2000 100 0 16 2 1.0"
-  [medium]="4000 100 0 14 1 1.0"
-  [teleport]="2000 100 0 16 2 1.0"
-  [pusht]="3000 100 0 10 1 1.0"
+  [wall]="1920 50 0 10 2 1.0 constant 0"
+  [umaze]="2000 100 0 16 2 1.0 constant 0"
+  [medium]="4000 100 0 14 1 1.0 cosine 0.5"
+  [teleport]="2000 100 0 16 2 1.0 constant 0"
+  [pusht]="3000 100 0 10 1 1.0 constant 0"
 )
 
 for env in "${@:-wall umaze medium teleport pusht}"; do
   for e in $env; do
-    read -r episodes steps dseed epochs windows lambda <<<"${SPEC[$e]}"
+    read -r episodes steps dseed epochs windows lambda schedule warmup <<<"${SPEC[$e]}"
     data="data/$e-$episodes.safetensors"
     if [ ! -f "$data" ]; then
       "$BIN" gen-data --env "$e" --episodes "$episodes" --steps "$steps" --seed "$dseed" --out "$data"
@@ -41,13 +45,13 @@ for env in "${@:-wall umaze medium teleport pusht}"; do
     for variant in ${VARIANTS:-straight plain}; do
       latent="${LATENT:-global}"
       name="$e-$latent-$variant"
-      l=$lambda; [ "$variant" = plain ] && l=0
+      l=$lambda; w=$warmup; [ "$variant" = plain ] && l=0 && w=0
       resume=(); [ -f "runs/$name.ckpt" ] && resume=(--resume "runs/$name.ckpt")
       if [ -f "weights/$name.safetensors" ] && [ -z "${FORCE:-}" ]; then
         echo "weights/$name.safetensors exists (FORCE=1 to retrain)"; continue
       fi
       "$BIN" train --env "$e" --latent "$latent" --lambda "$l" --epochs "$epochs" --windows "$windows" --seed 0 --residual \
-        --data "$data" --out "weights/$name.safetensors" --checkpoint "runs/$name.ckpt" "${resume[@]}"
+        --lr-schedule "$schedule" --curv-warmup "$w" --data "$data" --out "weights/$name.safetensors" --checkpoint "runs/$name.ckpt" "${resume[@]}"
       "$BIN" manifest --dir weights
     done
   done

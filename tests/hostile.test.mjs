@@ -111,6 +111,7 @@ test("every export survives hostile arguments, and a plan afterwards is unchange
   }
   probe("envNames()", () => se.envNames());
   probe("memoryBytes()", () => se.memoryBytes());
+  probe("liveHeapBytes()", () => se.liveHeapBytes());
 
   // Objects used after free() throw instead of touching freed memory.
   const doomed = new se.Env("pusht");

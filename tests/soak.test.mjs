@@ -1,7 +1,10 @@
 // Soak (issue 6): 500 plans in a row in one wasm instance, switching environments, models,
-// planners and modes. The module's memory must stop growing after warm-up (wasm memory never
-// shrinks, so a leak shows as growth that goes on), and every plan must still return finite
-// numbers. The memory curve is printed for the README.
+// planners and modes, in cycles of 100 (every env and model, 10 plans each, every object freed
+// at the cycle's end). Nothing may leak: the heap's live bytes (counted by the allocator) are the
+// same at the end of every cycle after the first (which may fill one-off caches). Linear memory
+// never shrinks and is the allocator's high-water mark, so it can take a step when free space
+// fragments; it must stay within a budget. Every plan must return finite numbers. The memory
+// curve is printed for the README.
 import { test } from "node:test";
 import assert from "node:assert/strict";
 import { readFileSync } from "node:fs";
@@ -15,6 +18,7 @@ const PLANS = Number(process.env.SOAK_PLANS ?? 500);
 test(`${PLANS} plans in a row: memory plateaus`, () => {
   const envs = [...new Set(manifest.models.map((m) => m.env))];
   const curve = [];
+  const live = [];
   let done = 0;
   let seed = 0;
   while (done < PLANS) {
@@ -37,12 +41,16 @@ test(`${PLANS} plans in a row: memory plateaus`, () => {
       }
       env.free();
     }
+    if (done % 100 === 0) live.push(se.liveHeapBytes());
   }
   curve.push([done, se.memoryBytes()]);
   console.log(`soak memory (plans, MB): ${curve.map(([n, b]) => `${n}:${(b / 2 ** 20).toFixed(1)}`).join(" ")}`);
-  // After the first fifth (every env and model seen), memory stays flat: allow one 64 KiB page
-  // of slack per 100 plans for allocator fragmentation.
-  const warm = curve.find(([n]) => n >= PLANS / 5)[1];
-  const last = curve[curve.length - 1][1];
-  assert.ok(last - warm <= (PLANS / 100) * 65536, `memory grew from ${warm} to ${last} bytes after warm-up`);
+  console.log(`soak live heap at each cycle's end (MB): ${live.map((b) => (b / 2 ** 20).toFixed(3)).join(" ")}`);
+  assert.ok(live.length >= 2 || PLANS < 200, "the soak must run at least two whole cycles");
+  for (let k = 1; k < live.length; k++) {
+    assert.equal(live[k], live[0], `live heap bytes after cycle ${k + 1} differ from cycle 1's: something leaks (${live.join(", ")})`);
+  }
+  const MB = 2 ** 20;
+  const peak = Math.max(...curve.map(([, b]) => b));
+  assert.ok(peak <= 64 * MB, `linear memory reached ${(peak / MB).toFixed(1)} MB (budget 64 MB)`);
 });

@@ -10,6 +10,8 @@ pub mod plan;
 pub mod train;
 
 #[cfg(target_arch = "wasm32")]
+pub mod heap;
+#[cfg(target_arch = "wasm32")]
 pub mod wasm;
 
 pub use error::{Error, Result};

@@ -140,6 +140,14 @@ enum Command {
         /// Residual predictor: it outputs the latent's change (see `Config::residual`).
         #[arg(long)]
         residual: bool,
+        /// Learning-rate schedule: constant, or cosine (5 % linear warm-up, then a cosine decay
+        /// to zero over the run; the run's --epochs is then fixed).
+        #[arg(long, default_value = "constant")]
+        lr_schedule: straightedge::train::LrSchedule,
+        /// Curvature warm-up as a fraction F of the run: λ = 0 for the first F/2 of the steps,
+        /// then a linear ramp to --lambda at F (0 = none; the run's --epochs is then fixed).
+        #[arg(long, default_value_t = 0.0)]
+        curv_warmup: f32,
         /// Encoder learning rate.
         #[arg(long, default_value_t = 3e-4)]
         lr_encoder: f64,
@@ -313,6 +321,8 @@ fn run(cli: Cli) -> Result<()> {
             var_target,
             var_kind,
             residual,
+            lr_schedule,
+            curv_warmup,
             lr_encoder,
             lr_predictor,
             lr_decoder,
@@ -356,11 +366,24 @@ fn run(cli: Cli) -> Result<()> {
                         windows,
                         seed,
                         lr: LearningRates { encoder: lr_encoder, action_encoder: lr_predictor, predictor: lr_predictor, decoder: lr_decoder },
+                        schedule: lr_schedule,
+                        curv_warmup,
                     };
                     let cfg = straightedge::model::Config { residual, curv, ..base };
                     Trainer::new(cfg, &dataset, options)?
                 }
             };
+            if !(0.0..=1.0).contains(&curv_warmup) {
+                bail!("--curv-warmup must be a fraction from 0 to 1, got {curv_warmup}");
+            }
+            let fixed_length = trainer.options.schedule != straightedge::train::LrSchedule::Constant || trainer.options.curv_warmup > 0.0;
+            if fixed_length && trainer.options.epochs != epochs {
+                bail!(
+                    "this run's learning-rate schedule or curvature warm-up was laid out over {} epochs; resume it with --epochs {} (a constant-rate run without warm-up can be extended)",
+                    trainer.options.epochs,
+                    trainer.options.epochs
+                );
+            }
             trainer.options.epochs = epochs;
             let bar = ProgressBar::new(0);
             bar.set_style(ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg}")?.progress_chars("=> "));
@@ -407,11 +430,13 @@ fn run(cli: Cli) -> Result<()> {
             let mut sim = make(env);
             let size = wm.cfg.image_size;
             let mut frames = Vec::with_capacity(trajectories * (steps + 1) * size * size * 3);
+            let mut states = Vec::with_capacity(trajectories);
             for i in 0..trajectories {
                 let traj = sim.random_trajectory(rng::derive_seed(seed ^ HELD_OUT_SALT, i as u64), steps)?;
                 for s in &traj.states {
                     frames.extend(rgba_to_rgb(&sim.render_state(s, size)));
                 }
+                states.push(traj.states);
             }
             let curv = curv.unwrap_or(wm.cfg.curv);
             if curv == CurvKind::Agg && wm.cfg.agg_dim == 0 {
@@ -420,6 +445,8 @@ fn run(cli: Cli) -> Result<()> {
             let mut cos = train::trajectory_cosines(&wm, &frames, trajectories, steps + 1, curv)?;
             cos.sort_by(f32::total_cmp);
             let mean = cos.iter().sum::<f32>() / cos.len().max(1) as f32;
+            let mut pose = train::pose_cosines(env, &states, wm.cfg.frameskip);
+            pose.sort_by(f32::total_cmp);
             let out = serde_json::json!({
                 "env": env.name(),
                 "model": model.display().to_string(),
@@ -430,6 +457,15 @@ fn run(cli: Cli) -> Result<()> {
                 "q75": quantile(&cos, 0.75),
                 "trajectories": trajectories,
                 "pairs": cos.len(),
+                // The same statistic on the true pose of the same frames (EnvKind::pose): what
+                // an isometric linear map of the pose would score.
+                "pose": {
+                    "mean": pose.iter().sum::<f32>() / pose.len().max(1) as f32,
+                    "q25": quantile(&pose, 0.25),
+                    "median": quantile(&pose, 0.5),
+                    "q75": quantile(&pose, 0.75),
+                    "pairs": pose.len(),
+                },
             });
             println!("{out}");
         }

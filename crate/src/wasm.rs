@@ -73,6 +73,14 @@ pub fn memory_bytes() -> f64 {
     (core::arch::wasm32::memory_size(0) * 65536) as f64
 }
 
+/// Bytes still allocated on this module's heap (exact, unlike [`memory_bytes`]: memory that was
+/// freed counts no more). Equal before and after any sequence of calls whose objects were all
+/// freed, unless something leaks.
+#[wasm_bindgen(js_name = liveHeapBytes)]
+pub fn live_heap_bytes() -> f64 {
+    crate::heap::live_bytes() as f64
+}
+
 /// The environment names, in display order.
 #[wasm_bindgen(js_name = envNames)]
 pub fn env_names() -> Vec<String> {

@@ -49,6 +49,21 @@ impl EnvKind {
             EnvKind::Pusht => "pusht",
         }
     }
+
+    /// What a frame shows moving, in world units, as a point whose successive differences are
+    /// the visible motion: the agent's x, y (Wall and the mazes; velocities are not visible in
+    /// one frame, Wall's door does not move along a trajectory); PushT adds the block's centre
+    /// and a point 60 px along its axis, so a rotation moves that point by its arc (no wrap at
+    /// ±π). The reference for the latent curvature (`train::pose_cosines`).
+    pub fn pose(self, state: &[f32]) -> Vec<f32> {
+        match self {
+            EnvKind::Pusht => {
+                let (bx, by, a) = (state[2], state[3], state[4]);
+                vec![state[0], state[1], bx, by, bx + 60.0 * a.cos(), by + 60.0 * a.sin()]
+            }
+            _ => vec![state[0], state[1]],
+        }
+    }
 }
 
 impl fmt::Display for EnvKind {

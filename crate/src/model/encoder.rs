@@ -65,7 +65,7 @@ enum Head {
     Global { fc1: Linear, fc2: Linear, norm: LayerNorm },
     /// A 1×1 convolution to the token channels, LayerNorm per token, flattened token-major; and
     /// the aggregation head (tokens → `agg_dim`).
-    Spatial { tokens: Conv, norm: LayerNorm, agg: AggHead, channels: usize },
+    Spatial { tokens: Conv, norm: LayerNorm, agg: AggHead },
 }
 
 /// Frames `[B, 3, S, S]` in `[0, 1]` → latents `[B, latent_dim]` (LayerNorm'd: the whole vector
@@ -105,19 +105,9 @@ impl Encoder {
                 tokens: Conv::new(c_in, cfg.token_channels, 1, 1, 0, vb.pp("tokens"))?,
                 norm: layer_norm(cfg.token_channels, 1e-5, vb.pp("norm_tokens"))?,
                 agg: AggHead { l1: linear(cfg.latent_dim, cfg.head_hidden, vb.pp("agg1"))?, l2: linear(cfg.head_hidden, cfg.agg_dim, vb.pp("agg2"))? },
-                channels: cfg.token_channels,
             },
         };
         Ok(Encoder { stages, head })
-    }
-
-    /// The aggregation head: spatial latents `[.., latent_dim]` → `[.., agg_dim]`. Global
-    /// latents have no head (an error names it).
-    pub fn aggregate(&self, z: &Tensor) -> Result<Tensor> {
-        match self.agg_head() {
-            Some(agg) => agg.forward(z),
-            None => Err(candle_core::Error::Msg("a global-latent model has no aggregation head".into())),
-        }
     }
 
     /// The aggregation head, if the latents are spatial.
@@ -137,10 +127,9 @@ impl Module for Encoder {
         }
         match &self.head {
             Head::Global { fc1, fc2, norm } => norm.forward(&fc2.forward(&fc1.forward(&h.flatten_from(1)?)?.relu()?)?),
-            Head::Spatial { tokens, norm, channels, .. } => {
+            Head::Spatial { tokens, norm, .. } => {
                 let t = tokens.forward(&h)?; // [B, C, H, W]
                 let (b, c, hh, ww) = t.dims4()?;
-                debug_assert_eq!(c, *channels);
                 let t = t.permute((0, 2, 3, 1))?.reshape((b, hh * ww, c))?;
                 norm.forward(&t)?.reshape((b, hh * ww * c))
             }

@@ -143,7 +143,8 @@ impl WorldModel {
     /// The aggregation head's output `[.., agg_dim]` for spatial latents `[.., D]` (an error for a
     /// global-latent model, which has none).
     pub fn aggregate(&self, z: &Tensor) -> Result<Tensor> {
-        Ok(self.encoder.aggregate(z)?)
+        let head = self.encoder.agg_head().ok_or_else(|| crate::Error::InvalidArgument("a global-latent model has no aggregation head".into()))?;
+        Ok(head.forward(z)?)
     }
 
     /// The cosines of successive velocities of latent trajectories `z` `[B, T, D]` under the

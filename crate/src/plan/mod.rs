@@ -201,22 +201,44 @@ pub fn cost(z: &Tensor, goal: &Tensor, cost: Cost) -> Result<Tensor> {
 /// The planning objective per plan `[B]`: [`cost`] on the latents, plus `agg_weight` times the
 /// same cost after the aggregation head (the paper's L_spatial + 0.1·L_agg) when it is positive.
 pub fn objective(dynamics: &dyn Dynamics, z: &Tensor, goal: &Tensor, kind: Cost, agg_weight: f32) -> Result<Tensor> {
-    use candle_core::Module;
-    let base = cost(z, goal, kind)?;
-    if agg_weight == 0.0 {
-        return Ok(base);
-    }
-    let head = dynamics.agg_head().ok_or_else(|| {
-        Error::InvalidArgument("aggWeight needs a spatial-latent model (this one has no aggregation head)".into())
-    })?;
-    Ok((base + (cost(&head.forward(z)?, &head.forward(goal)?, kind)? * f64::from(agg_weight))?)?)
+    Objective::new(dynamics, goal, kind, agg_weight)?.of(z)
 }
 
-fn check_agg_weight(w: f32) -> Result<()> {
-    if !(w.is_finite() && w >= 0.0) {
-        return Err(Error::InvalidArgument(format!("aggWeight must be a finite number ≥ 0, got {w}")));
+/// [`objective`] for fixed goals, built once per batch of plans: the goals' aggregated latents
+/// are computed here, not at every iteration of the optimiser.
+struct Objective<'a> {
+    kind: Cost,
+    goal: Tensor,
+    /// The head, the aggregated goals and the weight, when the weight is positive.
+    agg: Option<(&'a AggHead, Tensor, f64)>,
+}
+
+impl<'a> Objective<'a> {
+    fn new(dynamics: &'a dyn Dynamics, goal: &Tensor, kind: Cost, agg_weight: f32) -> Result<Self> {
+        use candle_core::Module;
+        if !(agg_weight.is_finite() && agg_weight >= 0.0) {
+            return Err(Error::InvalidArgument(format!("aggWeight must be a finite number ≥ 0, got {agg_weight}")));
+        }
+        let agg = if agg_weight == 0.0 {
+            None
+        } else {
+            let head = dynamics.agg_head().ok_or_else(|| {
+                Error::InvalidArgument("aggWeight needs a spatial-latent model (this one has no aggregation head)".into())
+            })?;
+            Some((head, head.forward(goal)?, f64::from(agg_weight)))
+        };
+        Ok(Objective { kind, goal: goal.clone(), agg })
     }
-    Ok(())
+
+    /// The objective of latents `[B, H + 1, D]`.
+    fn of(&self, z: &Tensor) -> Result<Tensor> {
+        use candle_core::Module;
+        let base = cost(z, &self.goal, self.kind)?;
+        match &self.agg {
+            None => Ok(base),
+            Some((head, goal, w)) => Ok((base + (cost(&head.forward(z)?, goal, self.kind)? * *w)?)?),
+        }
+    }
 }
 
 fn check_pair(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, horizon: usize) -> Result<usize> {
@@ -253,16 +275,14 @@ fn rows(t: &Tensor) -> Result<Vec<Vec<f32>>> {
 fn finish(
     dynamics: &dyn Dynamics,
     z0: &Tensor,
-    goal: &Tensor,
     chunks: &Tensor,
-    kind: Cost,
-    agg_weight: f32,
+    objective: &Objective,
     mut losses: Vec<Vec<f32>>,
     iterates: Vec<Vec<Vec<f32>>>,
     start: Instant,
 ) -> Result<Plans> {
     let z = dynamics.rollout(z0, chunks)?;
-    let last: Vec<f32> = objective(dynamics, &z, goal, kind, agg_weight)?.to_vec1()?;
+    let last: Vec<f32> = objective.of(&z)?.to_vec1()?;
     losses.push(last.clone());
     let (chunk_rows, z_rows) = (rows(chunks)?, rows(&z)?);
     let plans = (0..chunk_rows.len())
@@ -291,9 +311,9 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
     if opts.steps > 10_000 || !(opts.lr.is_finite() && opts.lr > 0.0) {
         return Err(Error::InvalidArgument(format!("steps must be ≤ 10000 and lr a positive number (got {}, {})", opts.steps, opts.lr)));
     }
-    check_agg_weight(opts.agg_weight)?;
     let (lo, hi) = bounds.tensors()?;
     let (z0, goal) = (z0.detach(), goal.detach());
+    let objective = Objective::new(dynamics, &goal, opts.cost, opts.agg_weight)?;
     let init = Tensor::from_vec(bounds.zero.clone(), (1, 1, c), &Device::Cpu)?.broadcast_as((b, opts.horizon, c))?.contiguous()?;
     let var = Var::from_tensor(&init)?;
     let params = ParamsAdamW { lr: opts.lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.0 };
@@ -302,7 +322,7 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
     let mut best: Vec<(f32, Vec<f32>)> = vec![(f32::INFINITY, Vec::new()); b];
     for it in 0..=opts.steps {
         let z = dynamics.rollout(&z0, var.as_tensor())?;
-        let per = objective(dynamics, &z, &goal, opts.cost, opts.agg_weight)?;
+        let per = objective.of(&z)?;
         let values: Vec<f32> = per.to_vec1()?;
         // The iterate leaves the tensor only when something keeps it: the best-so-far, the
         // recording, or the last one (the default), not on every step of the plan.
@@ -327,7 +347,7 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
         var.set(&var.as_tensor().broadcast_maximum(&lo)?.broadcast_minimum(&hi)?)?;
     }
     let chunks = Tensor::from_vec(best.into_iter().flat_map(|(_, c)| c).collect::<Vec<_>>(), (b, opts.horizon, c), &Device::Cpu)?;
-    finish(dynamics, &z0, &goal, &chunks, opts.cost, opts.agg_weight, losses, iterates, start)
+    finish(dynamics, &z0, &chunks, &objective, losses, iterates, start)
 }
 
 /// Plans by the cross-entropy method: a diagonal Gaussian over the chunks, refitted to the best
@@ -346,7 +366,7 @@ pub fn cem(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds,
             opts.iterations, opts.init_std
         )));
     }
-    check_agg_weight(opts.agg_weight)?;
+    let objective = Objective::new(dynamics, &goal.detach(), opts.cost, opts.agg_weight)?;
     let d = dynamics.latent_dim();
     let len = h * c;
     let mut mean: Vec<Vec<f32>> = vec![(0..len).map(|i| bounds.zero[i % c]).collect(); b];
@@ -354,6 +374,7 @@ pub fn cem(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds,
     let mut r = rng::rng(opts.seed);
     let z0_rep = z0.detach().unsqueeze(1)?.broadcast_as((b, n, d))?.reshape((b * n, d))?;
     let goal_rep = goal.detach().unsqueeze(1)?.broadcast_as((b, n, d))?.reshape((b * n, d))?;
+    let objective_rep = Objective::new(dynamics, &goal_rep, opts.cost, opts.agg_weight)?;
     let (mut losses, mut iterates) = (Vec::with_capacity(opts.iterations + 1), Vec::new());
     for _ in 0..opts.iterations {
         if opts.record_iterates {
@@ -369,7 +390,7 @@ pub fn cem(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds,
             }
         }
         let chunks = Tensor::from_vec(samples.clone(), (b * n, h, c), &Device::Cpu)?;
-        let costs: Vec<f32> = objective(dynamics, &dynamics.rollout(&z0_rep, &chunks)?, &goal_rep, opts.cost, opts.agg_weight)?.to_vec1()?;
+        let costs: Vec<f32> = objective_rep.of(&dynamics.rollout(&z0_rep, &chunks)?)?.to_vec1()?;
         let mut best = vec![0f32; b];
         for p in 0..b {
             let mut order: Vec<usize> = (0..n).collect();
@@ -389,7 +410,7 @@ pub fn cem(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds,
         iterates.push(mean.clone());
     }
     let chunks = Tensor::from_vec(mean.concat(), (b, h, c), &Device::Cpu)?;
-    finish(dynamics, &z0.detach(), &goal.detach(), &chunks, opts.cost, opts.agg_weight, losses, iterates, start)
+    finish(dynamics, &z0.detach(), &chunks, &objective, losses, iterates, start)
 }
 
 /// Which planner, with its settings.

@@ -25,6 +25,7 @@ use serde::{Deserialize, Serialize};
 use web_time::Instant;
 
 use crate::env::dataset::Dataset;
+use crate::env::EnvKind;
 use crate::env::rng::{self as erng};
 use crate::model::{weights, Config, CurvKind, WorldModel, GROUPS};
 use crate::{Error, Result};
@@ -111,8 +112,57 @@ pub struct TrainOptions {
     pub windows: usize,
     /// Seed of initialisation and sampling.
     pub seed: u64,
-    /// Learning rates.
+    /// Learning rates (the peak rates under a schedule).
     pub lr: LearningRates,
+    /// How the learning rates change over the run (constant in runs made before it existed).
+    #[serde(default)]
+    pub schedule: LrSchedule,
+    /// Curvature warm-up, a fraction F of the run's steps: λ is 0 for the first F/2 and ramps
+    /// linearly to its full value at F (0: full λ from the first step). The cosine is scale-free,
+    /// so while a fresh encoder's latents barely move its gradient is as large as ever and
+    /// dominates the prediction loss's; the warm-up lets the latent spread first.
+    #[serde(default)]
+    pub curv_warmup: f32,
+}
+
+/// The learning-rate schedule of a run, as a factor on every group's rate.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LrSchedule {
+    /// The same rates throughout (the shipped models of sessions 1–5).
+    #[default]
+    Constant,
+    /// A linear warm-up over the first 5 % of the steps, then a cosine decay towards zero at
+    /// the run's last step. The run's length (`epochs`) is then fixed when it starts.
+    Cosine,
+}
+
+impl LrSchedule {
+    /// The factor on the rates for optimiser step `step` (0-based) of a run of `total` steps.
+    pub fn factor(self, step: usize, total: usize) -> f64 {
+        match self {
+            LrSchedule::Constant => 1.0,
+            LrSchedule::Cosine => {
+                let warm = (total / 20).max(1);
+                if step < warm {
+                    return (step + 1) as f64 / warm as f64;
+                }
+                let p = (step - warm) as f64 / total.saturating_sub(warm).max(1) as f64;
+                0.5 * (1.0 + (std::f64::consts::PI * p.min(1.0)).cos())
+            }
+        }
+    }
+}
+
+impl std::str::FromStr for LrSchedule {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "constant" => Ok(LrSchedule::Constant),
+            "cosine" => Ok(LrSchedule::Cosine),
+            other => Err(Error::InvalidArgument(format!("learning-rate schedule must be constant or cosine, got '{other}'"))),
+        }
+    }
 }
 
 fn one() -> f32 {
@@ -135,6 +185,8 @@ impl Default for TrainOptions {
             windows: 2,
             seed: 0,
             lr: LearningRates { encoder: 3e-4, action_encoder: 5e-4, predictor: 5e-4, decoder: 3e-4 },
+            schedule: LrSchedule::Constant,
+            curv_warmup: 0.0,
         }
     }
 }
@@ -342,6 +394,26 @@ impl<'a> Trainer<'a> {
         })
     }
 
+    /// Optimiser steps in one epoch (only full batches are drawn).
+    pub fn steps_per_epoch(&self) -> usize {
+        self.train_eps.len() * self.options.windows / self.options.batch
+    }
+
+    /// Optimiser steps of the whole run (`epochs` epochs).
+    pub fn total_steps(&self) -> usize {
+        self.steps_per_epoch() * self.options.epochs
+    }
+
+    /// The curvature weight at optimiser step `step` (0-based), after the warm-up.
+    pub fn lambda_at(&self, step: usize) -> f64 {
+        let (lambda, f) = (f64::from(self.options.lambda), f64::from(self.options.curv_warmup));
+        if f <= 0.0 {
+            return lambda;
+        }
+        let p = step as f64 / self.total_steps().max(1) as f64;
+        lambda * ((p - f / 2.0) / (f / 2.0)).clamp(0.0, 1.0)
+    }
+
     /// Training seconds so far, across resumes.
     pub fn seconds(&self) -> f64 {
         self.elapsed_before + self.started.elapsed().as_secs_f64()
@@ -414,8 +486,9 @@ impl<'a> Trainer<'a> {
             stay: t.stay.to_scalar()?,
         };
         let mut total = (&t.pred + &t.dec)?;
-        if train && self.options.lambda > 0.0 {
-            total = (total + (t.curv * f64::from(self.options.lambda))?)?;
+        let lambda = self.lambda_at(self.steps);
+        if train && lambda > 0.0 {
+            total = (total + (t.curv * lambda)?)?;
         }
         if train && self.options.var_weight > 0.0 {
             total = (total + (t.var * f64::from(self.options.var_weight))?)?;
@@ -440,7 +513,9 @@ impl<'a> Trainer<'a> {
             let (frames, chunks) = self.batch(w)?;
             let (total, l) = self.losses(&frames, &chunks, true)?;
             let grads = total.backward()?;
-            for opt in &mut self.opts {
+            let factor = self.options.schedule.factor(self.steps, self.total_steps());
+            for ((g, _), opt) in self.maps.iter().zip(&mut self.opts) {
+                opt.params.lr = self.options.lr.of(g) * factor;
                 opt.step(&grads)?;
             }
             self.steps += 1;
@@ -592,6 +667,33 @@ impl<'a> Trainer<'a> {
 
 /// The `format` metadata value of checkpoints.
 pub const CHECKPOINT_FORMAT: &str = "straightedge-checkpoint-v1";
+
+/// Cosine similarity of successive velocities `v_k = p_{k+1} − p_k` of a sequence of points, with
+/// the latent's masking: a pair where either velocity's norm is at most 1e-6 is left out.
+pub fn sequence_cosines(points: &[Vec<f32>]) -> Vec<f32> {
+    let vel: Vec<Vec<f64>> = points.windows(2).map(|w| w[1].iter().zip(&w[0]).map(|(b, a)| (b - a) as f64).collect()).collect();
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    vel.windows(2)
+        .filter_map(|w| {
+            let (na, nb) = (norm(&w[0]), norm(&w[1]));
+            (na > 1e-6 && nb > 1e-6).then(|| (w[0].iter().zip(&w[1]).map(|(a, b)| a * b).sum::<f64>() / (na * nb)) as f32)
+        })
+        .collect()
+}
+
+/// The reference for [`trajectory_cosines`]: the same statistic on the true pose
+/// ([`EnvKind::pose`]) of the same frames (every `frameskip`-th state of each trajectory). A
+/// latent that is an isometric linear map of the pose has exactly these cosines; a latent much
+/// straighter than the pose on random trajectories must distort the pose's geometry.
+pub fn pose_cosines(kind: EnvKind, trajectories: &[Vec<Vec<f32>>], frameskip: usize) -> Vec<f32> {
+    trajectories
+        .iter()
+        .flat_map(|states| {
+            let poses: Vec<Vec<f32>> = states.iter().step_by(frameskip.max(1)).map(|s| kind.pose(s)).collect();
+            sequence_cosines(&poses)
+        })
+        .collect()
+}
 
 /// Cosine similarity of successive latent velocities along trajectories (the paper's Fig. 5),
 /// under the curvature variant `kind`: every frameskip-th frame of each trajectory is encoded,
