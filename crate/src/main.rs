@@ -373,9 +373,6 @@ fn run(cli: Cli) -> Result<()> {
                     Trainer::new(cfg, &dataset, options)?
                 }
             };
-            if !(0.0..=1.0).contains(&curv_warmup) {
-                bail!("--curv-warmup must be a fraction from 0 to 1, got {curv_warmup}");
-            }
             let fixed_length = trainer.options.schedule != straightedge::train::LrSchedule::Constant || trainer.options.curv_warmup > 0.0;
             if fixed_length && trainer.options.epochs != epochs {
                 bail!(

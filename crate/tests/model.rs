@@ -422,6 +422,10 @@ fn curvature_warm_up_holds_lambda_at_zero_then_ramps() {
     assert_eq!(t.total_steps(), 40);
     assert!((0..=10).all(|s| t.lambda_at(s) == 0.0), "{:?}", (0..=10).map(|s| t.lambda_at(s)).collect::<Vec<_>>());
     assert!((t.lambda_at(15) - 0.5).abs() < 1e-12 && t.lambda_at(20) == 1.0 && t.lambda_at(39) == 1.0);
+    for bad in [-0.1, 1.5, f32::NAN] {
+        let e = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { curv_warmup: bad, ..options(1.0) }).err().expect("refused").to_string();
+        assert!(e.contains("curvature warm-up") && e.contains("from 0 to 1"), "{e}");
+    }
     let none = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { epochs: 4, ..options(1.0) }).unwrap();
     assert!((0..40).all(|s| none.lambda_at(s) == 1.0));
     // Inside the zero phase the run is exactly the unstraightened one from the same seed.

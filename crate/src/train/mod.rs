@@ -351,6 +351,9 @@ impl<'a> Trainer<'a> {
         if options.batch == 0 || options.windows == 0 {
             return Err(Error::InvalidArgument("batch and windows must be at least 1".into()));
         }
+        if !(0.0..=1.0).contains(&options.curv_warmup) {
+            return Err(Error::InvalidArgument(format!("the curvature warm-up must be a fraction from 0 to 1, got {}", options.curv_warmup)));
+        }
         let n_val = (data.episodes / 10).max(1);
         if data.episodes < n_val + 1 {
             return Err(Error::InvalidArgument("need at least 2 episodes (one held out)".into()));
