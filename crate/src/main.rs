@@ -439,31 +439,25 @@ fn run(cli: Cli) -> Result<()> {
             if curv == CurvKind::Agg && wm.cfg.agg_dim == 0 {
                 bail!("--curv agg: {} has global latents and no aggregation head", model.display());
             }
-            let mut cos = train::trajectory_cosines(&wm, &frames, trajectories, steps + 1, curv)?;
-            cos.sort_by(f32::total_cmp);
-            let mean = cos.iter().sum::<f32>() / cos.len().max(1) as f32;
-            let mut pose = train::pose_cosines(env, &states, wm.cfg.frameskip);
-            pose.sort_by(f32::total_cmp);
-            let out = serde_json::json!({
-                "env": env.name(),
-                "model": model.display().to_string(),
-                "curv": curv.name(),
-                "mean": mean,
-                "q25": quantile(&cos, 0.25),
-                "median": quantile(&cos, 0.5),
-                "q75": quantile(&cos, 0.75),
-                "trajectories": trajectories,
-                "pairs": cos.len(),
-                // The same statistic on the true pose of the same frames (EnvKind::pose): what
-                // an isometric linear map of the pose would score.
-                "pose": {
-                    "mean": pose.iter().sum::<f32>() / pose.len().max(1) as f32,
-                    "q25": quantile(&pose, 0.25),
-                    "median": quantile(&pose, 0.5),
-                    "q75": quantile(&pose, 0.75),
-                    "pairs": pose.len(),
-                },
-            });
+            // Mean, quartiles and count of a set of cosines.
+            let summary = |mut c: Vec<f32>| {
+                c.sort_by(f32::total_cmp);
+                serde_json::json!({
+                    "mean": c.iter().sum::<f32>() / c.len().max(1) as f32,
+                    "q25": quantile(&c, 0.25),
+                    "median": quantile(&c, 0.5),
+                    "q75": quantile(&c, 0.75),
+                    "pairs": c.len(),
+                })
+            };
+            let mut out = summary(train::trajectory_cosines(&wm, &frames, trajectories, steps + 1, curv)?);
+            out["env"] = env.name().into();
+            out["model"] = model.display().to_string().into();
+            out["curv"] = curv.name().into();
+            out["trajectories"] = trajectories.into();
+            // The same statistic on the true pose of the same frames (EnvKind::pose): what an
+            // isometric linear map of the pose would score.
+            out["pose"] = summary(train::pose_cosines(env, &states, wm.cfg.frameskip)?);
             println!("{out}");
         }
         Command::Eval(a) => cli::run_eval(a)?,

@@ -391,17 +391,17 @@ fn pose_cosines_follow_their_definition() {
     use straightedge::train::{pose_cosines, sequence_cosines};
     let p = |v: &[f32]| v.to_vec();
     // Straight on, a right angle, a reversal; a pause is masked (both pairs it touches).
-    let c = sequence_cosines(&[p(&[0., 0.]), p(&[1., 0.]), p(&[2., 0.]), p(&[2., 3.]), p(&[2., 1.])]);
+    let c = sequence_cosines(&[p(&[0., 0.]), p(&[1., 0.]), p(&[2., 0.]), p(&[2., 3.]), p(&[2., 1.])]).unwrap();
     assert_eq!(c.len(), 3);
     assert!((c[0] - 1.0).abs() < 1e-6 && c[1].abs() < 1e-6 && (c[2] + 1.0).abs() < 1e-6, "{c:?}");
-    assert!(sequence_cosines(&[p(&[0., 0.]), p(&[1., 0.]), p(&[1., 0.]), p(&[2., 0.])]).is_empty());
+    assert!(sequence_cosines(&[p(&[0., 0.]), p(&[1., 0.]), p(&[1., 0.]), p(&[2., 0.])]).unwrap().is_empty());
     // Every frameskip-th state of each trajectory, Wall's door ignored: a zig-zag sampled at
     // the frameskip is a straight line, sampled at every step it is not.
     let zig: Vec<Vec<f32>> = (0..11).map(|k| vec![k as f32, if k % 2 == 1 { 1.0 } else { 0.0 }, 30.0 + k as f32]).collect();
-    let every = pose_cosines(EnvKind::Wall, &[zig.clone()], 1);
+    let every = pose_cosines(EnvKind::Wall, &[zig.clone()], 1).unwrap();
     assert_eq!(every.len(), 9);
     assert!(every.iter().all(|c| (c - 0.0).abs() < 1e-6), "{every:?}");
-    let skipped = pose_cosines(EnvKind::Wall, &[zig.clone(), zig], 2);
+    let skipped = pose_cosines(EnvKind::Wall, &[zig.clone(), zig], 2).unwrap();
     assert_eq!(skipped.len(), 8);
     assert!(skipped.iter().all(|c| (c - 1.0).abs() < 1e-6), "{skipped:?}");
     // PushT: a block turning across ±π moves its axis point by the arc, not by 2π · 60 px.

@@ -672,30 +672,30 @@ impl<'a> Trainer<'a> {
 pub const CHECKPOINT_FORMAT: &str = "straightedge-checkpoint-v1";
 
 /// Cosine similarity of successive velocities `v_k = p_{k+1} − p_k` of a sequence of points, with
-/// the latent's masking: a pair where either velocity's norm is at most 1e-6 is left out.
-pub fn sequence_cosines(points: &[Vec<f32>]) -> Vec<f32> {
-    let vel: Vec<Vec<f64>> = points.windows(2).map(|w| w[1].iter().zip(&w[0]).map(|(b, a)| (b - a) as f64).collect()).collect();
-    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    vel.windows(2)
-        .filter_map(|w| {
-            let (na, nb) = (norm(&w[0]), norm(&w[1]));
-            (na > 1e-6 && nb > 1e-6).then(|| (w[0].iter().zip(&w[1]).map(|(a, b)| a * b).sum::<f64>() / (na * nb)) as f32)
-        })
-        .collect()
+/// the latent's definition and masking ([`crate::model::velocity_cosines`]: a pair where either
+/// velocity's norm is at most 1e-6 is left out).
+pub fn sequence_cosines(points: &[Vec<f32>]) -> Result<Vec<f32>> {
+    let (t, d) = (points.len(), points.first().map_or(0, Vec::len));
+    if t < 3 || d == 0 {
+        return Ok(Vec::new());
+    }
+    let z = Tensor::from_vec(points.concat(), (1, t, d), &Device::Cpu)?;
+    let (cos, mask) = crate::model::velocity_cosines(&z)?;
+    let (cos, mask): (Vec<f32>, Vec<f32>) = (cos.flatten_all()?.to_vec1()?, mask.flatten_all()?.to_vec1()?);
+    Ok(cos.into_iter().zip(mask).filter(|&(_, k)| k > 0.0).map(|(c, _)| c).collect())
 }
 
 /// The reference for [`trajectory_cosines`]: the same statistic on the true pose
 /// ([`EnvKind::pose`]) of the same frames (every `frameskip`-th state of each trajectory). A
 /// latent that is an isometric linear map of the pose has exactly these cosines; a latent much
 /// straighter than the pose on random trajectories must distort the pose's geometry.
-pub fn pose_cosines(kind: EnvKind, trajectories: &[Vec<Vec<f32>>], frameskip: usize) -> Vec<f32> {
-    trajectories
-        .iter()
-        .flat_map(|states| {
-            let poses: Vec<Vec<f32>> = states.iter().step_by(frameskip.max(1)).map(|s| kind.pose(s)).collect();
-            sequence_cosines(&poses)
-        })
-        .collect()
+pub fn pose_cosines(kind: EnvKind, trajectories: &[Vec<Vec<f32>>], frameskip: usize) -> Result<Vec<f32>> {
+    let mut out = Vec::new();
+    for states in trajectories {
+        let poses: Vec<Vec<f32>> = states.iter().step_by(frameskip.max(1)).map(|s| kind.pose(s)).collect();
+        out.extend(sequence_cosines(&poses)?);
+    }
+    Ok(out)
 }
 
 /// Cosine similarity of successive latent velocities along trajectories (the paper's Fig. 5),
