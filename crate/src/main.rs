@@ -118,6 +118,10 @@ enum Command {
         /// Continue from this checkpoint (same dataset).
         #[arg(long)]
         resume: Option<PathBuf>,
+        /// Start from a finished weights file (trained on --data) and run only the
+        /// predictor-only phase (--predictor-epochs); the file's own training options are kept.
+        #[arg(long, conflicts_with = "resume")]
+        from_weights: Option<PathBuf>,
         /// Where to write the per-epoch checkpoint (default: runs/<out stem>.ckpt).
         #[arg(long)]
         checkpoint: Option<PathBuf>,
@@ -148,6 +152,23 @@ enum Command {
         /// then a linear ramp to --lambda at F (0 = none; the run's --epochs is then fixed).
         #[arg(long, default_value_t = 0.0)]
         curv_warmup: f32,
+        /// Weight of the autoregressive rollout loss (not in the paper; 0 = teacher forcing
+        /// only): from each window's first latent the predictor rolls out 3 steps on its own
+        /// predictions, as a planner does, against the stop-gradient targets.
+        #[arg(long, default_value_t = 0.0)]
+        rollout_weight: f32,
+        /// Rollout-loss warm-up, a fraction of the run shaped like --curv-warmup (0 = none).
+        #[arg(long, default_value_t = 0.0)]
+        rollout_warmup: f32,
+        /// Epochs of a predictor-only phase after the joint ones (0 = none, as the paper): the
+        /// encoder frozen, every training frame encoded once, the action encoder and predictor
+        /// trained on every window (teacher forcing plus the rollout loss at its full weight),
+        /// with their own cosine decay.
+        #[arg(long, default_value_t = 0)]
+        predictor_epochs: usize,
+        /// Windows per batch in the predictor-only phase.
+        #[arg(long, default_value_t = 256)]
+        predictor_batch: usize,
         /// Encoder learning rate.
         #[arg(long, default_value_t = 3e-4)]
         lr_encoder: f64,
@@ -195,6 +216,9 @@ enum Command {
     Conditioning(cli::ConditioningArgs),
     /// Action-space loss landscape: the first action fixed on a grid, the rest optimised by GD.
     Landscape(cli::LandscapeArgs),
+    /// Open-loop rollout error against the simulator's frames, per model step, on held-out
+    /// trajectories (relative to "the latent stays put").
+    Rollout(cli::RolloutArgs),
     /// Rebuild weights/manifest.json from the weight files in a folder.
     Manifest {
         /// Folder of .safetensors model files.
@@ -314,6 +338,7 @@ fn run(cli: Cli) -> Result<()> {
             data,
             out,
             resume,
+            from_weights,
             checkpoint,
             batch,
             windows,
@@ -323,6 +348,10 @@ fn run(cli: Cli) -> Result<()> {
             residual,
             lr_schedule,
             curv_warmup,
+            rollout_weight,
+            rollout_warmup,
+            predictor_epochs,
+            predictor_batch,
             lr_encoder,
             lr_predictor,
             lr_decoder,
@@ -348,14 +377,23 @@ fn run(cli: Cli) -> Result<()> {
             let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "model".into());
             let ckpt_path = checkpoint.unwrap_or_else(|| PathBuf::from("runs").join(format!("{stem}.ckpt")));
             let log_path = ckpt_path.with_extension("jsonl");
-            let mut trainer = match &resume {
-                Some(path) => {
+            let mut trainer = match (&resume, &from_weights) {
+                (None, Some(path)) => {
+                    if predictor_epochs == 0 {
+                        bail!("--from-weights runs only a predictor-only phase: give --predictor-epochs N");
+                    }
+                    let b = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+                    let t = Trainer::from_weights(&b, &dataset, predictor_epochs, predictor_batch, rollout_weight).with_context(|| path.display().to_string())?;
+                    eprintln!("{}: joint phase of {} epochs done; {predictor_epochs} predictor-only epochs follow", path.display(), t.epoch);
+                    t
+                }
+                (Some(path), _) => {
                     let b = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
                     let t = Trainer::resume(&b, &dataset)?;
                     eprintln!("resumed {} at epoch {} (step {})", path.display(), t.epoch, t.steps);
                     t
                 }
-                None => {
+                (None, None) => {
                     let options = TrainOptions {
                         lambda,
                         var_weight,
@@ -368,29 +406,39 @@ fn run(cli: Cli) -> Result<()> {
                         lr: LearningRates { encoder: lr_encoder, action_encoder: lr_predictor, predictor: lr_predictor, decoder: lr_decoder },
                         schedule: lr_schedule,
                         curv_warmup,
+                        rollout: rollout_weight,
+                        rollout_warmup,
+                        predictor_epochs,
+                        predictor_batch,
                     };
                     let cfg = straightedge::model::Config { residual, curv, ..base };
                     Trainer::new(cfg, &dataset, options)?
                 }
             };
-            let fixed_length = trainer.options.schedule != straightedge::train::LrSchedule::Constant || trainer.options.curv_warmup > 0.0;
-            if fixed_length && trainer.options.epochs != epochs {
+            let fixed_length = trainer.options.schedule != straightedge::train::LrSchedule::Constant
+                || trainer.options.curv_warmup > 0.0
+                || trainer.options.rollout_warmup > 0.0
+                || trainer.options.predictor_epochs > 0;
+            if from_weights.is_none() && fixed_length && trainer.options.epochs != epochs {
                 bail!(
-                    "this run's learning-rate schedule or curvature warm-up was laid out over {} epochs; resume it with --epochs {} (a constant-rate run without warm-up can be extended)",
+                    "this run's learning-rate schedule or warm-ups were laid out over {} epochs; resume it with --epochs {} (a constant-rate run without warm-ups can be extended)",
                     trainer.options.epochs,
                     trainer.options.epochs
                 );
             }
-            trainer.options.epochs = epochs;
+            if from_weights.is_none() {
+                trainer.options.epochs = epochs;
+            }
             let bar = ProgressBar::new(0);
             bar.set_style(ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg}")?.progress_chars("=> "));
-            while trainer.epoch < trainer.options.epochs {
-                bar.set_prefix(format!("epoch {}/{}", trainer.epoch + 1, trainer.options.epochs));
+            let all_epochs = trainer.options.epochs + trainer.options.predictor_epochs;
+            while trainer.epoch < all_epochs {
+                bar.set_prefix(format!("epoch {}/{all_epochs}", trainer.epoch + 1));
                 bar.set_position(0);
                 let log = trainer.run_epoch(|i, n, l| {
                     bar.set_length(n as u64);
                     bar.set_position(i as u64);
-                    bar.set_message(format!("pred {:.4} curv {:.3} var {:.3} dec {:.4} std {:.3}", l.pred, l.curv, l.var, l.dec, l.std));
+                    bar.set_message(format!("pred {:.4} roll {:.4} curv {:.3} var {:.3} dec {:.4} std {:.3}", l.pred, l.roll, l.curv, l.var, l.dec, l.std));
                 })?;
                 let line = serde_json::to_string(&log)?;
                 bar.println(&line);
@@ -413,6 +461,8 @@ fn run(cli: Cli) -> Result<()> {
                 "val_cosine": last.val_cos,
                 "latent_std": last.latent_std,
                 "val_stay_loss": last.val_stay,
+                "val_roll_loss": last.val_roll,
+                "val_roll_stay_loss": last.val_roll_stay,
                 "options": trainer.options,
             });
             let dtype = if f32 { candle_core::DType::F32 } else { candle_core::DType::F16 };
@@ -465,6 +515,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench(a) => cli::run_bench(a)?,
         Command::Conditioning(a) => cli::run_conditioning(a)?,
         Command::Landscape(a) => cli::run_landscape(a)?,
+        Command::Rollout(a) => cli::run_rollout(a)?,
         Command::Manifest { dir } => {
             let mut models = Vec::new();
             let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)

@@ -428,6 +428,14 @@ fn curvature_warm_up_holds_lambda_at_zero_then_ramps() {
     }
     let none = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { epochs: 4, ..options(1.0) }).unwrap();
     assert!((0..40).all(|s| none.lambda_at(s) == 1.0));
+    // The rollout loss's warm-up has the same shape and its own fraction.
+    let roll = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { epochs: 4, rollout: 2.0, rollout_warmup: 0.5, ..options(1.0) }).unwrap();
+    assert!((0..=10).all(|s| roll.rollout_at(s) == 0.0) && (roll.rollout_at(15) - 1.0).abs() < 1e-12 && roll.rollout_at(20) == 2.0);
+    assert!((0..40).all(|s| roll.lambda_at(s) == 1.0));
+    for bad in [-0.1, 1.5, f32::NAN] {
+        let e = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { rollout_warmup: bad, ..options(1.0) }).err().expect("refused").to_string();
+        assert!(e.contains("rollout warm-up") && e.contains("from 0 to 1"), "{e}");
+    }
     // Inside the zero phase the run is exactly the unstraightened one from the same seed.
     let mut plain = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { epochs: 4, ..options(0.0) }).unwrap();
     t.run_epoch(|_, _, _| {}).unwrap();
@@ -446,4 +454,60 @@ fn curvature_warm_up_holds_lambda_at_zero_then_ramps() {
         let va: Vec<f32> = ta.flatten_all().unwrap().to_vec1().unwrap();
         va != b[name].flatten_all().unwrap().to_vec1::<f32>().unwrap()
     }));
+}
+
+/// L_roll is the predictor rolled out from each window's first latent on its own predictions
+/// (recomputed here step by step with `predict`), against the same stop-gradient targets; its
+/// baseline is staying at the first latent; the total loss adds it with its weight.
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn the_rollout_loss_is_the_autoregressive_rollout_from_the_first_latent() {
+    let data = tiny_data();
+    let windows = [(0, 0), (1, 3), (2, 1), (3, 5)];
+    let t = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { rollout: 0.5, ..options(1.0) }).unwrap();
+    let (frames, chunks) = t.batch_for(&windows).unwrap();
+    let terms = t.loss_terms(&frames, &chunks).unwrap();
+    let d = t.model.cfg.latent_dim;
+    let z = t.model.encode(&frames).unwrap().reshape((windows.len(), 4, d)).unwrap();
+    let mut hist = vec![z.narrow(1, 0, 1).unwrap()];
+    for k in 0..3 {
+        let p = t.model.predict(&Tensor::cat(&hist, 1).unwrap(), &chunks.narrow(1, 0, k + 1).unwrap()).unwrap();
+        hist.push(p.narrow(1, k, 1).unwrap());
+    }
+    let rolled = Tensor::cat(&hist[1..], 1).unwrap();
+    let target = z.narrow(1, 1, 3).unwrap();
+    let by_hand: f32 = (&rolled - &target).unwrap().sqr().unwrap().mean_all().unwrap().to_scalar().unwrap();
+    let got: f32 = terms.roll.to_scalar().unwrap();
+    assert!((got - by_hand).abs() < 1e-5 * by_hand.max(1.0), "L_roll {got} vs {by_hand} by hand");
+    // Its first step is teacher forcing's first prediction (both see z_0 alone); later ones differ.
+    let tf: f32 = (t.model.predict(&z.narrow(1, 0, 3).unwrap(), &chunks).unwrap() - &target).unwrap().sqr().unwrap().mean_all().unwrap().to_scalar().unwrap();
+    assert!((got - tf).abs() > 1e-7, "the rollout loss equals teacher forcing's");
+    let stay: f32 = target.broadcast_sub(&z.narrow(1, 0, 1).unwrap()).unwrap().sqr().unwrap().mean_all().unwrap().to_scalar().unwrap();
+    assert!((terms.roll_stay.to_scalar::<f32>().unwrap() - stay).abs() < 1e-5 * stay.max(1.0));
+    let without = Trainer::new(tiny(EnvKind::Wall), &data, options(1.0)).unwrap();
+    let (a, b): (f32, f32) = (t.loss_on(&frames, &chunks).unwrap().to_scalar().unwrap(), without.loss_on(&frames, &chunks).unwrap().to_scalar().unwrap());
+    assert!((a - b - 0.5 * got).abs() < 1e-5, "total {a} − total without {b} is not 0.5 · L_roll ({got})");
+}
+
+/// Training on the rollout loss lowers the validation rollout error below the teacher-forced
+/// run's from the same seed, and a negative or NaN weight is refused.
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn rollout_training_lowers_the_rollout_error_and_bad_weights_are_refused() {
+    let data = dataset::generate(EnvKind::Wall, 80, 24, 1, 64, |_| {}).unwrap();
+    let mut last = Vec::new();
+    for rollout in [0.0, 1.0] {
+        let lr = LearningRates { encoder: 1e-3, action_encoder: 1e-3, predictor: 1e-3, decoder: 3e-4 };
+        let mut t = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { var_weight: 0.1, lr, rollout, ..options(0.0) }).unwrap();
+        for _ in 0..8 {
+            t.run_epoch(|_, _, _| {}).unwrap();
+        }
+        last.push(t.logs.last().unwrap().clone());
+    }
+    let ratio = |l: &straightedge::train::EpochLog| l.val_roll / l.val_roll_stay;
+    assert!(ratio(&last[1]) < ratio(&last[0]), "rollout error / stay-put: {} with the loss, {} without", ratio(&last[1]), ratio(&last[0]));
+    for bad in [-1.0, f32::NAN, f32::INFINITY] {
+        let e = Trainer::new(tiny(EnvKind::Wall), &tiny_data(), TrainOptions { rollout: bad, ..options(0.0) }).err().unwrap().to_string();
+        assert!(e.contains("rollout loss weight"), "{e}");
+    }
 }

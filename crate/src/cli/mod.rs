@@ -508,6 +508,54 @@ pub fn run_conditioning(a: ConditioningArgs) -> Result<()> {
     Ok(())
 }
 
+/// `rollout`: how far each model's open-loop rollout lands from the simulator's frames.
+#[derive(Args)]
+pub struct RolloutArgs {
+    /// wall, umaze, medium, teleport or pusht.
+    #[arg(long)]
+    env: EnvKind,
+    /// Comma-separated weights files (default: the shipped straight and plain).
+    #[arg(long)]
+    models: Option<String>,
+    /// Random trajectories (held out: their own salt), each started at rest.
+    #[arg(long, default_value_t = 200)]
+    trajectories: usize,
+    /// Seed of the trajectories.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Model steps rolled out (a plan's horizon is 5).
+    #[arg(long, default_value_t = 5)]
+    horizon: usize,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+    /// Folder of the shipped weights.
+    #[arg(long, default_value = "weights")]
+    weights: PathBuf,
+}
+
+/// Runs `rollout`.
+pub fn run_rollout(a: RolloutArgs) -> Result<()> {
+    let paths = model_paths(a.models.as_deref(), &a.weights, a.env)?;
+    let mut sim = env::make(a.env);
+    let mut models = Vec::new();
+    for p in &paths {
+        let m = load(p, a.env)?;
+        let r = eval::rollout::rollout_error(&m.model, sim.as_mut(), a.seed, a.trajectories, a.horizon)?;
+        let ratios: Vec<String> = r.steps.iter().map(|s| format!("{:.2}", s.ratio)).collect();
+        eprintln!("{}: error / stay-put by step {} (other trajectories' actions: {:.2})", m.name, ratios.join(" "), r.shuffled_ratio);
+        let mut v = serde_json::to_value(&r)?;
+        v["model"] = m.name.into();
+        v["variant"] = m.variant.into();
+        models.push(v);
+    }
+    let out = serde_json::json!({"env": a.env.name(), "seed": a.seed, "horizon": a.horizon, "models": models});
+    if a.json {
+        println!("{out}");
+    }
+    Ok(())
+}
+
 /// `landscape`: the action-space loss landscape (first action fixed on a grid, rest optimised).
 #[derive(Args)]
 pub struct LandscapeArgs {

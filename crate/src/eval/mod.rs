@@ -1,8 +1,10 @@
 //! Evaluation: planning success judged by the true simulator on held-out start/goal pairs, and
-//! latent-distance heatmaps against geodesic distance.
+//! latent-distance heatmaps against geodesic distance, and the world model's open-loop rollout
+//! error.
 
 pub mod figure;
 pub mod heatmap;
+pub mod rollout;
 
 use serde::{Deserialize, Serialize};
 

@@ -7,7 +7,13 @@
 //! variance hinge (weight `var_weight`, per-dimension std ≥ 1) guards against collapse, which the
 //! stop-gradient alone does not prevent. The decoder learns from detached latents only.
 //!
-//! Total = L_pred + λ·L_curv + var_weight·L_var + L_dec, with one AdamW per parameter group.
+//! Optionally (`rollout > 0`, not in the paper) an autoregressive rollout loss L_roll: from the
+//! sample's first latent alone the predictor rolls out 3 steps feeding back its own predictions,
+//! as a planner does, against the same stop-gradient targets. Teacher forcing trains each step on
+//! true history only, so the errors a plan's 5-step rollout compounds are never trained away.
+//!
+//! Total = L_pred + λ·L_curv + var_weight·L_var + rollout·L_roll + L_dec, with one AdamW per
+//! parameter group.
 //! An epoch draws `windows` random windows from every training episode (90% of the episodes;
 //! the last 10% are held out for validation, on fixed windows). The core does no I/O: the CLI
 //! writes the checkpoints and logs this module returns.
@@ -123,6 +129,30 @@ pub struct TrainOptions {
     /// dominates the prediction loss's; the warm-up lets the latent spread first.
     #[serde(default)]
     pub curv_warmup: f32,
+    /// Weight of the autoregressive rollout loss L_roll (0 in the paper and in runs made before
+    /// it existed: teacher forcing only).
+    #[serde(default)]
+    pub rollout: f32,
+    /// Warm-up of the rollout loss, a fraction of the run shaped like `curv_warmup`. From the
+    /// first step, the rollout loss held a fresh encoder's barely-moving latent collapsed (Medium:
+    /// std 0.01 after 6 epochs, where the teacher-forced run had spread to 1.05 by epoch 3).
+    #[serde(default)]
+    pub rollout_warmup: f32,
+    /// Epochs of a second, predictor-only phase after the `epochs` joint ones (0 = none, as in
+    /// the paper): the encoder is frozen, the latent of every training frame is encoded once, and
+    /// only the action encoder and the predictor train — on every window of every training
+    /// episode, with teacher forcing plus `rollout`·L_roll, in batches of `predictor_batch`,
+    /// under their own cosine decay from the groups' peak rates. The joint phase shapes (and
+    /// straightens) the latent; this one only fits the predictor to it, for both twins alike.
+    #[serde(default)]
+    pub predictor_epochs: usize,
+    /// Windows per batch in the predictor-only phase.
+    #[serde(default = "default_predictor_batch")]
+    pub predictor_batch: usize,
+}
+
+fn default_predictor_batch() -> usize {
+    256
 }
 
 /// The learning-rate schedule of a run, as a factor on every group's rate.
@@ -187,6 +217,10 @@ impl Default for TrainOptions {
             lr: LearningRates { encoder: 3e-4, action_encoder: 5e-4, predictor: 5e-4, decoder: 3e-4 },
             schedule: LrSchedule::Constant,
             curv_warmup: 0.0,
+            rollout: 0.0,
+            rollout_warmup: 0.0,
+            predictor_epochs: 0,
+            predictor_batch: default_predictor_batch(),
         }
     }
 }
@@ -218,6 +252,18 @@ pub struct EpochLog {
     /// `val_pred` must beat for the predictor to have learned the actions' effect.
     #[serde(default)]
     pub val_stay: f32,
+    /// Validation L_roll: MSE of the 3-step autoregressive rollout from each window's first latent
+    /// (logged whatever the loss weight; absent in older logs).
+    #[serde(default)]
+    pub val_roll: f32,
+    /// Validation MSE of "the latent stays at the window's first one" over the same 3 steps: the
+    /// baseline `val_roll` must beat.
+    #[serde(default)]
+    pub val_roll_stay: f32,
+    /// An epoch of the predictor-only phase (encoder, decoder frozen; `train_curv`, `train_var`
+    /// and `train_dec` are then 0).
+    #[serde(default)]
+    pub predictor_only: bool,
     /// Wall-clock seconds of training so far.
     pub seconds: f64,
 }
@@ -239,6 +285,10 @@ pub struct BatchLosses {
     pub std: f32,
     /// MSE of the stay-put prediction.
     pub stay: f32,
+    /// L_roll.
+    pub roll: f32,
+    /// MSE of staying at the first latent over the rollout's steps.
+    pub roll_stay: f32,
 }
 
 /// The loss terms of one batch, as scalar tensors.
@@ -257,6 +307,10 @@ pub struct LossTerms {
     pub std: Tensor,
     /// MSE of predicting z_{t+1} by z_t (a baseline for `pred`).
     pub stay: Tensor,
+    /// MSE of the autoregressive rollout from the first latent vs the stop-gradient targets.
+    pub roll: Tensor,
+    /// MSE of predicting z_1..z_3 by z_0 (a baseline for `roll`).
+    pub roll_stay: Tensor,
 }
 
 /// A training run in memory.
@@ -280,6 +334,9 @@ pub struct Trainer<'a> {
     pub logs: Vec<EpochLog>,
     train_eps: Vec<usize>,
     val_windows: Vec<(usize, usize)>,
+    /// The frozen encoder's latents of every training frame, `[train episodes · (steps + 1), D]`
+    /// (built at the first predictor-only epoch, rebuilt after a resume).
+    latents: Option<Tensor>,
 }
 
 fn span(cfg: &Config) -> usize {
@@ -348,11 +405,17 @@ impl<'a> Trainer<'a> {
         if data.steps < span(&cfg) {
             return Err(Error::InvalidArgument(format!("episodes of {} steps are shorter than a window ({})", data.steps, span(&cfg))));
         }
-        if options.batch == 0 || options.windows == 0 {
-            return Err(Error::InvalidArgument("batch and windows must be at least 1".into()));
+        if options.batch == 0 || options.windows == 0 || options.predictor_batch == 0 {
+            return Err(Error::InvalidArgument("batch, windows and the predictor phase's batch must be at least 1".into()));
+        }
+        if !(options.rollout >= 0.0 && options.rollout.is_finite()) {
+            return Err(Error::InvalidArgument(format!("the rollout loss weight must be a finite number ≥ 0, got {}", options.rollout)));
         }
         if !(0.0..=1.0).contains(&options.curv_warmup) {
             return Err(Error::InvalidArgument(format!("the curvature warm-up must be a fraction from 0 to 1, got {}", options.curv_warmup)));
+        }
+        if !(0.0..=1.0).contains(&options.rollout_warmup) {
+            return Err(Error::InvalidArgument(format!("the rollout warm-up must be a fraction from 0 to 1, got {}", options.rollout_warmup)));
         }
         let n_val = (data.episodes / 10).max(1);
         if data.episodes < n_val + 1 {
@@ -394,6 +457,7 @@ impl<'a> Trainer<'a> {
             logs: Vec::new(),
             train_eps,
             val_windows,
+            latents: None,
         })
     }
 
@@ -409,12 +473,23 @@ impl<'a> Trainer<'a> {
 
     /// The curvature weight at optimiser step `step` (0-based), after the warm-up.
     pub fn lambda_at(&self, step: usize) -> f64 {
-        let (lambda, f) = (f64::from(self.options.lambda), f64::from(self.options.curv_warmup));
+        f64::from(self.options.lambda) * self.warmup_factor(step, self.options.curv_warmup)
+    }
+
+    /// The rollout loss's weight at optimiser step `step` (0-based), after its warm-up.
+    pub fn rollout_at(&self, step: usize) -> f64 {
+        f64::from(self.options.rollout) * self.warmup_factor(step, self.options.rollout_warmup)
+    }
+
+    /// 0 for the first `f / 2` of the run's steps, then a linear ramp to 1 at `f` (1 throughout
+    /// for `f = 0`).
+    fn warmup_factor(&self, step: usize, f: f32) -> f64 {
+        let f = f64::from(f);
         if f <= 0.0 {
-            return lambda;
+            return 1.0;
         }
         let p = step as f64 / self.total_steps().max(1) as f64;
-        lambda * ((p - f / 2.0) / (f / 2.0)).clamp(0.0, 1.0)
+        ((p - f / 2.0) / (f / 2.0)).clamp(0.0, 1.0)
     }
 
     /// Training seconds so far, across resumes.
@@ -447,8 +522,8 @@ impl<'a> Trainer<'a> {
         let b = chunks.dim(0)?;
         let z = self.model.encode(frames)?.reshape((b, WINDOW, cfg.latent_dim))?;
         let pred = self.model.predict(&z.narrow(1, 0, WINDOW - 1)?, chunks)?;
-        let target = z.narrow(1, 1, WINDOW - 1)?.detach();
-        let pred_loss = (pred - target)?.sqr()?.mean_all()?;
+        let next = z.narrow(1, 1, WINDOW - 1)?.detach();
+        let pred_loss = (pred - &next)?.sqr()?.mean_all()?;
         let (cos, mask) = self.model.curvature_cosines(&z, cfg.curv)?;
         let n_pairs = mask.sum_all()?.to_scalar::<f32>()?;
         let mean_cos = ((&cos * &mask)?.sum_all()? / f64::from(n_pairs.max(1.0)))?;
@@ -473,7 +548,12 @@ impl<'a> Trainer<'a> {
         let recon = self.model.decoder_forward(&flat.index_select(&idx, 0)?.detach())?;
         let dec = (recon - frames.index_select(&idx, 0)?.detach())?.sqr()?.mean_all()?;
         let stay = (z.narrow(1, 1, WINDOW - 1)? - z.narrow(1, 0, WINDOW - 1)?)?.detach().sqr()?.mean_all()?;
-        Ok(LossTerms { pred: pred_loss, curv, var, dec, mean_cos, std: std.mean_all()?, stay })
+        // The rollout sees only z_0; its gradient reaches the encoder through z_0 alone.
+        let z0 = z.narrow(1, 0, 1)?.squeeze(1)?;
+        let rolled = self.model.rollout(&z0, chunks)?.narrow(1, 1, WINDOW - 1)?;
+        let roll = (rolled - &next)?.sqr()?.mean_all()?;
+        let roll_stay = next.broadcast_sub(&z0.unsqueeze(1)?.detach())?.sqr()?.mean_all()?;
+        Ok(LossTerms { pred: pred_loss, curv, var, dec, mean_cos, std: std.mean_all()?, stay, roll, roll_stay })
     }
 
     /// Forward pass and losses on one batch; returns the total loss tensor and the numbers.
@@ -487,6 +567,8 @@ impl<'a> Trainer<'a> {
             cos: t.mean_cos.to_scalar()?,
             std: t.std.to_scalar()?,
             stay: t.stay.to_scalar()?,
+            roll: t.roll.to_scalar()?,
+            roll_stay: t.roll_stay.to_scalar()?,
         };
         let mut total = (&t.pred + &t.dec)?;
         let lambda = self.lambda_at(self.steps);
@@ -496,12 +578,22 @@ impl<'a> Trainer<'a> {
         if train && self.options.var_weight > 0.0 {
             total = (total + (t.var * f64::from(self.options.var_weight))?)?;
         }
+        let rollout = self.rollout_at(self.steps);
+        if train && rollout > 0.0 {
+            total = (total + (t.roll * rollout)?)?;
+        }
         Ok((total, numbers))
     }
 
     /// Trains one epoch, calling `on_step(step_in_epoch, steps_in_epoch, losses)` after each
     /// batch, then validates; returns the epoch's log line.
     pub fn run_epoch(&mut self, mut on_step: impl FnMut(usize, usize, &BatchLosses)) -> Result<EpochLog> {
+        if self.epoch >= self.options.epochs {
+            if self.epoch >= self.options.epochs + self.options.predictor_epochs {
+                return Err(Error::InvalidArgument(format!("the run's {} epochs are done", self.epoch)));
+            }
+            return self.run_predictor_epoch(on_step);
+        }
         let last = self.data.steps - span(&self.model.cfg);
         let mut windows: Vec<(usize, usize)> = Vec::new();
         for &e in &self.train_eps {
@@ -543,6 +635,103 @@ impl<'a> Trainer<'a> {
             val_cos: val.cos,
             latent_std: val.std,
             val_stay: val.stay,
+            val_roll: val.roll,
+            val_roll_stay: val.roll_stay,
+            predictor_only: false,
+            seconds: self.seconds(),
+        };
+        self.logs.push(log.clone());
+        Ok(log)
+    }
+
+    /// Optimiser steps in one predictor-only epoch (every window of every training episode).
+    pub fn predictor_steps_per_epoch(&self) -> usize {
+        self.train_eps.len() * (self.data.steps - span(&self.model.cfg) + 1) / self.options.predictor_batch
+    }
+
+    /// Encodes every training frame with the (frozen) encoder, once.
+    fn cache_latents(&mut self) -> Result<()> {
+        if self.latents.is_some() {
+            return Ok(());
+        }
+        let t = self.data.steps + 1;
+        let mut parts = Vec::with_capacity(self.train_eps.len());
+        for chunk in self.train_eps.chunks(2) {
+            let mut rgb = Vec::with_capacity(chunk.len() * t * self.data.frame_len());
+            for &e in chunk {
+                for k in 0..t {
+                    rgb.extend_from_slice(self.data.frame(e, k));
+                }
+            }
+            parts.push(self.model.encode_rgb(&rgb, chunk.len() * t)?.detach());
+        }
+        self.latents = Some(Tensor::cat(&parts, 0)?);
+        Ok(())
+    }
+
+    /// One epoch of the predictor-only phase, then validation.
+    fn run_predictor_epoch(&mut self, mut on_step: impl FnMut(usize, usize, &BatchLosses)) -> Result<EpochLog> {
+        self.cache_latents()?;
+        let cfg = self.model.cfg.clone();
+        let (fs, t_len) = (cfg.frameskip, self.data.steps + 1);
+        let last = self.data.steps - span(&cfg);
+        let mut windows: Vec<(usize, usize)> = (0..self.train_eps.len()).flat_map(|i| (0..=last).map(move |t0| (i, t0))).collect();
+        windows.shuffle(&mut self.rng);
+        let per = self.predictor_steps_per_epoch();
+        let total = per * self.options.predictor_epochs;
+        let done_before = (self.epoch - self.options.epochs) * per;
+        let latents = self.latents.clone().ok_or_else(|| Error::Candle("latent cache missing".into()))?;
+        let mut sum = 0f32;
+        for (i, w) in windows.chunks_exact(self.options.predictor_batch).enumerate() {
+            let idx: Vec<u32> = w.iter().flat_map(|&(e, t0)| (0..WINDOW).map(move |k| (e * t_len + t0 + k * fs) as u32)).collect();
+            let z = latents.index_select(&Tensor::from_vec(idx, w.len() * WINDOW, &Device::Cpu)?, 0)?.reshape((w.len(), WINDOW, cfg.latent_dim))?;
+            let mut raw = Vec::with_capacity(w.len() * (WINDOW - 1) * cfg.chunk_dim());
+            for &(e, t0) in w {
+                for t in t0..t0 + (WINDOW - 1) * fs {
+                    raw.extend(self.data.action(self.train_eps[e], t));
+                }
+            }
+            let chunks = Tensor::from_vec(self.model.normalize_actions(&raw), (w.len(), WINDOW - 1, cfg.chunk_dim()), &Device::Cpu)?;
+            let next = z.narrow(1, 1, WINDOW - 1)?;
+            let pred = (self.model.predict(&z.narrow(1, 0, WINDOW - 1)?, &chunks)? - &next)?.sqr()?.mean_all()?;
+            let mut total_loss = pred.clone();
+            let mut roll_v = 0f32;
+            if self.options.rollout > 0.0 {
+                let rolled = self.model.rollout(&z.narrow(1, 0, 1)?.squeeze(1)?, &chunks)?.narrow(1, 1, WINDOW - 1)?;
+                let roll = (rolled - &next)?.sqr()?.mean_all()?;
+                roll_v = roll.to_scalar()?;
+                total_loss = (total_loss + (roll * f64::from(self.options.rollout))?)?;
+            }
+            let grads = total_loss.backward()?;
+            let factor = LrSchedule::Cosine.factor(done_before + i, total);
+            for ((g, _), opt) in self.maps.iter().zip(&mut self.opts) {
+                if g == "action_encoder" || g == "predictor" {
+                    opt.params.lr = self.options.lr.of(g) * factor;
+                    opt.step(&grads)?;
+                }
+            }
+            self.steps += 1;
+            let p: f32 = pred.to_scalar()?;
+            sum += p;
+            on_step(i + 1, per, &BatchLosses { pred: p, roll: roll_v, ..BatchLosses::default() });
+        }
+        let val = self.validate()?;
+        self.epoch += 1;
+        let log = EpochLog {
+            epoch: self.epoch,
+            steps: self.steps,
+            train_pred: sum / per.max(1) as f32,
+            train_curv: 0.0,
+            train_var: 0.0,
+            train_dec: 0.0,
+            val_pred: val.pred,
+            val_curv: val.curv,
+            val_cos: val.cos,
+            latent_std: val.std,
+            val_stay: val.stay,
+            val_roll: val.roll,
+            val_roll_stay: val.roll_stay,
+            predictor_only: true,
             seconds: self.seconds(),
         };
         self.logs.push(log.clone());
@@ -564,9 +753,21 @@ impl<'a> Trainer<'a> {
             acc.cos += l.cos * k;
             acc.std += l.std * k;
             acc.stay += l.stay * k;
+            acc.roll += l.roll * k;
+            acc.roll_stay += l.roll_stay * k;
             n += k;
         }
-        Ok(BatchLosses { pred: acc.pred / n, curv: acc.curv / n, var: acc.var / n, dec: acc.dec / n, cos: acc.cos / n, std: acc.std / n, stay: acc.stay / n })
+        Ok(BatchLosses {
+            pred: acc.pred / n,
+            curv: acc.curv / n,
+            var: acc.var / n,
+            dec: acc.dec / n,
+            cos: acc.cos / n,
+            std: acc.std / n,
+            stay: acc.stay / n,
+            roll: acc.roll / n,
+            roll_stay: acc.roll_stay / n,
+        })
     }
 
     fn named_vars(&self) -> Result<HashMap<String, Tensor>> {
@@ -648,6 +849,41 @@ impl<'a> Trainer<'a> {
         t.steps = from("steps")?.as_u64().ok_or_else(|| bad("steps".into()))? as usize;
         t.elapsed_before = from("seconds")?.as_f64().unwrap_or(0.0);
         t.logs = serde_json::from_value(from("logs")?).map_err(|e| bad(e.to_string()))?;
+        Ok(t)
+    }
+
+    /// Continues from a finished model file (its joint phase done) into a predictor-only phase
+    /// of `predictor_epochs` epochs: the run's options are the file's own (`training.options`)
+    /// with the predictor phase's settings replaced. Unlike a run that trains both phases, the
+    /// optimiser starts with zero moments and the weights as stored (f16).
+    pub fn from_weights(bytes: &[u8], data: &'a Dataset, predictor_epochs: usize, predictor_batch: usize, rollout: f32) -> Result<Self> {
+        let bad = |m: String| Error::InvalidFile(format!("weights: {m}"));
+        let model = weights::load(bytes, Some(data.env))?;
+        let summary: serde_json::Value = weights::metadata_entry(bytes, "training")?
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .ok_or_else(|| bad("no training summary (`training` metadata)".into()))?;
+        let mut options: TrainOptions = serde_json::from_value(summary.get("options").cloned().ok_or_else(|| bad("the training summary has no options".into()))?)
+            .map_err(|e| bad(e.to_string()))?;
+        if options.predictor_epochs > 0 {
+            return Err(bad("this model already had a predictor-only phase".into()));
+        }
+        options.predictor_epochs = predictor_epochs;
+        options.predictor_batch = predictor_batch;
+        options.rollout = rollout;
+        options.rollout_warmup = 0.0;
+        let mut t = Trainer::new(model.cfg.clone(), data, options)?;
+        if t.model.cfg != model.cfg {
+            return Err(bad("the dataset's action statistics differ from the model's: not its training data".into()));
+        }
+        let tensors: HashMap<String, Tensor> = candle_core::safetensors::load_buffer(bytes, &Device::Cpu)?;
+        for (_, m) in &t.maps {
+            for (k, v) in m.data().lock().map_err(|_| Error::Candle("lock".into()))?.iter() {
+                v.set(&tensors.get(k).ok_or_else(|| bad(format!("no tensor {k}")))?.to_dtype(DType::F32)?)?;
+            }
+        }
+        t.epoch = t.options.epochs;
+        t.steps = t.total_steps();
+        t.elapsed_before = summary.get("train_seconds").and_then(serde_json::Value::as_f64).unwrap_or(0.0);
         Ok(t)
     }
 
