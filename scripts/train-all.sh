@@ -25,19 +25,22 @@ BIN="$ROOT/target/release/straightedge"
 export CANDLE_NUM_THREADS="${CANDLE_NUM_THREADS:-1}"
 mkdir -p data runs weights
 
-# env: episodes steps data-seed epochs windows λ lr-schedule curv-warmup (the warm-up only
-# matters to the straightened model; its twin has λ = 0 throughout)
+# env: episodes steps data-seed epochs windows λ lr-schedule curv-warmup var-target (the warm-up
+# only matters to the straightened model; its twin has λ = 0 throughout). var-target: the
+# per-dimension std the variance hinge asks for. 1 (sessions 1–6) makes a LayerNorm'd latent
+# spread over the whole sphere, where random pairs of states are nearly orthogonal and latent
+# distance saturates; 0.5 (session 7) leaves it a cap of the sphere (README).
 declare -A SPEC=(
-  [wall]="1920 50 0 10 2 1.0 constant 0"
-  [umaze]="2000 100 0 16 2 1.0 constant 0"
-  [medium]="4000 100 0 14 1 1.0 cosine 0.5"
-  [teleport]="2000 100 0 16 2 1.0 constant 0"
-  [pusht]="3000 100 0 10 1 1.0 constant 0"
+  [wall]="1920 50 0 10 2 1.0 constant 0 1"
+  [umaze]="2000 100 0 16 2 1.0 constant 0 1"
+  [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5"
+  [teleport]="2000 100 0 16 2 1.0 constant 0 1"
+  [pusht]="3000 100 0 10 1 1.0 constant 0 1"
 )
 
 for env in "${@:-wall umaze medium teleport pusht}"; do
   for e in $env; do
-    read -r episodes steps dseed epochs windows lambda schedule warmup <<<"${SPEC[$e]}"
+    read -r episodes steps dseed epochs windows lambda schedule warmup vtarget <<<"${SPEC[$e]}"
     data="data/$e-$episodes.safetensors"
     if [ ! -f "$data" ]; then
       "$BIN" gen-data --env "$e" --episodes "$episodes" --steps "$steps" --seed "$dseed" --out "$data"
@@ -51,7 +54,7 @@ for env in "${@:-wall umaze medium teleport pusht}"; do
         echo "weights/$name.safetensors exists (FORCE=1 to retrain)"; continue
       fi
       "$BIN" train --env "$e" --latent "$latent" --lambda "$l" --epochs "$epochs" --windows "$windows" --seed 0 --residual \
-        --lr-schedule "$schedule" --curv-warmup "$w" --data "$data" --out "weights/$name.safetensors" --checkpoint "runs/$name.ckpt" "${resume[@]}"
+        --lr-schedule "$schedule" --curv-warmup "$w" --var-target "$vtarget" --data "$data" --out "weights/$name.safetensors" --checkpoint "runs/$name.ckpt" "${resume[@]}"
       "$BIN" manifest --dir weights
     done
   done
