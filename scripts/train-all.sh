@@ -29,18 +29,21 @@ mkdir -p data runs weights
 # only matters to the straightened model; its twin has λ = 0 throughout). var-target: the
 # per-dimension std the variance hinge asks for. 1 (sessions 1–6) makes a LayerNorm'd latent
 # spread over the whole sphere, where random pairs of states are nearly orthogonal and latent
-# distance saturates; 0.5 (session 7) leaves it a cap of the sphere (README).
+# distance saturates; 0.5 (session 7) leaves it a cap of the sphere (README). pred-windows: 0,
+# or a predictor-only phase after the joint one (session 7, README): one epoch of that many
+# random windows per episode on the frozen encoder's latents, with the rollout loss at weight 1,
+# run as `train --from-weights` on the joint phase's file (as the shipped models were made).
 declare -A SPEC=(
-  [wall]="1920 50 0 10 2 1.0 constant 0 1"
-  [umaze]="2000 100 0 16 2 1.0 constant 0 1"
-  [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5"
-  [teleport]="2000 100 0 16 2 1.0 constant 0 1"
-  [pusht]="3000 100 0 10 1 1.0 constant 0 1"
+  [wall]="1920 50 0 10 2 1.0 constant 0 1 0"
+  [umaze]="2000 100 0 16 2 1.0 constant 0 1 0"
+  [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5 30"
+  [teleport]="2000 100 0 16 2 1.0 constant 0 1 0"
+  [pusht]="3000 100 0 10 1 1.0 constant 0 1 0"
 )
 
 for env in "${@:-wall umaze medium teleport pusht}"; do
   for e in $env; do
-    read -r episodes steps dseed epochs windows lambda schedule warmup vtarget <<<"${SPEC[$e]}"
+    read -r episodes steps dseed epochs windows lambda schedule warmup vtarget pwindows <<<"${SPEC[$e]}"
     data="data/$e-$episodes.safetensors"
     if [ ! -f "$data" ]; then
       "$BIN" gen-data --env "$e" --episodes "$episodes" --steps "$steps" --seed "$dseed" --out "$data"
@@ -53,8 +56,16 @@ for env in "${@:-wall umaze medium teleport pusht}"; do
       if [ -f "weights/$name.safetensors" ] && [ -z "${FORCE:-}" ]; then
         echo "weights/$name.safetensors exists (FORCE=1 to retrain)"; continue
       fi
-      "$BIN" train --env "$e" --latent "$latent" --lambda "$l" --epochs "$epochs" --windows "$windows" --seed 0 --residual \
-        --lr-schedule "$schedule" --curv-warmup "$w" --var-target "$vtarget" --data "$data" --out "weights/$name.safetensors" --checkpoint "runs/$name.ckpt" "${resume[@]}"
+      joint="weights/$name.safetensors"; [ "$pwindows" != 0 ] && joint="runs/$name-joint.safetensors"
+      if [ ! -f "$joint" ] || [ "$pwindows" = 0 ]; then
+        "$BIN" train --env "$e" --latent "$latent" --lambda "$l" --epochs "$epochs" --windows "$windows" --seed 0 --residual \
+          --lr-schedule "$schedule" --curv-warmup "$w" --var-target "$vtarget" --data "$data" --out "$joint" --checkpoint "runs/$name.ckpt" "${resume[@]}"
+      fi
+      if [ "$pwindows" != 0 ]; then
+        from=(--from-weights "$joint"); [ -f "runs/$name-pred.ckpt" ] && from=(--resume "runs/$name-pred.ckpt")
+        "$BIN" train --env "$e" --lambda "$l" --epochs "$epochs" --data "$data" "${from[@]}" --predictor-epochs 1 \
+          --predictor-windows "$pwindows" --rollout-weight 1 --out "weights/$name.safetensors" --checkpoint "runs/$name-pred.ckpt"
+      fi
       "$BIN" manifest --dir weights
     done
   done

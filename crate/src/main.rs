@@ -169,6 +169,9 @@ enum Command {
         /// Windows per batch in the predictor-only phase.
         #[arg(long, default_value_t = 256)]
         predictor_batch: usize,
+        /// Random windows per training episode in each predictor-only epoch (0 = every one).
+        #[arg(long, default_value_t = 0)]
+        predictor_windows: usize,
         /// Encoder learning rate.
         #[arg(long, default_value_t = 3e-4)]
         lr_encoder: f64,
@@ -352,6 +355,7 @@ fn run(cli: Cli) -> Result<()> {
             rollout_warmup,
             predictor_epochs,
             predictor_batch,
+            predictor_windows,
             lr_encoder,
             lr_predictor,
             lr_decoder,
@@ -383,7 +387,7 @@ fn run(cli: Cli) -> Result<()> {
                         bail!("--from-weights runs only a predictor-only phase: give --predictor-epochs N");
                     }
                     let b = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-                    let t = Trainer::from_weights(&b, &dataset, predictor_epochs, predictor_batch, rollout_weight).with_context(|| path.display().to_string())?;
+                    let t = Trainer::from_weights(&b, &dataset, predictor_epochs, predictor_batch, predictor_windows, rollout_weight).with_context(|| path.display().to_string())?;
                     eprintln!("{}: joint phase of {} epochs done; {predictor_epochs} predictor-only epochs follow", path.display(), t.epoch);
                     t
                 }
@@ -410,6 +414,7 @@ fn run(cli: Cli) -> Result<()> {
                         rollout_warmup,
                         predictor_epochs,
                         predictor_batch,
+                        predictor_windows,
                     };
                     let cfg = straightedge::model::Config { residual, curv, ..base };
                     Trainer::new(cfg, &dataset, options)?

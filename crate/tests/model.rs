@@ -511,3 +511,69 @@ fn rollout_training_lowers_the_rollout_error_and_bad_weights_are_refused() {
         assert!(e.contains("rollout loss weight"), "{e}");
     }
 }
+
+/// Every trainable tensor's values now (`Trainer::vars` shares the variables' storage, so a
+/// snapshot must copy).
+fn snapshot(t: &Trainer) -> HashMap<String, Vec<f32>> {
+    t.vars().unwrap().into_iter().map(|(k, v)| (k, v.flatten_all().unwrap().to_vec1::<f32>().unwrap())).collect()
+}
+
+/// The predictor-only phase trains the action encoder and the predictor on the frozen
+/// encoder's latents: the encoder and decoder do not move, the predictor fits better, its
+/// epochs are logged as such, a resume inside it continues bit for bit (the latent cache is
+/// rebuilt), and the run refuses an epoch past its end.
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn the_predictor_only_phase_fits_the_predictor_to_a_frozen_encoder() {
+    let data = tiny_data();
+    let opts = TrainOptions { epochs: 1, predictor_epochs: 2, predictor_batch: 16, rollout: 0.5, ..options(1.0) };
+    let mut t = Trainer::new(tiny(EnvKind::Wall), &data, opts.clone()).unwrap();
+    t.run_epoch(|_, _, _| {}).unwrap();
+    let joint = snapshot(&t);
+    let before = t.logs[0].clone();
+    assert!(!before.predictor_only);
+    // 40 training episodes × 10 windows each (24 steps, a window spans 15) / 16 per batch.
+    assert_eq!(t.predictor_steps_per_epoch(), 25);
+    let ckpt = t.checkpoint().unwrap();
+    t.run_epoch(|_, _, _| {}).unwrap();
+    t.run_epoch(|_, _, _| {}).unwrap();
+    let after = snapshot(&t);
+    for (name, v) in &after {
+        let moved = *v != joint[name];
+        let trainable = name.starts_with("predictor.") || name.starts_with("action_encoder.");
+        assert_eq!(moved, trainable, "{name}: moved {moved}, should {}", if trainable { "move" } else { "stay" });
+    }
+    let last = t.logs.last().unwrap();
+    assert!(last.predictor_only && t.logs.len() == 3);
+    assert!(last.val_pred < before.val_pred && last.val_roll < before.val_roll, "val L_pred {} → {}, L_roll {} → {}", before.val_pred, last.val_pred, before.val_roll, last.val_roll);
+    assert_eq!((last.val_cos, last.latent_std), (before.val_cos, before.latent_std), "the latent changed");
+    assert!(t.run_epoch(|_, _, _| {}).unwrap_err().to_string().contains("epochs are done"));
+    let mut resumed = Trainer::resume(&ckpt, &data).unwrap();
+    resumed.run_epoch(|_, _, _| {}).unwrap();
+    resumed.run_epoch(|_, _, _| {}).unwrap();
+    let again = snapshot(&resumed);
+    assert!(after == again, "the resumed predictor phase differs");
+}
+
+/// A finished weights file continues into the predictor-only phase with its own options; files
+/// without a training summary, or that already had the phase, are refused.
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn a_weights_file_continues_into_the_predictor_only_phase() {
+    let data = tiny_data();
+    let mut t = Trainer::new(tiny(EnvKind::Wall), &data, options(0.0)).unwrap();
+    t.run_epoch(|_, _, _| {}).unwrap();
+    let summary = |o: &TrainOptions| serde_json::json!({"options": o, "train_seconds": 12.5});
+    let bytes = t.export(DType::F32, &summary(&t.options)).unwrap();
+    let mut f = Trainer::from_weights(&bytes, &data, 1, 16, 0, 0.0).unwrap();
+    assert_eq!((f.epoch, f.options.epochs, f.options.predictor_epochs, f.options.predictor_batch), (1, 1, 1, 16));
+    assert!(f.seconds() >= 12.5);
+    assert!(snapshot(&t) == snapshot(&f));
+    f.run_epoch(|_, _, _| {}).unwrap();
+    assert!(f.logs.last().unwrap().predictor_only);
+    let bare = t.export(DType::F32, &serde_json::json!({})).unwrap();
+    assert!(Trainer::from_weights(&bare, &data, 1, 16, 0, 0.0).err().unwrap().to_string().contains("no options"));
+    let done = t.export(DType::F32, &summary(&TrainOptions { predictor_epochs: 1, ..t.options.clone() })).unwrap();
+    assert!(Trainer::from_weights(&done, &data, 1, 16, 0, 0.0).err().unwrap().to_string().contains("already had a predictor-only phase"));
+}
+

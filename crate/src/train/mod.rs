@@ -149,6 +149,9 @@ pub struct TrainOptions {
     /// Windows per batch in the predictor-only phase.
     #[serde(default = "default_predictor_batch")]
     pub predictor_batch: usize,
+    /// Random windows per training episode in each predictor-only epoch (0 = every window).
+    #[serde(default)]
+    pub predictor_windows: usize,
 }
 
 fn default_predictor_batch() -> usize {
@@ -221,6 +224,7 @@ impl Default for TrainOptions {
             rollout_warmup: 0.0,
             predictor_epochs: 0,
             predictor_batch: default_predictor_batch(),
+            predictor_windows: 0,
         }
     }
 }
@@ -588,7 +592,7 @@ impl<'a> Trainer<'a> {
     /// Trains one epoch, calling `on_step(step_in_epoch, steps_in_epoch, losses)` after each
     /// batch, then validates; returns the epoch's log line.
     pub fn run_epoch(&mut self, mut on_step: impl FnMut(usize, usize, &BatchLosses)) -> Result<EpochLog> {
-        if self.epoch >= self.options.epochs {
+        if self.options.predictor_epochs > 0 && self.epoch >= self.options.epochs {
             if self.epoch >= self.options.epochs + self.options.predictor_epochs {
                 return Err(Error::InvalidArgument(format!("the run's {} epochs are done", self.epoch)));
             }
@@ -646,7 +650,16 @@ impl<'a> Trainer<'a> {
 
     /// Optimiser steps in one predictor-only epoch (every window of every training episode).
     pub fn predictor_steps_per_epoch(&self) -> usize {
-        self.train_eps.len() * (self.data.steps - span(&self.model.cfg) + 1) / self.options.predictor_batch
+        self.train_eps.len() * self.predictor_windows() / self.options.predictor_batch
+    }
+
+    /// Windows per training episode in a predictor-only epoch.
+    fn predictor_windows(&self) -> usize {
+        let all = self.data.steps - span(&self.model.cfg) + 1;
+        match self.options.predictor_windows {
+            0 => all,
+            n => n.min(all),
+        }
     }
 
     /// Encodes every training frame with the (frozen) encoder, once.
@@ -675,7 +688,16 @@ impl<'a> Trainer<'a> {
         let cfg = self.model.cfg.clone();
         let (fs, t_len) = (cfg.frameskip, self.data.steps + 1);
         let last = self.data.steps - span(&cfg);
-        let mut windows: Vec<(usize, usize)> = (0..self.train_eps.len()).flat_map(|i| (0..=last).map(move |t0| (i, t0))).collect();
+        let mut windows: Vec<(usize, usize)> = Vec::with_capacity(self.train_eps.len() * self.predictor_windows());
+        for i in 0..self.train_eps.len() {
+            if self.predictor_windows() > last {
+                windows.extend((0..=last).map(|t0| (i, t0)));
+            } else {
+                let mut t0s: Vec<usize> = (0..=last).collect();
+                t0s.shuffle(&mut self.rng);
+                windows.extend(t0s[..self.predictor_windows()].iter().map(|&t0| (i, t0)));
+            }
+        }
         windows.shuffle(&mut self.rng);
         let per = self.predictor_steps_per_epoch();
         let total = per * self.options.predictor_epochs;
@@ -856,7 +878,7 @@ impl<'a> Trainer<'a> {
     /// of `predictor_epochs` epochs: the run's options are the file's own (`training.options`)
     /// with the predictor phase's settings replaced. Unlike a run that trains both phases, the
     /// optimiser starts with zero moments and the weights as stored (f16).
-    pub fn from_weights(bytes: &[u8], data: &'a Dataset, predictor_epochs: usize, predictor_batch: usize, rollout: f32) -> Result<Self> {
+    pub fn from_weights(bytes: &[u8], data: &'a Dataset, predictor_epochs: usize, predictor_batch: usize, predictor_windows: usize, rollout: f32) -> Result<Self> {
         let bad = |m: String| Error::InvalidFile(format!("weights: {m}"));
         let model = weights::load(bytes, Some(data.env))?;
         let summary: serde_json::Value = weights::metadata_entry(bytes, "training")?
@@ -869,6 +891,7 @@ impl<'a> Trainer<'a> {
         }
         options.predictor_epochs = predictor_epochs;
         options.predictor_batch = predictor_batch;
+        options.predictor_windows = predictor_windows;
         options.rollout = rollout;
         options.rollout_warmup = 0.0;
         let mut t = Trainer::new(model.cfg.clone(), data, options)?;
