@@ -9,6 +9,8 @@
 # Medium (session 6) trains with a cosine learning-rate schedule and, for the straightened model, a
 # curvature warm-up (λ = 0 for the first quarter, full λ from half-way): without it, straightening
 # reshaped the fresh encoder's barely-moving latent into one that jumps between frames (README).
+# Session 7 gave Medium and Teleport a variance-hinge target of 0.5 and a short predictor-only
+# phase (SPEC).
 # UMaze and Teleport train 16 epochs (19.3–20.5 minutes each with the straight and plain runs side
 # by side, session 4), Medium 14 (18 fit the budget with one candle thread each, but did not plan
 # better on the validation pairs: see README); Wall and PushT 10. VARIANTS=straight (or plain)
@@ -37,7 +39,7 @@ declare -A SPEC=(
   [wall]="1920 50 0 10 2 1.0 constant 0 1 0"
   [umaze]="2000 100 0 16 2 1.0 constant 0 1 0"
   [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5 30"
-  [teleport]="2000 100 0 16 2 1.0 constant 0 1 0"
+  [teleport]="2000 100 0 16 2 1.0 constant 0 0.5 30"
   [pusht]="3000 100 0 10 1 1.0 constant 0 1 0"
 )
 
