@@ -625,15 +625,21 @@ impl<'a> Trainer<'a> {
             on_step(i + 1, batches.len(), &l);
         }
         let n = batches.len().max(1) as f32;
+        let means = BatchLosses { pred: sum.pred / n, curv: sum.curv / n, var: sum.var / n, dec: sum.dec / n, ..BatchLosses::default() };
+        self.finish_epoch(&means, false)
+    }
+
+    /// Validates, counts the epoch and logs it with the training means of its batches.
+    fn finish_epoch(&mut self, train: &BatchLosses, predictor_only: bool) -> Result<EpochLog> {
         let val = self.validate()?;
         self.epoch += 1;
         let log = EpochLog {
             epoch: self.epoch,
             steps: self.steps,
-            train_pred: sum.pred / n,
-            train_curv: sum.curv / n,
-            train_var: sum.var / n,
-            train_dec: sum.dec / n,
+            train_pred: train.pred,
+            train_curv: train.curv,
+            train_var: train.var,
+            train_dec: train.dec,
             val_pred: val.pred,
             val_curv: val.curv,
             val_cos: val.cos,
@@ -641,7 +647,7 @@ impl<'a> Trainer<'a> {
             val_stay: val.stay,
             val_roll: val.roll,
             val_roll_stay: val.roll_stay,
-            predictor_only: false,
+            predictor_only,
             seconds: self.seconds(),
         };
         self.logs.push(log.clone());
@@ -737,27 +743,7 @@ impl<'a> Trainer<'a> {
             sum += p;
             on_step(i + 1, per, &BatchLosses { pred: p, roll: roll_v, ..BatchLosses::default() });
         }
-        let val = self.validate()?;
-        self.epoch += 1;
-        let log = EpochLog {
-            epoch: self.epoch,
-            steps: self.steps,
-            train_pred: sum / per.max(1) as f32,
-            train_curv: 0.0,
-            train_var: 0.0,
-            train_dec: 0.0,
-            val_pred: val.pred,
-            val_curv: val.curv,
-            val_cos: val.cos,
-            latent_std: val.std,
-            val_stay: val.stay,
-            val_roll: val.roll,
-            val_roll_stay: val.roll_stay,
-            predictor_only: true,
-            seconds: self.seconds(),
-        };
-        self.logs.push(log.clone());
-        Ok(log)
+        self.finish_epoch(&BatchLosses { pred: sum / per.max(1) as f32, ..BatchLosses::default() }, true)
     }
 
     /// Losses on the held-out episodes' fixed windows (batches of 64, averaged by size).
