@@ -135,7 +135,7 @@ pub struct TrainOptions {
     pub rollout: f32,
     /// Warm-up of the rollout loss, a fraction of the run shaped like `curv_warmup`. From the
     /// first step, the rollout loss held a fresh encoder's barely-moving latent collapsed (Medium:
-    /// std 0.01 after 6 epochs, where the teacher-forced run had spread to 1.05 by epoch 3).
+    /// std 0.01 after 6 epochs, where the teacher-forced run had spread to 1.00 by epoch 3).
     #[serde(default)]
     pub rollout_warmup: f32,
     /// Epochs of a second, predictor-only phase after the `epochs` joint ones (0 = none, as in
@@ -522,12 +522,32 @@ impl<'a> Trainer<'a> {
 
     /// The four loss terms on one batch, as tensors (so each can be differentiated alone).
     pub fn loss_terms(&self, frames: &Tensor, chunks: &Tensor) -> Result<LossTerms> {
+        self.loss_terms_with(frames, chunks, true)
+    }
+
+    /// Teacher-forced L_pred of windows of latents `z` `[B, 4, D]` against their own
+    /// stop-gradient next latents and, with `with_roll`, L_roll and its stay-put baseline (the
+    /// rollout sees only z_0, so its gradient reaches the encoder through z_0 alone).
+    fn prediction_losses(&self, z: &Tensor, chunks: &Tensor, with_roll: bool) -> Result<(Tensor, Option<(Tensor, Tensor)>)> {
+        let next = z.narrow(1, 1, WINDOW - 1)?.detach();
+        let pred = (self.model.predict(&z.narrow(1, 0, WINDOW - 1)?, chunks)? - &next)?.sqr()?.mean_all()?;
+        if !with_roll {
+            return Ok((pred, None));
+        }
+        let z0 = z.narrow(1, 0, 1)?.squeeze(1)?;
+        let rolled = self.model.rollout(&z0, chunks)?.narrow(1, 1, WINDOW - 1)?;
+        let roll = (rolled - &next)?.sqr()?.mean_all()?;
+        let roll_stay = next.broadcast_sub(&z0.unsqueeze(1)?.detach())?.sqr()?.mean_all()?;
+        Ok((pred, Some((roll, roll_stay))))
+    }
+
+    /// [`loss_terms`](Self::loss_terms), rolling the predictor out only if `with_roll` (a training
+    /// step whose rollout weight is 0 has no use for it; `roll` and `roll_stay` are then 0).
+    fn loss_terms_with(&self, frames: &Tensor, chunks: &Tensor, with_roll: bool) -> Result<LossTerms> {
         let cfg = &self.model.cfg;
         let b = chunks.dim(0)?;
         let z = self.model.encode(frames)?.reshape((b, WINDOW, cfg.latent_dim))?;
-        let pred = self.model.predict(&z.narrow(1, 0, WINDOW - 1)?, chunks)?;
-        let next = z.narrow(1, 1, WINDOW - 1)?.detach();
-        let pred_loss = (pred - &next)?.sqr()?.mean_all()?;
+        let (pred_loss, rollout) = self.prediction_losses(&z, chunks, with_roll)?;
         let (cos, mask) = self.model.curvature_cosines(&z, cfg.curv)?;
         let n_pairs = mask.sum_all()?.to_scalar::<f32>()?;
         let mean_cos = ((&cos * &mask)?.sum_all()? / f64::from(n_pairs.max(1.0)))?;
@@ -552,17 +572,17 @@ impl<'a> Trainer<'a> {
         let recon = self.model.decoder_forward(&flat.index_select(&idx, 0)?.detach())?;
         let dec = (recon - frames.index_select(&idx, 0)?.detach())?.sqr()?.mean_all()?;
         let stay = (z.narrow(1, 1, WINDOW - 1)? - z.narrow(1, 0, WINDOW - 1)?)?.detach().sqr()?.mean_all()?;
-        // The rollout sees only z_0; its gradient reaches the encoder through z_0 alone.
-        let z0 = z.narrow(1, 0, 1)?.squeeze(1)?;
-        let rolled = self.model.rollout(&z0, chunks)?.narrow(1, 1, WINDOW - 1)?;
-        let roll = (rolled - &next)?.sqr()?.mean_all()?;
-        let roll_stay = next.broadcast_sub(&z0.unsqueeze(1)?.detach())?.sqr()?.mean_all()?;
+        let (roll, roll_stay) = match rollout {
+            Some(r) => r,
+            None => (Tensor::new(0f32, &Device::Cpu)?, Tensor::new(0f32, &Device::Cpu)?),
+        };
         Ok(LossTerms { pred: pred_loss, curv, var, dec, mean_cos, std: std.mean_all()?, stay, roll, roll_stay })
     }
 
     /// Forward pass and losses on one batch; returns the total loss tensor and the numbers.
     fn losses(&self, frames: &Tensor, chunks: &Tensor, train: bool) -> Result<(Tensor, BatchLosses)> {
-        let t = self.loss_terms(frames, chunks)?;
+        let rollout = self.rollout_at(self.steps);
+        let t = self.loss_terms_with(frames, chunks, !train || rollout > 0.0)?;
         let numbers = BatchLosses {
             pred: t.pred.to_scalar()?,
             curv: t.curv.to_scalar()?,
@@ -582,7 +602,6 @@ impl<'a> Trainer<'a> {
         if train && self.options.var_weight > 0.0 {
             total = (total + (t.var * f64::from(self.options.var_weight))?)?;
         }
-        let rollout = self.rollout_at(self.steps);
         if train && rollout > 0.0 {
             total = (total + (t.roll * rollout)?)?;
         }
@@ -668,10 +687,10 @@ impl<'a> Trainer<'a> {
         }
     }
 
-    /// Encodes every training frame with the (frozen) encoder, once.
-    fn cache_latents(&mut self) -> Result<()> {
-        if self.latents.is_some() {
-            return Ok(());
+    /// The (frozen) encoder's latents of every training frame, encoded at the first call.
+    fn cached_latents(&mut self) -> Result<Tensor> {
+        if let Some(z) = &self.latents {
+            return Ok(z.clone());
         }
         let t = self.data.steps + 1;
         let mut parts = Vec::with_capacity(self.train_eps.len());
@@ -684,31 +703,30 @@ impl<'a> Trainer<'a> {
             }
             parts.push(self.model.encode_rgb(&rgb, chunk.len() * t)?.detach());
         }
-        self.latents = Some(Tensor::cat(&parts, 0)?);
-        Ok(())
+        let z = Tensor::cat(&parts, 0)?;
+        self.latents = Some(z.clone());
+        Ok(z)
     }
 
     /// One epoch of the predictor-only phase, then validation.
     fn run_predictor_epoch(&mut self, mut on_step: impl FnMut(usize, usize, &BatchLosses)) -> Result<EpochLog> {
-        self.cache_latents()?;
+        let latents = self.cached_latents()?;
         let cfg = self.model.cfg.clone();
         let (fs, t_len) = (cfg.frameskip, self.data.steps + 1);
-        let last = self.data.steps - span(&cfg);
-        let mut windows: Vec<(usize, usize)> = Vec::with_capacity(self.train_eps.len() * self.predictor_windows());
+        let (all, n) = (self.data.steps - span(&cfg) + 1, self.predictor_windows());
+        let mut windows: Vec<(usize, usize)> = Vec::with_capacity(self.train_eps.len() * n);
         for i in 0..self.train_eps.len() {
-            if self.predictor_windows() > last {
-                windows.extend((0..=last).map(|t0| (i, t0)));
-            } else {
-                let mut t0s: Vec<usize> = (0..=last).collect();
+            let mut t0s: Vec<usize> = (0..all).collect();
+            if n < all {
                 t0s.shuffle(&mut self.rng);
-                windows.extend(t0s[..self.predictor_windows()].iter().map(|&t0| (i, t0)));
+                t0s.truncate(n);
             }
+            windows.extend(t0s.into_iter().map(|t0| (i, t0)));
         }
         windows.shuffle(&mut self.rng);
         let per = self.predictor_steps_per_epoch();
         let total = per * self.options.predictor_epochs;
         let done_before = (self.epoch - self.options.epochs) * per;
-        let latents = self.latents.clone().ok_or_else(|| Error::Candle("latent cache missing".into()))?;
         let mut sum = 0f32;
         for (i, w) in windows.chunks_exact(self.options.predictor_batch).enumerate() {
             let idx: Vec<u32> = w.iter().flat_map(|&(e, t0)| (0..WINDOW).map(move |k| (e * t_len + t0 + k * fs) as u32)).collect();
@@ -720,13 +738,10 @@ impl<'a> Trainer<'a> {
                 }
             }
             let chunks = Tensor::from_vec(self.model.normalize_actions(&raw), (w.len(), WINDOW - 1, cfg.chunk_dim()), &Device::Cpu)?;
-            let next = z.narrow(1, 1, WINDOW - 1)?;
-            let pred = (self.model.predict(&z.narrow(1, 0, WINDOW - 1)?, &chunks)? - &next)?.sqr()?.mean_all()?;
+            let (pred, rollout) = self.prediction_losses(&z, &chunks, self.options.rollout > 0.0)?;
             let mut total_loss = pred.clone();
             let mut roll_v = 0f32;
-            if self.options.rollout > 0.0 {
-                let rolled = self.model.rollout(&z.narrow(1, 0, 1)?.squeeze(1)?, &chunks)?.narrow(1, 1, WINDOW - 1)?;
-                let roll = (rolled - &next)?.sqr()?.mean_all()?;
+            if let Some((roll, _)) = rollout {
                 roll_v = roll.to_scalar()?;
                 total_loss = (total_loss + (roll * f64::from(self.options.rollout))?)?;
             }
@@ -837,11 +852,7 @@ impl<'a> Trainer<'a> {
             return Err(bad("the dataset's action statistics differ from the checkpoint's: not the same dataset".into()));
         }
         let tensors: HashMap<String, Tensor> = candle_core::safetensors::load_buffer(bytes, &Device::Cpu)?;
-        for (_, m) in &t.maps {
-            for (k, v) in m.data().lock().map_err(|_| Error::Candle("lock".into()))?.iter() {
-                v.set(tensors.get(k).ok_or_else(|| bad(format!("no tensor {k}")))?)?;
-            }
-        }
+        t.set_vars(&tensors, bad)?;
         let opt_t: Vec<usize> = serde_json::from_value(from("opt_t")?).map_err(|e| bad(e.to_string()))?;
         for (i, (g, _)) in t.maps.iter().enumerate() {
             t.opts[i].load_state(&tensors, &format!("adam.{g}"), *opt_t.get(i).ok_or_else(|| bad("opt_t too short".into()))?)?;
@@ -884,16 +895,21 @@ impl<'a> Trainer<'a> {
         if t.model.cfg != model.cfg {
             return Err(bad("the dataset's action statistics differ from the model's: not its training data".into()));
         }
-        let tensors: HashMap<String, Tensor> = candle_core::safetensors::load_buffer(bytes, &Device::Cpu)?;
-        for (_, m) in &t.maps {
-            for (k, v) in m.data().lock().map_err(|_| Error::Candle("lock".into()))?.iter() {
-                v.set(&tensors.get(k).ok_or_else(|| bad(format!("no tensor {k}")))?.to_dtype(DType::F32)?)?;
-            }
-        }
+        t.set_vars(&candle_core::safetensors::load_buffer(bytes, &Device::Cpu)?, bad)?;
         t.epoch = t.options.epochs;
         t.steps = t.total_steps();
         t.elapsed_before = summary.get("train_seconds").and_then(serde_json::Value::as_f64).unwrap_or(0.0);
         Ok(t)
+    }
+
+    /// Sets every variable from the tensor of its name (as f32); `bad` words a missing one.
+    fn set_vars(&self, tensors: &HashMap<String, Tensor>, bad: impl Fn(String) -> Error) -> Result<()> {
+        for (_, m) in &self.maps {
+            for (k, v) in m.data().lock().map_err(|_| Error::Candle("lock".into()))?.iter() {
+                v.set(&tensors.get(k).ok_or_else(|| bad(format!("no tensor {k}")))?.to_dtype(DType::F32)?)?;
+            }
+        }
+        Ok(())
     }
 
     /// Every trainable tensor by name (as in weight files).
