@@ -27,25 +27,27 @@ BIN="$ROOT/target/release/straightedge"
 export CANDLE_NUM_THREADS="${CANDLE_NUM_THREADS:-1}"
 mkdir -p data runs weights
 
-# env: episodes steps data-seed epochs windows λ lr-schedule curv-warmup var-target (the warm-up
-# only matters to the straightened model; its twin has λ = 0 throughout). var-target: the
-# per-dimension std the variance hinge asks for. 1 (sessions 1–6) makes a LayerNorm'd latent
-# spread over the whole sphere, where random pairs of states are nearly orthogonal and latent
-# distance saturates; 0.5 (session 7) leaves it a cap of the sphere (README). pred-windows: 0,
-# or a predictor-only phase after the joint one (session 7, README): one epoch of that many
-# random windows per episode on the frozen encoder's latents, with the rollout loss at weight 1,
-# run as `train --from-weights` on the joint phase's file (as the shipped models were made).
+# env: episodes steps data-seed epochs windows λ lr-schedule curv-warmup var-target pred-epochs
+# pred-windows (the warm-up only matters to the straightened model; its twin has λ = 0
+# throughout). var-target: the per-dimension std the variance hinge asks for. 1 (sessions 1–6)
+# makes a LayerNorm'd latent spread over the whole sphere, where random pairs of states are nearly
+# orthogonal and latent distance saturates; 0.5 (session 7) leaves it a cap of the sphere
+# (README). pred-epochs: 0, or a predictor-only phase after the joint one (session 7, README):
+# that many epochs of pred-windows random windows per episode (0: every window) on the frozen
+# encoder's latents, with the rollout loss at weight 1, run as `train --from-weights` on the
+# joint phase's file (as the shipped models were made). Session 8: Medium's phase is two epochs of
+# every window, affordable since the training convolutions' patch gather became one op (README).
 declare -A SPEC=(
-  [wall]="1920 50 0 10 2 1.0 constant 0 1 0"
-  [umaze]="2000 100 0 16 2 1.0 constant 0 1 0"
-  [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5 30"
-  [teleport]="2000 100 0 16 2 1.0 constant 0 0.5 30"
-  [pusht]="3000 100 0 10 1 1.0 constant 0 1 0"
+  [wall]="1920 50 0 10 2 1.0 constant 0 1 0 0"
+  [umaze]="2000 100 0 16 2 1.0 constant 0 1 0 0"
+  [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5 2 0"
+  [teleport]="2000 100 0 16 2 1.0 constant 0 0.5 1 30"
+  [pusht]="3000 100 0 10 1 1.0 constant 0 1 0 0"
 )
 
 for env in "${@:-wall umaze medium teleport pusht}"; do
   for e in $env; do
-    read -r episodes steps dseed epochs windows lambda schedule warmup vtarget pwindows <<<"${SPEC[$e]}"
+    read -r episodes steps dseed epochs windows lambda schedule warmup vtarget pepochs pwindows <<<"${SPEC[$e]}"
     data="data/$e-$episodes.safetensors"
     if [ ! -f "$data" ]; then
       "$BIN" gen-data --env "$e" --episodes "$episodes" --steps "$steps" --seed "$dseed" --out "$data"
@@ -58,14 +60,14 @@ for env in "${@:-wall umaze medium teleport pusht}"; do
       if [ -f "weights/$name.safetensors" ] && [ -z "${FORCE:-}" ]; then
         echo "weights/$name.safetensors exists (FORCE=1 to retrain)"; continue
       fi
-      joint="weights/$name.safetensors"; [ "$pwindows" != 0 ] && joint="runs/$name-joint.safetensors"
-      if [ ! -f "$joint" ] || [ "$pwindows" = 0 ]; then
+      joint="weights/$name.safetensors"; [ "$pepochs" != 0 ] && joint="runs/$name-joint.safetensors"
+      if [ ! -f "$joint" ] || [ "$pepochs" = 0 ]; then
         "$BIN" train --env "$e" --latent "$latent" --lambda "$l" --epochs "$epochs" --windows "$windows" --seed 0 --residual \
           --lr-schedule "$schedule" --curv-warmup "$w" --var-target "$vtarget" --data "$data" --out "$joint" --checkpoint "runs/$name.ckpt" "${resume[@]}"
       fi
-      if [ "$pwindows" != 0 ]; then
+      if [ "$pepochs" != 0 ]; then
         from=(--from-weights "$joint"); [ -f "runs/$name-pred.ckpt" ] && from=(--resume "runs/$name-pred.ckpt")
-        "$BIN" train --env "$e" --lambda "$l" --epochs "$epochs" --data "$data" "${from[@]}" --predictor-epochs 1 \
+        "$BIN" train --env "$e" --lambda "$l" --epochs "$epochs" --data "$data" "${from[@]}" --predictor-epochs "$pepochs" \
           --predictor-windows "$pwindows" --rollout-weight 1 --out "weights/$name.safetensors" --checkpoint "runs/$name-pred.ckpt"
       fi
       "$BIN" manifest --dir weights

@@ -1,17 +1,16 @@
-//! A 2-D convolution with a training path whose backward is a gather and a matrix product.
+//! A 2-D convolution with a training path whose backward is a scatter and a matrix product.
 //!
 //! candle's CPU `conv2d` forward is a tiled im2col + gemm, but its backward runs the input
 //! gradient through a direct `conv_transpose2d` kernel (one dot product per output element) and
 //! the kernel gradient through a convolution with the batch as channels; on this machine those
-//! two were the largest part of a training step (perf). When the weights are being trained, [`Conv::forward`]
-//! instead gathers the patches with one `index_select` (whose backward is one `index_add`) and
-//! multiplies them by the kernel matrix, so the gradients are two gemms and one scatter-add (one
-//! UMaze epoch: 70 s → 50 s alone, on about one core). Inference (weights not
-//! tracked) keeps candle's `conv2d`. Weights, names and initialisation are candle_nn's `Conv2d`.
+//! two were the largest part of a training step (perf). When the weights are being trained,
+//! [`Conv::forward`] instead lays the patches out as a matrix (the [`Im2Col`] op, whose backward
+//! is one col2im scatter-add) and multiplies them by the kernel matrix, so the gradients are two
+//! gemms and one scatter-add (one UMaze epoch: 70 s → 50 s alone, on about one core, session 4,
+//! when the patches were gathered with candle's `index_select`). Inference (weights not tracked)
+//! keeps candle's `conv2d`. Weights, names and initialisation are candle_nn's `Conv2d`.
 
-use std::sync::Mutex;
-
-use candle_core::{Device, Module, Result, Tensor};
+use candle_core::{CpuStorage, CustomOp1, DType, Layout, Module, Result, Shape, Tensor};
 use candle_nn::{conv2d, Conv2d, Conv2dConfig, VarBuilder};
 
 /// A square-kernel convolution `[B, C_in, H, W]` → `[B, C_out, H', W']` with bias.
@@ -20,59 +19,21 @@ pub struct Conv {
     k: usize,
     stride: usize,
     padding: usize,
-    indices: Mutex<Option<((usize, usize, usize), Tensor)>>,
 }
 
 impl Conv {
     /// A `k × k` convolution (weights `weight` `[c_out, c_in, k, k]` and `bias` `[c_out]` under `vb`).
     pub fn new(c_in: usize, c_out: usize, k: usize, stride: usize, padding: usize, vb: VarBuilder) -> Result<Self> {
         let cfg = Conv2dConfig { padding, stride, ..Default::default() };
-        Ok(Conv { inner: conv2d(c_in, c_out, k, cfg, vb)?, k, stride, padding, indices: Mutex::new(None) })
-    }
-
-    /// The gather indices of the patches of a `[B, C, H, W]` input laid out as one `[C, B·H·W + 1]`
-    /// matrix (the last column a zero, read wherever a tap falls into the padding), ordered
-    /// `[tap][batch][output pixel]` so the gathered patches reshape to `[C · k · k, B · H' · W']`
-    /// in the kernel's `(c_in, kh, kw)` order. Cached for the last input shape.
-    fn patch_indices(&self, b: usize, h: usize, w: usize, device: &Device) -> Result<(Tensor, usize, usize)> {
-        let (k, s, p) = (self.k, self.stride, self.padding);
-        let oh = (h + 2 * p - k) / s + 1;
-        let ow = (w + 2 * p - k) / s + 1;
-        let mut cache = self.indices.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some((shape, idx)) = cache.as_ref() {
-            if *shape == (b, h, w) {
-                return Ok((idx.clone(), oh, ow));
-            }
-        }
-        let pad = (b * h * w) as u32;
-        let mut idx = Vec::with_capacity(k * k * b * oh * ow);
-        for kh in 0..k {
-            for kw in 0..k {
-                for bi in 0..b {
-                    for oy in 0..oh {
-                        let y = (oy * s + kh) as isize - p as isize;
-                        for ox in 0..ow {
-                            let x = (ox * s + kw) as isize - p as isize;
-                            let inside = y >= 0 && (y as usize) < h && x >= 0 && (x as usize) < w;
-                            idx.push(if inside { ((bi * h + y as usize) * w + x as usize) as u32 } else { pad });
-                        }
-                    }
-                }
-            }
-        }
-        let n = idx.len();
-        let idx = Tensor::from_vec(idx, n, device)?;
-        *cache = Some(((b, h, w), idx.clone()));
-        Ok((idx, oh, ow))
+        Ok(Conv { inner: conv2d(c_in, c_out, k, cfg, vb)?, k, stride, padding })
     }
 
     /// The gather-and-multiply convolution (differentiable with gemm-only gradients).
     fn forward_gemm(&self, x: &Tensor) -> Result<Tensor> {
         let (b, c, h, w) = x.dims4()?;
-        let (idx, oh, ow) = self.patch_indices(b, h, w, x.device())?;
-        let planes = x.transpose(0, 1)?.reshape((c, b * h * w))?;
-        let planes = Tensor::cat(&[&planes, &Tensor::zeros((c, 1), x.dtype(), x.device())?], 1)?;
-        let cols = planes.index_select(&idx, 1)?.reshape((c * self.k * self.k, b * oh * ow))?;
+        let op = Im2Col { k: self.k, stride: self.stride, padding: self.padding };
+        let (oh, ow) = op.out_side(h, w);
+        let cols = x.contiguous()?.apply_op1(op)?; // [C · k · k, B · H' · W']
         let weight = self.inner.weight();
         let c_out = weight.dim(0)?;
         let mut y = weight.reshape((c_out, c * self.k * self.k))?.matmul(&cols)?;
@@ -80,6 +41,108 @@ impl Conv {
             y = y.broadcast_add(&bias.reshape((c_out, 1))?)?;
         }
         y.reshape((c_out, b, oh, ow))?.transpose(0, 1)
+    }
+}
+
+/// The patches of a `[B, C, H, W]` input as one `[C · k · k, B · H' · W']` matrix, rows in the
+/// kernel's `(c_in, kh, kw)` order, columns `(batch, output row, output column)`, zero where a tap
+/// falls into the padding; its backward scatters the columns' gradient back onto the input
+/// (col2im). One pass of plain loops each way: candle's `index_select` on the inner dimension
+/// copies element by element (most of an encoder forward pass in training, perf) and its
+/// `index_add` backward likewise.
+#[derive(Clone, Copy)]
+struct Im2Col {
+    k: usize,
+    stride: usize,
+    padding: usize,
+}
+
+impl Im2Col {
+    fn out_side(&self, h: usize, w: usize) -> (usize, usize) {
+        ((h + 2 * self.padding - self.k) / self.stride + 1, (w + 2 * self.padding - self.k) / self.stride + 1)
+    }
+
+    /// For the kernel tap `(kh, kw)`: calls `f(col, row)` for every output row `oy` of batch
+    /// `bi` whose input row `y` lies inside, with `col` the first of its `W'` columns in a patch
+    /// row and `row` the input row's start in the `[B, C, H, W]` buffer (channel `ci`), and the
+    /// range `lo..hi` of output columns whose input column `ox · stride + kw − padding` is inside.
+    fn for_rows(&self, (b, c, h, w): (usize, usize, usize, usize), ci: usize, kh: usize, kw: usize, mut f: impl FnMut(usize, usize, usize, usize)) {
+        let (oh, ow) = self.out_side(h, w);
+        let (s, p) = (self.stride, self.padding);
+        let lo = if kw < p { (p - kw).div_ceil(s) } else { 0 };
+        let hi = if w + p > kw { ow.min((w - 1 + p - kw) / s + 1) } else { 0 };
+        if lo >= hi {
+            return;
+        }
+        for bi in 0..b {
+            for oy in 0..oh {
+                let y = (oy * s + kh) as isize - p as isize;
+                if y >= 0 && (y as usize) < h {
+                    f((bi * oh + oy) * ow, ((bi * c + ci) * h + y as usize) * w, lo, hi);
+                }
+            }
+        }
+    }
+
+    /// The input column of output column `ox` for tap column `kw` (inside by construction).
+    fn src_col(&self, ox: usize, kw: usize) -> usize {
+        ox * self.stride + kw - self.padding
+    }
+}
+
+fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32]> {
+    match (s, l.contiguous_offsets()) {
+        (CpuStorage::F32(v), Some((a, b))) => Ok(&v[a..b]),
+        (CpuStorage::F32(_), None) => candle_core::bail!("im2col: the input must be contiguous"),
+        _ => candle_core::bail!("im2col: the input must be f32"),
+    }
+}
+
+impl CustomOp1 for Im2Col {
+    fn name(&self) -> &'static str {
+        "im2col"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let dims = l.shape().dims4()?;
+        let (b, c, h, w) = dims;
+        if h + 2 * self.padding < self.k || w + 2 * self.padding < self.k {
+            candle_core::bail!("im2col: a {h} × {w} input is smaller than the {0} × {0} kernel", self.k);
+        }
+        let x = f32_slice(s, l)?;
+        let (oh, ow) = self.out_side(h, w);
+        let n = b * oh * ow;
+        let rows = c * self.k * self.k;
+        let mut out = vec![0f32; rows * n];
+        let kk = self.k * self.k;
+        for (row, dst) in out.chunks_exact_mut(n).enumerate() {
+            let (ci, kh, kw) = (row / kk, row / self.k % self.k, row % self.k);
+            self.for_rows(dims, ci, kh, kw, |col, src, lo, hi| {
+                let (d, from) = (&mut dst[col + lo..col + hi], &x[src + self.src_col(lo, kw)..]);
+                for (o, v) in d.iter_mut().zip(from.iter().step_by(self.stride)) {
+                    *o = *v;
+                }
+            });
+        }
+        Ok((CpuStorage::F32(out), Shape::from((rows, n))))
+    }
+
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> candle_core::Result<Option<Tensor>> {
+        let dims = arg.dims4()?;
+        let g: Vec<f32> = grad_res.to_dtype(DType::F32)?.flatten_all()?.to_vec1()?;
+        let n = g.len() / (dims.1 * self.k * self.k);
+        let mut dx = vec![0f32; arg.elem_count()];
+        let kk = self.k * self.k;
+        for (row, g) in g.chunks_exact(n).enumerate() {
+            let (ci, kh, kw) = (row / kk, row / self.k % self.k, row % self.k);
+            self.for_rows(dims, ci, kh, kw, |col, dst, lo, hi| {
+                let (to, from) = (&mut dx[dst + self.src_col(lo, kw)..], &g[col + lo..col + hi]);
+                for (o, v) in to.iter_mut().step_by(self.stride).zip(from) {
+                    *o += *v;
+                }
+            });
+        }
+        Ok(Some(Tensor::from_vec(dx, arg.shape(), arg.device())?))
     }
 }
 
@@ -96,16 +159,17 @@ impl Module for Conv {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use candle_core::{DType, Var};
+    use candle_core::{Device, Var};
     use candle_nn::VarMap;
 
     /// The gemm path equals candle's conv2d in value and in every gradient (input, weight, bias),
-    /// for the encoder's stride-2 4×4 and the residual/decoder 3×3 shapes.
+    /// for the encoder's stride-2 4×4 (even and odd sides), the residual/decoder 3×3 and the
+    /// spatial tokens' 1×1 shapes.
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
     #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn gemm_path_matches_candle_conv2d_and_its_gradients() -> Result<()> {
         let dev = Device::Cpu;
-        for (c_in, c_out, k, stride, padding, side) in [(3, 5, 4, 2, 1, 12), (4, 6, 3, 1, 1, 7), (2, 3, 3, 1, 0, 6)] {
+        for (c_in, c_out, k, stride, padding, side) in [(3, 5, 4, 2, 1, 12), (3, 4, 4, 2, 1, 9), (4, 6, 3, 1, 1, 7), (2, 3, 3, 1, 0, 6), (5, 2, 1, 1, 0, 4)] {
             let map = VarMap::new();
             let conv = Conv::new(c_in, c_out, k, stride, padding, VarBuilder::from_varmap(&map, DType::F32, &dev))?;
             let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (2, c_in, side, side), &dev)?)?;

@@ -694,7 +694,7 @@ impl<'a> Trainer<'a> {
         }
         let t = self.data.steps + 1;
         let mut parts = Vec::with_capacity(self.train_eps.len());
-        for chunk in self.train_eps.chunks(2) {
+        for chunk in self.train_eps.chunks(1) {
             let mut rgb = Vec::with_capacity(chunk.len() * t * self.data.frame_len());
             for &e in chunk {
                 for k in 0..t {
