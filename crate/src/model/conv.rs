@@ -1,14 +1,16 @@
-//! A 2-D convolution with a training path whose backward is a scatter and a matrix product.
+//! A 2-D convolution as a patch matrix and one matrix product, in training and inference.
 //!
 //! candle's CPU `conv2d` forward is a tiled im2col + gemm, but its backward runs the input
 //! gradient through a direct `conv_transpose2d` kernel (one dot product per output element) and
 //! the kernel gradient through a convolution with the batch as channels; on this machine those
-//! two were the largest part of a training step (perf). When the weights are being trained,
-//! [`Conv::forward`] instead lays the patches out as a matrix (the [`Im2Col`] op, whose backward
-//! is one col2im scatter-add) and multiplies them by the kernel matrix, so the gradients are two
-//! gemms and one scatter-add (one UMaze epoch: 70 s → 50 s alone, on about one core, session 4,
-//! when the patches were gathered with candle's `index_select`). Inference (weights not tracked)
-//! keeps candle's `conv2d`. Weights, names and initialisation are candle_nn's `Conv2d`.
+//! two were the largest part of a training step (perf). [`Conv::forward`] instead lays the
+//! patches out as a matrix (the [`Im2Col`] op, whose backward is one col2im scatter-add) and
+//! multiplies them by the kernel matrix, so the gradients are two gemms and one scatter-add (one
+//! UMaze epoch: 70 s → 50 s alone, on about one core, session 4, when the patches were gathered
+//! with candle's `index_select`). Session 8 made the gather one op and the inference path too:
+//! candle's own im2col copies through a closure per element (45 % of a Wall grid encode, perf),
+//! and the grid encode went from 2.8 s to 1.6 s natively. Weights, names and initialisation are
+//! candle_nn's `Conv2d`.
 
 use candle_core::{CpuStorage, CustomOp1, DType, Layout, Module, Result, Shape, Tensor};
 use candle_nn::{conv2d, Conv2d, Conv2dConfig, VarBuilder};
@@ -62,11 +64,11 @@ impl Im2Col {
         ((h + 2 * self.padding - self.k) / self.stride + 1, (w + 2 * self.padding - self.k) / self.stride + 1)
     }
 
-    /// For the kernel tap `(kh, kw)`: calls `f(col, row)` for every output row `oy` of batch
-    /// `bi` whose input row `y` lies inside, with `col` the first of its `W'` columns in a patch
-    /// row and `row` the input row's start in the `[B, C, H, W]` buffer (channel `ci`), and the
-    /// range `lo..hi` of output columns whose input column `ox · stride + kw − padding` is inside.
-    fn for_rows(&self, (b, c, h, w): (usize, usize, usize, usize), ci: usize, kh: usize, kw: usize, mut f: impl FnMut(usize, usize, usize, usize)) {
+    /// For the kernel tap `(kh, kw)` and batch `bi`: calls `f(col, row, lo, hi)` for every output
+    /// row `oy` whose input row `y` lies inside, with `col` the first of its `W'` columns in a
+    /// patch row, `row` the input row's start in the `[B, C, H, W]` buffer (channel `ci`), and
+    /// `lo..hi` the output columns whose input column `ox · stride + kw − padding` is inside.
+    fn for_rows(&self, (c, h, w): (usize, usize, usize), bi: usize, ci: usize, kh: usize, kw: usize, mut f: impl FnMut(usize, usize, usize, usize)) {
         let (oh, ow) = self.out_side(h, w);
         let (s, p) = (self.stride, self.padding);
         let lo = if kw < p { (p - kw).div_ceil(s) } else { 0 };
@@ -74,12 +76,10 @@ impl Im2Col {
         if lo >= hi {
             return;
         }
-        for bi in 0..b {
-            for oy in 0..oh {
-                let y = (oy * s + kh) as isize - p as isize;
-                if y >= 0 && (y as usize) < h {
-                    f((bi * oh + oy) * ow, ((bi * c + ci) * h + y as usize) * w, lo, hi);
-                }
+        for oy in 0..oh {
+            let y = (oy * s + kh) as isize - p as isize;
+            if y >= 0 && (y as usize) < h {
+                f((bi * oh + oy) * ow, ((bi * c + ci) * h + y as usize) * w, lo, hi);
             }
         }
     }
@@ -115,14 +115,17 @@ impl CustomOp1 for Im2Col {
         let rows = c * self.k * self.k;
         let mut out = vec![0f32; rows * n];
         let kk = self.k * self.k;
-        for (row, dst) in out.chunks_exact_mut(n).enumerate() {
-            let (ci, kh, kw) = (row / kk, row / self.k % self.k, row % self.k);
-            self.for_rows(dims, ci, kh, kw, |col, src, lo, hi| {
-                let (d, from) = (&mut dst[col + lo..col + hi], &x[src + self.src_col(lo, kw)..]);
-                for (o, v) in d.iter_mut().zip(from.iter().step_by(self.stride)) {
-                    *o = *v;
-                }
-            });
+        // Batch-major, so each frame's input planes stay in cache while their patches are copied.
+        for bi in 0..b {
+            for (row, dst) in out.chunks_exact_mut(n).enumerate() {
+                let (ci, kh, kw) = (row / kk, row / self.k % self.k, row % self.k);
+                self.for_rows((c, h, w), bi, ci, kh, kw, |col, src, lo, hi| {
+                    let (d, from) = (&mut dst[col + lo..col + hi], &x[src + self.src_col(lo, kw)..]);
+                    for (o, v) in d.iter_mut().zip(from.iter().step_by(self.stride)) {
+                        *o = *v;
+                    }
+                });
+            }
         }
         Ok((CpuStorage::F32(out), Shape::from((rows, n))))
     }
@@ -133,14 +136,17 @@ impl CustomOp1 for Im2Col {
         let n = g.len() / (dims.1 * self.k * self.k);
         let mut dx = vec![0f32; arg.elem_count()];
         let kk = self.k * self.k;
-        for (row, g) in g.chunks_exact(n).enumerate() {
-            let (ci, kh, kw) = (row / kk, row / self.k % self.k, row % self.k);
-            self.for_rows(dims, ci, kh, kw, |col, dst, lo, hi| {
-                let (to, from) = (&mut dx[dst + self.src_col(lo, kw)..], &g[col + lo..col + hi]);
-                for (o, v) in to.iter_mut().step_by(self.stride).zip(from) {
-                    *o += *v;
-                }
-            });
+        let (c, h, w) = (dims.1, dims.2, dims.3);
+        for bi in 0..dims.0 {
+            for (row, g) in g.chunks_exact(n).enumerate() {
+                let (ci, kh, kw) = (row / kk, row / self.k % self.k, row % self.k);
+                self.for_rows((c, h, w), bi, ci, kh, kw, |col, dst, lo, hi| {
+                    let (to, from) = (&mut dx[dst + self.src_col(lo, kw)..], &g[col + lo..col + hi]);
+                    for (o, v) in to.iter_mut().step_by(self.stride).zip(from) {
+                        *o += *v;
+                    }
+                });
+            }
         }
         Ok(Some(Tensor::from_vec(dx, arg.shape(), arg.device())?))
     }
@@ -148,11 +154,7 @@ impl CustomOp1 for Im2Col {
 
 impl Module for Conv {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        if self.inner.weight().track_op() {
-            self.forward_gemm(x)
-        } else {
-            self.inner.forward(x)
-        }
+        self.forward_gemm(x)
     }
 }
 
@@ -195,19 +197,38 @@ mod tests {
         Ok(())
     }
 
-    /// Untracked weights (inference, planning, wasm) take candle's conv2d itself.
+    /// Untracked weights (inference, planning, wasm) give candle's conv2d values too, for a
+    /// batch of several frames.
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
     #[cfg_attr(not(target_arch = "wasm32"), test)]
-    fn inference_uses_candle_conv2d_exactly() -> Result<()> {
+    fn inference_matches_candle_conv2d() -> Result<()> {
         let dev = Device::Cpu;
         let w = Tensor::randn(0f32, 1.0, (4, 3, 4, 4), &dev)?;
         let b = Tensor::randn(0f32, 1.0, 4, &dev)?;
         let vb = VarBuilder::from_tensors([("weight".to_string(), w), ("bias".to_string(), b)].into(), DType::F32, &dev);
         let conv = Conv::new(3, 4, 4, 2, 1, vb)?;
-        let x = Tensor::randn(0f32, 1.0, (1, 3, 8, 8), &dev)?;
-        let ours: Vec<f32> = conv.forward(&x)?.flatten_all()?.to_vec1()?;
-        let theirs: Vec<f32> = conv.inner.forward(&x)?.flatten_all()?.to_vec1()?;
-        assert_eq!(ours, theirs);
+        let x = Tensor::randn(0f32, 1.0, (3, 3, 9, 9), &dev)?;
+        let ours = conv.forward(&x)?;
+        let theirs = conv.inner.forward(&x)?;
+        assert_eq!(ours.dims(), theirs.dims());
+        let diff = (&ours - &theirs)?.abs()?.max_all()?.to_scalar::<f32>()?;
+        assert!(diff < 1e-5, "inference differs from conv2d by {diff}");
+        Ok(())
+    }
+
+    /// A kernel larger than the padded input is an error, not a panic.
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
+    fn too_small_an_input_is_refused() -> Result<()> {
+        let dev = Device::Cpu;
+        let vb = VarBuilder::from_tensors(
+            [("weight".to_string(), Tensor::zeros((2, 1, 4, 4), DType::F32, &dev)?), ("bias".to_string(), Tensor::zeros(2, DType::F32, &dev)?)].into(),
+            DType::F32,
+            &dev,
+        );
+        let conv = Conv::new(1, 2, 4, 2, 0, vb)?;
+        let err = conv.forward(&Tensor::zeros((1, 1, 3, 3), DType::F32, &dev)?).unwrap_err().to_string();
+        assert!(err.contains("smaller than the 4 × 4 kernel"), "{err}");
         Ok(())
     }
 }
