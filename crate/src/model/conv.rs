@@ -33,6 +33,9 @@ impl Conv {
     /// The gather-and-multiply convolution (differentiable with gemm-only gradients).
     fn forward_gemm(&self, x: &Tensor) -> Result<Tensor> {
         let (b, c, h, w) = x.dims4()?;
+        if h + 2 * self.padding < self.k || w + 2 * self.padding < self.k {
+            candle_core::bail!("conv: a {h} × {w} input is smaller than the {0} × {0} kernel", self.k);
+        }
         let op = Im2Col { k: self.k, stride: self.stride, padding: self.padding };
         let (oh, ow) = op.out_side(h, w);
         let cols = x.contiguous()?.apply_op1(op)?; // [C · k · k, B · H' · W']
