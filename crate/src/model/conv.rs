@@ -9,7 +9,7 @@
 //! UMaze epoch: 70 s → 50 s alone, on about one core, session 4, when the patches were gathered
 //! with candle's `index_select`). Session 8 made the gather one op and the inference path too:
 //! candle's own im2col copies through a closure per element (45 % of a Wall grid encode, perf),
-//! and the grid encode went from 2.8 s to 1.6 s natively. Weights, names and initialisation are
+//! and a Wall grid encode went from 1.7 s to 1.2 s natively (benchmarks in RESULTS.md). Weights, names and initialisation are
 //! candle_nn's `Conv2d`.
 
 use candle_core::{CpuStorage, CustomOp1, DType, Layout, Module, Result, Shape, Tensor};
@@ -117,6 +117,9 @@ impl CustomOp1 for Im2Col {
         let n = b * oh * ow;
         let rows = c * self.k * self.k;
         let mut out = vec![0f32; rows * n];
+        if n == 0 {
+            return Ok((CpuStorage::F32(out), Shape::from((rows, n))));
+        }
         let kk = self.k * self.k;
         // Batch-major, so each frame's input planes stay in cache while their patches are copied.
         for bi in 0..b {
@@ -136,8 +139,11 @@ impl CustomOp1 for Im2Col {
     fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> candle_core::Result<Option<Tensor>> {
         let dims = arg.dims4()?;
         let g: Vec<f32> = grad_res.to_dtype(DType::F32)?.flatten_all()?.to_vec1()?;
-        let n = g.len() / (dims.1 * self.k * self.k);
+        let n = g.len() / (dims.1 * self.k * self.k).max(1);
         let mut dx = vec![0f32; arg.elem_count()];
+        if n == 0 {
+            return Ok(Some(Tensor::from_vec(dx, arg.shape(), arg.device())?));
+        }
         let kk = self.k * self.k;
         let (c, h, w) = (dims.1, dims.2, dims.3);
         for bi in 0..dims.0 {
@@ -216,6 +222,21 @@ mod tests {
         assert_eq!(ours.dims(), theirs.dims());
         let diff = (&ours - &theirs)?.abs()?.max_all()?.to_scalar::<f32>()?;
         assert!(diff < 1e-5, "inference differs from conv2d by {diff}");
+        Ok(())
+    }
+
+    /// An empty batch gives an empty output (and gradient), not a panic.
+    #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
+    #[cfg_attr(not(target_arch = "wasm32"), test)]
+    fn an_empty_batch_is_empty() -> Result<()> {
+        let dev = Device::Cpu;
+        let map = VarMap::new();
+        let conv = Conv::new(3, 4, 4, 2, 1, VarBuilder::from_varmap(&map, DType::F32, &dev))?;
+        let x = Var::from_tensor(&Tensor::zeros((0, 3, 8, 8), DType::F32, &dev)?)?;
+        let y = conv.forward(x.as_tensor())?;
+        assert_eq!(y.dims(), &[0, 4, 4, 4]);
+        let grads = y.sum_all()?.backward()?;
+        assert_eq!(grads.get(x.as_tensor()).map(|g| g.dims().to_vec()), Some(vec![0, 3, 8, 8]));
         Ok(())
     }
 
