@@ -58,6 +58,12 @@ impl Dataset {
         self.image_size * self.image_size * 3
     }
 
+    /// Every frame of episode `e`, in order (`steps + 1` frames).
+    pub fn frames(&self, e: usize) -> &[u8] {
+        let n = (self.steps + 1) * self.frame_len();
+        &self.obs[e * n..][..n]
+    }
+
     /// Frame `t` of episode `e`.
     pub fn frame(&self, e: usize, t: usize) -> &[u8] {
         let n = self.frame_len();

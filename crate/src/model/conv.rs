@@ -8,11 +8,12 @@
 //! multiplies them by the kernel matrix, so the gradients are two gemms and one scatter-add (one
 //! UMaze epoch: 70 s → 50 s alone, on about one core, session 4, when the patches were gathered
 //! with candle's `index_select`). Session 8 made the gather one op and the inference path too:
-//! candle's own im2col copies through a closure per element (45 % of a Wall grid encode, perf),
-//! and a Wall grid encode went from 1.7 s to 1.2 s natively (benchmarks in RESULTS.md). Weights, names and initialisation are
+//! candle's own `conv2d` spent 45 % of a Wall grid encode outside its matrix products, in its
+//! tiled patch copy (perf), and a Wall grid encode went from 1.7 s to 1.2 s natively (benchmarks
+//! in RESULTS.md). Weights, names and initialisation are
 //! candle_nn's `Conv2d`.
 
-use candle_core::{CpuStorage, CustomOp1, DType, Layout, Module, Result, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp1, Layout, Module, Result, Shape, Tensor};
 use candle_nn::{conv2d, Conv2d, Conv2dConfig, VarBuilder};
 
 /// A square-kernel convolution `[B, C_in, H, W]` → `[B, C_out, H', W']` with bias.
@@ -33,11 +34,8 @@ impl Conv {
     /// The gather-and-multiply convolution (differentiable with gemm-only gradients).
     fn forward_gemm(&self, x: &Tensor) -> Result<Tensor> {
         let (b, c, h, w) = x.dims4()?;
-        if h + 2 * self.padding < self.k || w + 2 * self.padding < self.k {
-            candle_core::bail!("conv: a {h} × {w} input is smaller than the {0} × {0} kernel", self.k);
-        }
         let op = Im2Col { k: self.k, stride: self.stride, padding: self.padding };
-        let (oh, ow) = op.out_side(h, w);
+        let (oh, ow) = op.out_side(h, w)?;
         let cols = x.contiguous()?.apply_op1(op)?; // [C · k · k, B · H' · W']
         let weight = self.inner.weight();
         let c_out = weight.dim(0)?;
@@ -51,8 +49,8 @@ impl Conv {
 
 /// The patches of a `[B, C, H, W]` input as one `[C · k · k, B · H' · W']` matrix, rows in the
 /// kernel's `(c_in, kh, kw)` order, columns `(batch, output row, output column)`, zero where a tap
-/// falls into the padding; its backward scatters the columns' gradient back onto the input
-/// (col2im). One pass of plain loops each way: candle's `index_select` on the inner dimension
+/// falls into the padding; its backward ([`Col2Im`]) scatters the columns' gradient back onto the
+/// input. One pass of plain loops each way: candle's `index_select` on the inner dimension
 /// copies element by element (most of an encoder forward pass in training, perf) and its
 /// `index_add` backward likewise.
 #[derive(Clone, Copy)]
@@ -62,17 +60,31 @@ struct Im2Col {
     padding: usize,
 }
 
+/// An input's channels and side and the output's side, fixed for one call.
+#[derive(Clone, Copy)]
+struct Geometry {
+    c: usize,
+    h: usize,
+    w: usize,
+    oh: usize,
+    ow: usize,
+}
+
 impl Im2Col {
-    fn out_side(&self, h: usize, w: usize) -> (usize, usize) {
-        ((h + 2 * self.padding - self.k) / self.stride + 1, (w + 2 * self.padding - self.k) / self.stride + 1)
+    /// The output's `(H', W')`; an error if the kernel is larger than the padded input.
+    fn out_side(&self, h: usize, w: usize) -> candle_core::Result<(usize, usize)> {
+        if h + 2 * self.padding < self.k || w + 2 * self.padding < self.k {
+            candle_core::bail!("conv: a {h} × {w} input is smaller than the {0} × {0} kernel", self.k);
+        }
+        Ok(((h + 2 * self.padding - self.k) / self.stride + 1, (w + 2 * self.padding - self.k) / self.stride + 1))
     }
 
     /// For the kernel tap `(kh, kw)` and batch `bi`: calls `f(col, row, lo, hi)` for every output
     /// row `oy` whose input row `y` lies inside, with `col` the first of its `W'` columns in a
     /// patch row, `row` the input row's start in the `[B, C, H, W]` buffer (channel `ci`), and
     /// `lo..hi` the output columns whose input column `ox · stride + kw − padding` is inside.
-    fn for_rows(&self, (c, h, w): (usize, usize, usize), bi: usize, ci: usize, kh: usize, kw: usize, mut f: impl FnMut(usize, usize, usize, usize)) {
-        let (oh, ow) = self.out_side(h, w);
+    fn for_rows(&self, geom: &Geometry, bi: usize, ci: usize, kh: usize, kw: usize, mut f: impl FnMut(usize, usize, usize, usize)) {
+        let Geometry { c, h, w, oh, ow } = *geom;
         let (s, p) = (self.stride, self.padding);
         let lo = if kw < p { (p - kw).div_ceil(s) } else { 0 };
         let hi = if w + p > kw { ow.min((w - 1 + p - kw) / s + 1) } else { 0 };
@@ -107,13 +119,10 @@ impl CustomOp1 for Im2Col {
     }
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
-        let dims = l.shape().dims4()?;
-        let (b, c, h, w) = dims;
-        if h + 2 * self.padding < self.k || w + 2 * self.padding < self.k {
-            candle_core::bail!("im2col: a {h} × {w} input is smaller than the {0} × {0} kernel", self.k);
-        }
+        let (b, c, h, w) = l.shape().dims4()?;
+        let (oh, ow) = self.out_side(h, w)?;
+        let geom = Geometry { c, h, w, oh, ow };
         let x = f32_slice(s, l)?;
-        let (oh, ow) = self.out_side(h, w);
         let n = b * oh * ow;
         let rows = c * self.k * self.k;
         let mut out = vec![0f32; rows * n];
@@ -125,7 +134,7 @@ impl CustomOp1 for Im2Col {
         for bi in 0..b {
             for (row, dst) in out.chunks_exact_mut(n).enumerate() {
                 let (ci, kh, kw) = (row / kk, row / self.k % self.k, row % self.k);
-                self.for_rows((c, h, w), bi, ci, kh, kw, |col, src, lo, hi| {
+                self.for_rows(&geom, bi, ci, kh, kw, |col, src, lo, hi| {
                     let (d, from) = (&mut dst[col + lo..col + hi], &x[src + self.src_col(lo, kw)..]);
                     for (o, v) in d.iter_mut().zip(from.iter().step_by(self.stride)) {
                         *o = *v;
@@ -138,26 +147,47 @@ impl CustomOp1 for Im2Col {
 
     fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> candle_core::Result<Option<Tensor>> {
         let dims = arg.dims4()?;
-        let g: Vec<f32> = grad_res.to_dtype(DType::F32)?.flatten_all()?.to_vec1()?;
-        let n = g.len() / (dims.1 * self.k * self.k).max(1);
-        let mut dx = vec![0f32; arg.elem_count()];
-        if n == 0 {
-            return Ok(Some(Tensor::from_vec(dx, arg.shape(), arg.device())?));
+        Ok(Some(grad_res.contiguous()?.apply_op1_no_bwd(&Col2Im { im: *self, dims })?))
+    }
+}
+
+/// The backward of [`Im2Col`]: a patch-matrix gradient `[C · k · k, B · H' · W']` scattered and
+/// summed back onto the `[B, C, H, W]` input it was gathered from.
+struct Col2Im {
+    im: Im2Col,
+    dims: (usize, usize, usize, usize),
+}
+
+impl CustomOp1 for Col2Im {
+    fn name(&self) -> &'static str {
+        "col2im"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (im, (b, c, h, w)) = (&self.im, self.dims);
+        let (oh, ow) = im.out_side(h, w)?;
+        let geom = Geometry { c, h, w, oh, ow };
+        let (rows, n) = (c * im.k * im.k, b * oh * ow);
+        if l.shape().dims2()? != (rows, n) {
+            candle_core::bail!("col2im: a {:?} gradient for a {rows} × {n} patch matrix", l.shape());
         }
-        let kk = self.k * self.k;
-        let (c, h, w) = (dims.1, dims.2, dims.3);
-        for bi in 0..dims.0 {
-            for (row, g) in g.chunks_exact(n).enumerate() {
-                let (ci, kh, kw) = (row / kk, row / self.k % self.k, row % self.k);
-                self.for_rows((c, h, w), bi, ci, kh, kw, |col, dst, lo, hi| {
-                    let (to, from) = (&mut dx[dst + self.src_col(lo, kw)..], &g[col + lo..col + hi]);
-                    for (o, v) in to.iter_mut().step_by(self.stride).zip(from) {
-                        *o += *v;
-                    }
-                });
+        let g = f32_slice(s, l)?;
+        let mut dx = vec![0f32; b * c * h * w];
+        if n > 0 {
+            let kk = im.k * im.k;
+            for bi in 0..b {
+                for (row, g) in g.chunks_exact(n).enumerate() {
+                    let (ci, kh, kw) = (row / kk, row / im.k % im.k, row % im.k);
+                    im.for_rows(&geom, bi, ci, kh, kw, |col, dst, lo, hi| {
+                        let (to, from) = (&mut dx[dst + im.src_col(lo, kw)..], &g[col + lo..col + hi]);
+                        for (o, v) in to.iter_mut().step_by(im.stride).zip(from) {
+                            *o += *v;
+                        }
+                    });
+                }
             }
         }
-        Ok(Some(Tensor::from_vec(dx, arg.shape(), arg.device())?))
+        Ok((CpuStorage::F32(dx), Shape::from((b, c, h, w))))
     }
 }
 
@@ -170,7 +200,7 @@ impl Module for Conv {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use candle_core::{Device, Var};
+    use candle_core::{DType, Device, Var};
     use candle_nn::VarMap;
 
     /// The gemm path equals candle's conv2d in value and in every gradient (input, weight, bias),

@@ -673,7 +673,8 @@ impl<'a> Trainer<'a> {
         Ok(log)
     }
 
-    /// Optimiser steps in one predictor-only epoch (every window of every training episode).
+    /// Optimiser steps in one predictor-only epoch (`predictor_windows` windows of every training
+    /// episode, in batches of `predictor_batch`).
     pub fn predictor_steps_per_epoch(&self) -> usize {
         self.train_eps.len() * self.predictor_windows() / self.options.predictor_batch
     }
@@ -687,22 +688,14 @@ impl<'a> Trainer<'a> {
         }
     }
 
-    /// The (frozen) encoder's latents of every training frame, encoded at the first call.
+    /// The (frozen) encoder's latents of every training frame, encoded at the first call, an
+    /// episode (51–101 frames) a batch.
     fn cached_latents(&mut self) -> Result<Tensor> {
         if let Some(z) = &self.latents {
             return Ok(z.clone());
         }
         let t = self.data.steps + 1;
-        let mut parts = Vec::with_capacity(self.train_eps.len());
-        for chunk in self.train_eps.chunks(1) {
-            let mut rgb = Vec::with_capacity(chunk.len() * t * self.data.frame_len());
-            for &e in chunk {
-                for k in 0..t {
-                    rgb.extend_from_slice(self.data.frame(e, k));
-                }
-            }
-            parts.push(self.model.encode_rgb(&rgb, chunk.len() * t)?.detach());
-        }
+        let parts = self.train_eps.iter().map(|&e| Ok(self.model.encode_rgb(self.data.frames(e), t)?.detach())).collect::<Result<Vec<_>>>()?;
         let z = Tensor::cat(&parts, 0)?;
         self.latents = Some(z.clone());
         Ok(z)
