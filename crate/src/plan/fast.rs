@@ -113,6 +113,9 @@ fn gemm_acc(x: &[f32], k: usize, w: &[f32], n: usize, y: &mut [f32]) {
     }
 }
 
+/// Tiles hold at most 8 four-lane accumulators (R × W ≤ 32 floats): x86-64 has 16 vector
+/// registers, and V8 compiles wasm SIMD onto them, so the 4 × 16 tile spilled. With 4 × 8 tiles
+/// 64 batched plans went from 18.5–19.8 to 12.8–13.0 ms per plan in wasm (session 9, bench).
 #[inline(always)]
 fn row_block<const R: usize>(x: &[f32], k: usize, w: &[f32], n: usize, y: &mut [f32]) {
     let mut c = 0;
@@ -122,9 +125,15 @@ fn row_block<const R: usize>(x: &[f32], k: usize, w: &[f32], n: usize, y: &mut [
             c += 32;
         }
     }
-    while c + 16 <= n {
-        tile::<R, 16>(x, k, w, n, y, c);
-        c += 16;
+    if R <= 2 {
+        while c + 16 <= n {
+            tile::<R, 16>(x, k, w, n, y, c);
+            c += 16;
+        }
+    }
+    while c + 8 <= n {
+        tile::<R, 8>(x, k, w, n, y, c);
+        c += 8;
     }
     while c + 4 <= n {
         tile::<R, 4>(x, k, w, n, y, c);
@@ -764,7 +773,7 @@ mod tests {
 
     #[test]
     fn gemm_matches_a_naive_product() {
-        for (rows, k, n) in [(1, 7, 74), (3, 64, 192), (5, 10, 10), (9, 128, 64)] {
+        for (rows, k, n) in [(1, 7, 74), (3, 64, 192), (5, 10, 10), (9, 128, 64), (4, 3, 76)] {
             let x: Vec<f32> = (0..rows * k).map(|i| (i as f32 * 0.37).sin()).collect();
             let w: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
             let mut y = vec![1f32; rows * n];
