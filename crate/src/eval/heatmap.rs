@@ -11,8 +11,9 @@ use crate::model::WorldModel;
 use crate::plan;
 use crate::{Error, Result};
 
-/// Frames encoded per batch when embedding a grid.
-const BATCH: usize = 128;
+/// Frames encoded per batch when embedding a grid: at 16 a batch's patch matrices stay in cache
+/// between the gather and the product (PushT's grid in wasm: 1.98 s, against 2.27 s at 128).
+const BATCH: usize = 16;
 
 /// Embeddings of the agent at every free cell of an env's grid, for one context (door, block).
 #[derive(Clone, Debug)]

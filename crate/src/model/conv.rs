@@ -137,19 +137,28 @@ impl CustomOp1 for Im2Col {
         let rows = c * self.k * self.k;
         let mut out = Vec::with_capacity(rows * n);
         let kk = self.k * self.k;
-        // Patch-row-major, written in order: each output row of a patch row is zero-filled while
-        // it is in cache and then overwritten where its input is inside, so the matrix is never
-        // zeroed as a whole first (that memset was ≈ 10 % of a grid encode, perf).
+        // Patch-row-major, written in order: each frame's block of a patch row is zero-filled
+        // while it is in cache and then overwritten where its input is inside, so the matrix is
+        // never zeroed as a whole first (that memset was ≈ 10 % of a native grid encode, perf).
+        // Stride 1 copies whole runs (`copy_from_slice`): a strided element loop was 28 % of a
+        // wasm grid encode (node --cpu-prof).
         for row in 0..rows {
             let (ci, kh, kw) = (row / kk, row / self.k % self.k, row % self.k);
             let (lo, hi) = self.col_range(&geom, kw);
             for bi in 0..b {
+                let at = out.len();
+                out.resize(at + oh * ow, 0.0);
+                if lo >= hi {
+                    continue;
+                }
+                let block = &mut out[at..];
                 for oy in 0..oh {
-                    let at = out.len();
-                    out.resize(at + ow, 0.0);
-                    if let (true, Some(src)) = (lo < hi, self.src_row(&geom, bi, ci, kh, oy)) {
-                        let from = x[src + self.src_col(lo, kw)..].iter().step_by(self.stride);
-                        for (o, v) in out[at + lo..at + hi].iter_mut().zip(from) {
+                    let Some(src) = self.src_row(&geom, bi, ci, kh, oy) else { continue };
+                    let (d, from) = (&mut block[oy * ow + lo..oy * ow + hi], &x[src + self.src_col(lo, kw)..]);
+                    if self.stride == 1 {
+                        d.copy_from_slice(&from[..hi - lo]);
+                    } else {
+                        for (o, v) in d.iter_mut().zip(from.iter().step_by(self.stride)) {
                             *o = *v;
                         }
                     }

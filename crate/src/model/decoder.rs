@@ -5,6 +5,7 @@ use candle_core::{Module, Result, Tensor};
 use candle_nn::{linear, Linear, VarBuilder};
 
 use super::conv::Conv;
+use super::relu::relu;
 
 use super::Config;
 
@@ -37,10 +38,10 @@ impl Decoder {
 impl Module for Decoder {
     fn forward(&self, z: &Tensor) -> Result<Tensor> {
         let b = z.dim(0)?;
-        let mut h = self.fc.forward(z)?.relu()?.reshape((b, self.c0, 4, 4))?;
+        let mut h = relu(&self.fc.forward(z)?)?.reshape((b, self.c0, 4, 4))?;
         for conv in &self.convs {
             let (_, _, s, _) = h.dims4()?;
-            h = conv.forward(&h.upsample_nearest2d(2 * s, 2 * s)?)?.relu()?;
+            h = relu(&conv.forward(&h.upsample_nearest2d(2 * s, 2 * s)?)?)?;
         }
         candle_nn::ops::sigmoid(&self.out.forward(&h)?)
     }

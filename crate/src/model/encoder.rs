@@ -5,6 +5,7 @@ use candle_core::{Module, Result, Tensor};
 use candle_nn::{linear, Linear, VarBuilder};
 
 use super::conv::Conv;
+use super::relu::relu;
 
 use super::norm::{layer_norm, LayerNorm};
 
@@ -25,7 +26,7 @@ impl ResBlock {
 
 impl Module for ResBlock {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        (x + self.b.forward(&self.a.forward(x)?.relu()?)?)?.relu()
+        relu(&(x + self.b.forward(&relu(&self.a.forward(x)?)?)?)?)
     }
 }
 
@@ -37,7 +38,7 @@ struct Stage {
 
 impl Module for Stage {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let x = self.down.forward(x)?.relu()?;
+        let x = relu(&self.down.forward(x)?)?;
         match &self.res {
             Some(r) => r.forward(&x),
             None => Ok(x),
@@ -55,7 +56,7 @@ pub struct AggHead {
 
 impl Module for AggHead {
     fn forward(&self, z: &Tensor) -> Result<Tensor> {
-        self.l2.forward(&self.l1.forward(z)?.relu()?)
+        self.l2.forward(&relu(&self.l1.forward(z)?)?)
     }
 }
 
@@ -126,7 +127,7 @@ impl Module for Encoder {
             h = s.forward(&h)?;
         }
         match &self.head {
-            Head::Global { fc1, fc2, norm } => norm.forward(&fc2.forward(&fc1.forward(&h.flatten_from(1)?)?.relu()?)?),
+            Head::Global { fc1, fc2, norm } => norm.forward(&fc2.forward(&relu(&fc1.forward(&h.flatten_from(1)?)?)?)?),
             Head::Spatial { tokens, norm, .. } => {
                 let t = tokens.forward(&h)?; // [B, C, H, W]
                 let (b, c, hh, ww) = t.dims4()?;

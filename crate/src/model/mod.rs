@@ -7,6 +7,7 @@ mod decoder;
 mod encoder;
 pub(crate) mod norm;
 mod predictor;
+mod relu;
 pub mod weights;
 
 pub use config::{Config, CurvKind, LatentKind};
