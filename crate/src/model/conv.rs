@@ -144,17 +144,11 @@ impl CustomOp1 for Im2Col {
         // wasm grid encode (node --cpu-prof).
         for row in 0..rows {
             let (ci, kh, kw) = (row / kk, row / self.k % self.k, row % self.k);
-            let (lo, hi) = self.col_range(&geom, kw);
             for bi in 0..b {
-                let at = out.len();
-                out.resize(at + oh * ow, 0.0);
-                if lo >= hi {
-                    continue;
-                }
-                let block = &mut out[at..];
-                for oy in 0..oh {
-                    let Some(src) = self.src_row(&geom, bi, ci, kh, oy) else { continue };
-                    let (d, from) = (&mut block[oy * ow + lo..oy * ow + hi], &x[src + self.src_col(lo, kw)..]);
+                out.resize(row * n + (bi + 1) * oh * ow, 0.0);
+                let dst = &mut out[row * n..];
+                self.for_rows(&geom, bi, ci, kh, kw, |col, src, lo, hi| {
+                    let (d, from) = (&mut dst[col + lo..col + hi], &x[src + self.src_col(lo, kw)..]);
                     if self.stride == 1 {
                         d.copy_from_slice(&from[..hi - lo]);
                     } else {
@@ -162,7 +156,7 @@ impl CustomOp1 for Im2Col {
                             *o = *v;
                         }
                     }
-                }
+                });
             }
         }
         Ok((CpuStorage::F32(out), Shape::from((rows, n))))
