@@ -279,6 +279,30 @@ fn the_same_weights_give_the_same_latents_natively_and_in_wasm() {
     assert!(worst <= 1e-5, "latents {z:?} differ from the recorded ones by {worst}");
 }
 
+/// Encoding many frames (in batches inside `encode_rgb`) gives each frame the latent it gets
+/// alone, and a byte count that does not match the frame count is still an error.
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn encoding_many_frames_matches_encoding_each_alone() {
+    let model = weights::load(&seeded_model_file(), Some(EnvKind::Umaze)).unwrap();
+    let mut env = straightedge::env::make(EnvKind::Umaze);
+    let n = 37; // two full batches and a partial one
+    let mut rgb = Vec::new();
+    for i in 0..n {
+        env.reset(i as u64); // a different start each frame
+        rgb.extend(straightedge::env::render::rgba_to_rgb(&env.render(64)));
+    }
+    let all: Vec<f32> = model.encode_rgb(&rgb, n).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    let per = rgb.len() / n;
+    let d = all.len() / n;
+    for i in 0..n {
+        let one: Vec<f32> = model.encode_rgb(&rgb[i * per..(i + 1) * per], 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+        let worst = one.iter().zip(&all[i * d..(i + 1) * d]).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(worst <= 1e-5, "frame {i}: batched latent differs by {worst}");
+    }
+    assert!(model.encode_rgb(&rgb[..rgb.len() - 1], n).is_err());
+}
+
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 fn bad_weight_bytes_are_refused_with_a_message() {

@@ -11,10 +11,6 @@ use crate::model::WorldModel;
 use crate::plan;
 use crate::{Error, Result};
 
-/// Frames encoded per batch when embedding a grid: at 16 a batch's patch matrices stay in cache
-/// between the gather and the product (PushT's grid in wasm: 1.98 s, against 2.27 s at 128).
-const BATCH: usize = 16;
-
 /// Embeddings of the agent at every free cell of an env's grid, for one context (door, block).
 #[derive(Clone, Debug)]
 pub struct GridEmbedding {
@@ -49,11 +45,8 @@ impl GridEmbedding {
             }
         }
         let dim = model.cfg.latent_dim;
-        let mut latents = Vec::with_capacity(states.len() * dim);
-        for chunk in states.chunks(BATCH) {
-            let refs: Vec<&[f32]> = chunk.iter().map(Vec::as_slice).collect();
-            latents.extend(plan::observe(model, env, &refs)?.flatten_all()?.to_vec1::<f32>()?);
-        }
+        let refs: Vec<&[f32]> = states.iter().map(Vec::as_slice).collect();
+        let latents = plan::observe(model, env, &refs)?.flatten_all()?.to_vec1::<f32>()?;
         Ok(GridEmbedding { grid, context: context.to_vec(), index, latents, dim })
     }
 

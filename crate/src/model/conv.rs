@@ -79,32 +79,22 @@ impl Im2Col {
         Ok(((h + 2 * self.padding - self.k) / self.stride + 1, (w + 2 * self.padding - self.k) / self.stride + 1))
     }
 
-    /// The output columns `lo..hi` whose input column `ox · stride + kw − padding` is inside.
-    fn col_range(&self, geom: &Geometry, kw: usize) -> (usize, usize) {
-        let (s, p, w) = (self.stride, self.padding, geom.w);
-        let lo = if kw < p { (p - kw).div_ceil(s) } else { 0 };
-        let hi = if w + p > kw { geom.ow.min((w - 1 + p - kw) / s + 1) } else { 0 };
-        (lo, hi)
-    }
-
-    /// The start of the input row that output row `oy` reads for tap row `kh` (batch `bi`,
-    /// channel `ci`, in the `[B, C, H, W]` buffer), or `None` where it falls in the padding.
-    fn src_row(&self, geom: &Geometry, bi: usize, ci: usize, kh: usize, oy: usize) -> Option<usize> {
-        let y = (oy * self.stride + kh).checked_sub(self.padding).filter(|&y| y < geom.h)?;
-        Some(((bi * geom.c + ci) * geom.h + y) * geom.w)
-    }
-
     /// For the kernel tap `(kh, kw)` and batch `bi`: calls `f(col, row, lo, hi)` for every output
-    /// row `oy` whose input row lies inside, with `col` the first of its `W'` columns in a patch
-    /// row, `row` from [`Im2Col::src_row`], and `lo..hi` from [`Im2Col::col_range`].
+    /// row `oy` whose input row `y` lies inside, with `col` the first of its `W'` columns in a
+    /// patch row, `row` the input row's start in the `[B, C, H, W]` buffer (channel `ci`), and
+    /// `lo..hi` the output columns whose input column `ox · stride + kw − padding` is inside.
     fn for_rows(&self, geom: &Geometry, bi: usize, ci: usize, kh: usize, kw: usize, mut f: impl FnMut(usize, usize, usize, usize)) {
-        let (lo, hi) = self.col_range(geom, kw);
+        let Geometry { c, h, w, oh, ow } = *geom;
+        let (s, p) = (self.stride, self.padding);
+        let lo = if kw < p { (p - kw).div_ceil(s) } else { 0 };
+        let hi = if w + p > kw { ow.min((w - 1 + p - kw) / s + 1) } else { 0 };
         if lo >= hi {
             return;
         }
-        for oy in 0..geom.oh {
-            if let Some(row) = self.src_row(geom, bi, ci, kh, oy) {
-                f((bi * geom.oh + oy) * geom.ow, row, lo, hi);
+        for oy in 0..oh {
+            let y = (oy * s + kh) as isize - p as isize;
+            if y >= 0 && (y as usize) < h {
+                f((bi * oh + oy) * ow, ((bi * c + ci) * h + y as usize) * w, lo, hi);
             }
         }
     }

@@ -22,6 +22,12 @@ use norm::{layer_norm, LayerNorm};
 
 use crate::Result;
 
+/// Frames per batch when encoding for inference ([`WorldModel::encode_rgb`]): at 16 a batch's
+/// convolution patch matrices stay in cache between the gather and the product (PushT's heatmap
+/// grid in wasm: 1.91–1.94 s, against 2.08–2.21 s at 128 and 1.99–2.04 s at 4), and the memory a
+/// call needs no longer grows with the number of frames beyond their bytes and latents.
+pub const ENCODE_BATCH: usize = 16;
+
 /// The parameter groups, each with its own learning rate in training and its own prefix in
 /// weight files.
 pub const GROUPS: [&str; 4] = ["encoder", "action_encoder", "predictor", "decoder"];
@@ -99,9 +105,15 @@ impl WorldModel {
         Ok(self.encoder.forward(frames)?)
     }
 
-    /// Encodes RGB bytes of `n` frames.
+    /// Encodes RGB bytes of `n` frames, [`ENCODE_BATCH`] at a time; the batches change only
+    /// speed and peak memory (`cat` carries any gradient back to each batch).
     pub fn encode_rgb(&self, rgb: &[u8], n: usize) -> Result<Tensor> {
-        self.encode(&self.frames_tensor(rgb, n)?)
+        let frame = self.cfg.image_size * self.cfg.image_size * 3;
+        if n <= ENCODE_BATCH || rgb.len() != n * frame {
+            return self.encode(&self.frames_tensor(rgb, n)?); // one batch, or the size error
+        }
+        let parts = rgb.chunks(ENCODE_BATCH * frame).map(|c| self.encode(&self.frames_tensor(c, c.len() / frame)?)).collect::<Result<Vec<_>>>()?;
+        Ok(Tensor::cat(&parts, 0)?)
     }
 
     /// Normalises raw env actions `[.., frameskip, action_dim]` flattened into chunks

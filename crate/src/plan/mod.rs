@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use web_time::Instant;
 
 use crate::env::{render, rng, ActionSpace, Environment};
-use crate::model::{AggHead, WorldModel};
+use crate::model::{AggHead, WorldModel, ENCODE_BATCH};
 use crate::{Error, Result};
 
 /// What a planner needs of a world model: an autoregressive latent rollout.
@@ -463,13 +463,17 @@ pub fn observe(model: &WorldModel, env: &dyn Environment, states: &[&[f32]]) -> 
     if states.is_empty() {
         return Err(Error::InvalidArgument("no states to encode".into()));
     }
-    let mut rgb = Vec::with_capacity(states.len() * s * s * 3);
-    for st in states {
-        crate::env::check_state_shape(env.state_names(), st)?;
-        rgb.extend(render::rgba_to_rgb(&env.render_state(st, s)));
+    // Rendered and encoded a batch at a time, so a heatmap grid's frames are never all in memory.
+    let mut parts = Vec::with_capacity(states.len().div_ceil(ENCODE_BATCH));
+    for batch in states.chunks(ENCODE_BATCH) {
+        let mut rgb = Vec::with_capacity(batch.len() * s * s * 3);
+        for st in batch {
+            crate::env::check_state_shape(env.state_names(), st)?;
+            rgb.extend(render::rgba_to_rgb(&env.render_state(st, s)));
+        }
+        parts.push(model.encode_rgb(&rgb, batch.len())?);
     }
-    let z = model.encode_rgb(&rgb, states.len())?;
-    Ok(z.to_dtype(DType::F32)?)
+    Ok(Tensor::cat(&parts, 0)?.to_dtype(DType::F32)?)
 }
 
 /// A plan's chunks as raw env actions (`horizon · frameskip` actions).
