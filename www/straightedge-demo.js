@@ -48,7 +48,7 @@ const HANDLE = [0, 240 / 7 + 45 + 22];
  * through pkg-node with the shipped models. Chosen to show the effect; Random pair is unbiased.
  */
 const OPENING_SEED = { umaze: 29, teleport: 4 };
-const DEFAULTS = { horizon: 5, steps: 100, lr: 0.1, samples: 200, elites: 30, iterations: 10 };
+const DEFAULTS = { horizon: 5, steps: 100, lr: 0.1, restarts: 1, samples: 200, elites: 30, iterations: 10 };
 const EDIT = 512; // editor canvas backing size
 /** Landscape grid: cells per action axis, and grid rows per worker call (progress between). */
 const LAND_SIDE = 15;
@@ -81,6 +81,7 @@ const TEMPLATE = `
       <label>Horizon <input name="horizon" type="number" min="1" max="20" step="1" value="${DEFAULTS.horizon}"></label>
       <label>GD steps <input name="steps" type="number" min="1" max="1000" step="1" value="${DEFAULTS.steps}"></label>
       <label>GD learning rate <input name="lr" type="number" min="0.001" max="10" step="0.01" value="${DEFAULTS.lr}"></label>
+      <label title="Descents per plan, batched: the zero plan and noisy starts; the cheapest result wins (1 = the paper's GD)">GD restarts <input name="restarts" type="number" min="1" max="16" step="1" value="${DEFAULTS.restarts}"></label>
       <label>Cost <select name="cost"><option value="">default (terminal; weighted for MPC)</option><option value="terminal">terminal</option><option value="weighted">weighted</option></select></label>
       <label>CEM samples <input name="samples" type="number" min="8" max="2000" step="1" value="${DEFAULTS.samples}"></label>
       <label>CEM elites <input name="elites" type="number" min="2" max="500" step="1" value="${DEFAULTS.elites}"></label>
@@ -733,6 +734,7 @@ class StraightedgeDemo extends HTMLElement {
       horizon: num("horizon"),
       steps: num("steps"),
       lr: num("lr"),
+      restarts: num("restarts"),
       cost: this.$("[name=cost]").value,
       samples: num("samples"),
       elites: num("elites"),

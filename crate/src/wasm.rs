@@ -227,6 +227,8 @@ struct PlanOptions {
     elites: Option<usize>,
     iterations: Option<usize>,
     init_std: Option<f32>,
+    restarts: Option<usize>,
+    restart_std: Option<f32>,
     seed: Option<u64>,
     budget: Option<usize>,
     agg_weight: Option<f32>,
@@ -257,6 +259,9 @@ impl PlanOptions {
                     record_iterates: self.record_iterates,
                     keep_best: self.keep_best,
                     agg_weight: self.agg_weight.unwrap_or(d.agg_weight),
+                    restarts: self.restarts.unwrap_or(d.restarts),
+                    restart_std: self.restart_std.unwrap_or(d.restart_std),
+                    seed: self.seed.unwrap_or(d.seed),
                 })
             }
             "cem" => {

@@ -235,3 +235,62 @@ fn the_landscape_is_lowest_where_the_first_action_must_be_and_rows_compose() {
     let bad = landscape(&m, &t(&z0, 1), &t(&goal, 1), &bounds, side, 3..7, |ax, ay| vec![ax, ay], [-1.0; 2], [1.0; 2], &GdOptions::default());
     assert!(bad.unwrap_err().to_string().contains("rows 3..7"));
 }
+
+/// z_{t+1} = z_t + cos(3a) − 1: the zero plan is a stationary point of every goal's cost (the
+/// gradient through cos vanishes there), so a descent from it cannot move, while a goal of
+/// z0 − 5 is reachable (a = ±π/6 at every step, among others).
+struct Flat;
+
+impl Dynamics for Flat {
+    fn latent_dim(&self) -> usize {
+        1
+    }
+    fn chunk_dim(&self) -> usize {
+        1
+    }
+    fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> straightedge::Result<Tensor> {
+        let h = chunks.dim(1)?;
+        let mut z = z0.clone();
+        let mut zs = vec![z.unsqueeze(1)?];
+        for t in 0..h {
+            z = (z + ((chunks.narrow(1, t, 1)?.squeeze(1)? * 3.0)?.cos()? - 1.0)?)?;
+            zs.push(z.unsqueeze(1)?);
+        }
+        Ok(Tensor::cat(&zs, 1)?)
+    }
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn restarts_leave_a_stationary_zero_plan_and_keep_each_plans_cheapest_result() {
+    let bounds = Bounds { low: vec![-1.0], high: vec![1.0], zero: vec![0.0] };
+    // Plan 0 needs z0 − 5 (the zero plan is stuck at cost 25); plan 1's goal is z0 itself, which
+    // the zero plan reaches exactly.
+    let (z0, goal) = (t(&[0.3, 0.3], 2), t(&[-4.7, 0.3], 2));
+    let one = plan::gd(&Flat, &z0, &goal, &bounds, &GdOptions::default()).unwrap();
+    let stuck = &one.plans[0];
+    assert!((stuck.final_loss - 25.0).abs() < 1e-4 && stuck.chunks.iter().all(|&a| a == 0.0), "{stuck:?}");
+    let opts = GdOptions { restarts: 8, record_iterates: true, ..GdOptions::default() };
+    let many = plan::gd(&Flat, &z0, &goal, &bounds, &opts).unwrap();
+    assert_eq!(many.plans.len(), 2);
+    let (p, q) = (&many.plans[0], &many.plans[1]);
+    assert!(p.final_loss < 1e-3, "a noisy start should reach the goal: {}", p.final_loss);
+    let end: f32 = 0.3 + p.chunks.iter().map(|a| (3.0 * a).cos() - 1.0).sum::<f32>();
+    assert!((end + 4.7).abs() < 0.05 && (p.predicted[5] - end).abs() < 1e-5, "{end} {:?}", p.predicted);
+    // The losses and iterates returned are those of the start that won, not of the zero plan.
+    assert_eq!((p.losses.len(), p.iterates.len()), (101, 101));
+    assert!(p.iterates[0].iter().any(|&a| a != 0.0) && p.losses[0] < 25.0);
+    assert_eq!(p.iterates.last().unwrap(), &p.chunks);
+    assert!(p.iterates.iter().flatten().all(|v| (-1.0..=1.0).contains(v)));
+    // Plan 1 keeps its exact zero plan: a tie goes to the earliest start, the zero plan.
+    assert_eq!((q.final_loss, q.chunks.clone()), (0.0, vec![0.0; 5]));
+    // Same seed, same plans; the batch never returns a costlier plan than the zero start alone.
+    assert_eq!(plan::gd(&Flat, &z0, &goal, &bounds, &opts).unwrap().plans, many.plans);
+    for (a, b) in many.plans.iter().zip(&one.plans) {
+        assert!(a.final_loss <= b.final_loss + 1e-6);
+    }
+    for bad in [GdOptions { restarts: 0, ..GdOptions::default() }, GdOptions { restarts: 2, restart_std: f32::NAN, ..GdOptions::default() }] {
+        let e = plan::gd(&Flat, &z0, &goal, &bounds, &bad).unwrap_err().to_string();
+        assert!(e.contains("restarts"), "{e}");
+    }
+}

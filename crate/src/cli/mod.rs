@@ -67,6 +67,10 @@ pub struct EvalArgs {
     /// GD learning rate (the paper's 0.1 by default).
     #[arg(long, default_value_t = 0.1)]
     lr: f64,
+    /// GD optimisations per plan, batched: the zero plan and R − 1 noisy starts; the cheapest
+    /// result is executed (1 = the paper's GD).
+    #[arg(long, default_value_t = 1)]
+    restarts: usize,
     /// Weight of the aggregated goal cost for spatial models (the paper's combined cost
     /// L_spatial + 0.1·L_agg is --agg-weight 0.1); 0 = the latent cost alone.
     #[arg(long, default_value_t = 0.0)]
@@ -86,9 +90,9 @@ pub struct EvalArgs {
     weights: PathBuf,
 }
 
-fn planner_named(name: &str, keep_best: bool, lr: f64, agg_weight: f32) -> Result<Planner> {
+fn planner_named(name: &str, keep_best: bool, lr: f64, restarts: usize, agg_weight: f32) -> Result<Planner> {
     Ok(match name {
-        "gd" => Planner::Gd(GdOptions { keep_best, lr, agg_weight, ..GdOptions::default() }),
+        "gd" => Planner::Gd(GdOptions { keep_best, lr, restarts, agg_weight, ..GdOptions::default() }),
         "cem" => Planner::Cem(CemOptions { agg_weight, ..CemOptions::default() }),
         other => bail!("--planner must be gd or cem, got '{other}'"),
     })
@@ -164,7 +168,7 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
     let env = a.env.context("--env is required")?;
     let paths = model_paths(a.models.as_deref(), &a.weights, env)?;
     let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
-    let out = evaluate(env, &models, &planner_named(&a.planner, a.keep_best, a.lr, a.agg_weight)?, mode_named(&a.mode)?, a.episodes, &seeds, salt)?;
+    let out = evaluate(env, &models, &planner_named(&a.planner, a.keep_best, a.lr, a.restarts, a.agg_weight)?, mode_named(&a.mode)?, a.episodes, &seeds, salt)?;
     if a.json {
         println!("{out}");
     } else {

@@ -72,6 +72,11 @@ pub struct SeedRun {
     pub success: Vec<bool>,
     /// Per-episode distance of the final agent position to the goal's (world units).
     pub final_distance: Vec<f32>,
+    /// Per-episode cost the model predicts for the plan it returned (open loop only: an MPC
+    /// episode makes many plans). Comparing planners on it separates how well each optimises
+    /// the model's objective from how well the model's optimum does in the simulator.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub plan_cost: Vec<f32>,
     /// Mean planning time per plan (ms; plans are batched over the episodes, so this is the
     /// batch's time divided by its plans).
     pub plan_ms_mean: f64,
@@ -92,7 +97,7 @@ pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner
     let mut envs: Vec<Box<dyn env::Environment>> = pairs.iter().map(|_| env::make(kind)).collect();
     let starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
     let goals: Vec<Vec<f32>> = pairs.iter().map(|p| p.goal.clone()).collect();
-    let (finals, success, plan_ms) = match mode {
+    let (finals, success, plan_ms, plan_cost) = match mode {
         Mode::OpenLoop => {
             let z0 = plan::observe(model, envs[0].as_ref(), &refs(&starts))?;
             let zg = plan::observe(model, envs[0].as_ref(), &refs(&goals))?;
@@ -106,7 +111,8 @@ pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner
                 success.push(envs[i].is_success(&last, &goals[i]));
                 finals.push(last);
             }
-            (finals, success, plans.ms / pairs.len().max(1) as f64)
+            let plan_cost = plans.plans.iter().map(|p| p.final_loss).collect();
+            (finals, success, plans.ms / pairs.len().max(1) as f64, plan_cost)
         }
         Mode::Mpc => {
             let cost = if kind == EnvKind::Pusht { Cost::Terminal } else { Cost::Weighted };
@@ -114,14 +120,14 @@ pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner
             let replans: usize = eps.iter().map(|e| e.replans).sum();
             let ms: f64 = eps.iter().map(|e| e.plan_ms).sum();
             let finals = eps.iter().map(|e| e.states.last().cloned().unwrap_or_default()).collect();
-            (finals, eps.iter().map(|e| e.success).collect(), ms / replans.max(1) as f64)
+            (finals, eps.iter().map(|e| e.success).collect(), ms / replans.max(1) as f64, Vec::new())
         }
     };
     let final_distance = finals.iter().zip(&goals).map(|(s, g)| ((s[0] - g[0]).powi(2) + (s[1] - g[1]).powi(2)).sqrt()).collect();
-    Ok(SeedRun { seed, success, final_distance, plan_ms_mean: plan_ms })
+    Ok(SeedRun { seed, success, final_distance, plan_cost, plan_ms_mean: plan_ms })
 }
 
-/// Mean and (population) standard deviation.
+/// Borrows each state as a slice.
 pub fn refs(v: &[Vec<f32>]) -> Vec<&[f32]> {
     v.iter().map(Vec::as_slice).collect()
 }

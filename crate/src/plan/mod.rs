@@ -120,11 +120,31 @@ pub struct GdOptions {
     /// Weight w of the aggregated goal cost added to the latent one (spatial models only): the
     /// paper's combined cost L_spatial + w·L_agg (it uses w = 0.1); 0 = the latent cost alone.
     pub agg_weight: f32,
+    /// Optimisations per plan, run in one batch: the first from the zero action (the paper's
+    /// GD is `restarts = 1`), the others from the zero action plus Gaussian noise of
+    /// `restart_std` (normalised units, clipped to the bounds); the plan is the one whose
+    /// result costs least. Restarts escape the local minima a single descent stops in.
+    pub restarts: usize,
+    /// Standard deviation of the restarts' initial noise (normalised units).
+    pub restart_std: f32,
+    /// Seed of the restarts' initial noise.
+    pub seed: u64,
 }
 
 impl Default for GdOptions {
     fn default() -> Self {
-        GdOptions { horizon: 5, steps: 100, lr: 0.1, cost: Cost::Terminal, record_iterates: false, keep_best: false, agg_weight: 0.0 }
+        GdOptions {
+            horizon: 5,
+            steps: 100,
+            lr: 0.1,
+            cost: Cost::Terminal,
+            record_iterates: false,
+            keep_best: false,
+            agg_weight: 0.0,
+            restarts: 1,
+            restart_std: 1.0,
+            seed: 0,
+        }
     }
 }
 
@@ -300,7 +320,9 @@ fn finish(
 /// Plans by gradient descent: the action chunks `[B, H, C]` are the only variable, Adam with a
 /// cosine-annealed learning rate from the normalised zero action, clipped to `bounds` after each
 /// step. The plans are independent (the summed cost separates, and Adam is element-wise), so
-/// batching changes nothing but speed.
+/// batching changes nothing but speed. With `restarts` R > 1 every plan is optimised R times in
+/// the same batch (see [`GdOptions::restarts`]) and keeps the cheapest result, its losses and
+/// its iterates.
 pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, opts: &GdOptions) -> Result<Plans> {
     let start = Instant::now();
     let b = check_pair(dynamics, z0, goal, opts.horizon)?;
@@ -311,17 +333,40 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
     if opts.steps > 10_000 || !(opts.lr.is_finite() && opts.lr > 0.0) {
         return Err(Error::InvalidArgument(format!("steps must be ≤ 10000 and lr a positive number (got {}, {})", opts.steps, opts.lr)));
     }
+    let r = opts.restarts;
+    if r == 0 || r > 256 || !(opts.restart_std.is_finite() && opts.restart_std >= 0.0) {
+        return Err(Error::InvalidArgument(format!(
+            "restarts must be 1..=256 and restartStd a finite number ≥ 0 (got {r}, {})",
+            opts.restart_std
+        )));
+    }
     let (lo, hi) = bounds.tensors()?;
     let (z0, goal) = (z0.detach(), goal.detach());
-    let objective = Objective::new(dynamics, &goal, opts.cost, opts.agg_weight)?;
-    let init = Tensor::from_vec(bounds.zero.clone(), (1, 1, c), &Device::Cpu)?.broadcast_as((b, opts.horizon, c))?.contiguous()?;
-    let var = Var::from_tensor(&init)?;
+    let d = z0.dim(1)?;
+    // Row p·R + k is plan p's k-th start; k = 0 is the zero plan.
+    let repeat = |t: &Tensor| -> Result<Tensor> { Ok(t.unsqueeze(1)?.broadcast_as((b, r, d))?.reshape((b * r, d))?) };
+    let (z0_rep, goal_rep) = if r == 1 { (z0.clone(), goal.clone()) } else { (repeat(&z0)?, repeat(&goal)?) };
+    let objective = Objective::new(dynamics, &goal_rep, opts.cost, opts.agg_weight)?;
+    let len = opts.horizon * c;
+    let mut noise = rng::rng(opts.seed);
+    let init: Vec<f32> = (0..b * r)
+        .flat_map(|row| (0..len).map(move |i| (row, i)))
+        .map(|(row, i)| {
+            let zero = bounds.zero[i % c];
+            if row % r == 0 {
+                zero
+            } else {
+                (zero + opts.restart_std * rng::normal(&mut noise) as f32).clamp(bounds.low[i % c], bounds.high[i % c])
+            }
+        })
+        .collect();
+    let var = Var::from_tensor(&Tensor::from_vec(init, (b * r, opts.horizon, c), &Device::Cpu)?)?;
     let params = ParamsAdamW { lr: opts.lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.0 };
     let mut adam = AdamW::new(vec![var.clone()], params)?;
     let (mut losses, mut iterates) = (Vec::with_capacity(opts.steps + 1), Vec::new());
-    let mut best: Vec<(f32, Vec<f32>)> = vec![(f32::INFINITY, Vec::new()); b];
+    let mut best: Vec<(f32, Vec<f32>)> = vec![(f32::INFINITY, Vec::new()); b * r];
     for it in 0..=opts.steps {
-        let z = dynamics.rollout(&z0, var.as_tensor())?;
+        let z = dynamics.rollout(&z0_rep, var.as_tensor())?;
         let per = objective.of(&z)?;
         let values: Vec<f32> = per.to_vec1()?;
         // The iterate leaves the tensor only when something keeps it: the best-so-far, the
@@ -346,8 +391,16 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
         adam.backward_step(&per.sum_all()?)?;
         var.set(&var.as_tensor().broadcast_maximum(&lo)?.broadcast_minimum(&hi)?)?;
     }
-    let chunks = Tensor::from_vec(best.into_iter().flat_map(|(_, c)| c).collect::<Vec<_>>(), (b, opts.horizon, c), &Device::Cpu)?;
-    finish(dynamics, &z0, &chunks, &objective, losses, iterates, start)
+    // Each plan keeps its cheapest start (ties: the earliest, so R = 1 is the plain descent).
+    let chosen: Vec<usize> = (0..b)
+        .map(|p| (p * r..(p + 1) * r).fold(p * r, |m, k| if best[k].0 < best[m].0 { k } else { m }))
+        .collect();
+    let pick = |v: &Vec<Vec<f32>>| chosen.iter().map(|&k| v[k].clone()).collect::<Vec<_>>();
+    let losses = losses.iter().map(|l| chosen.iter().map(|&k| l[k]).collect()).collect();
+    let iterates = iterates.iter().map(pick).collect();
+    let flat: Vec<f32> = chosen.iter().flat_map(|&k| best[k].1.iter().copied()).collect();
+    let chunks = Tensor::from_vec(flat, (b, opts.horizon, c), &Device::Cpu)?;
+    finish(dynamics, &z0, &chunks, &Objective::new(dynamics, &goal, opts.cost, opts.agg_weight)?, losses, iterates, start)
 }
 
 /// Plans by the cross-entropy method: a diagonal Gaussian over the chunks, refitted to the best
