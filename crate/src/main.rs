@@ -157,6 +157,11 @@ enum Command {
         /// predictions, as a planner does, against the stop-gradient targets.
         #[arg(long, default_value_t = 0.0)]
         rollout_weight: f32,
+        /// Weight of the inverse-dynamics loss (not in the paper; 0 = none): a training-only head
+        /// predicts each action chunk from the latents before and after it, so the encoder must
+        /// encode what the actions move.
+        #[arg(long, default_value_t = 0.0)]
+        idm_weight: f32,
         /// Rollout-loss warm-up, a fraction of the run shaped like --curv-warmup (0 = none).
         #[arg(long, default_value_t = 0.0)]
         rollout_warmup: f32,
@@ -352,6 +357,7 @@ fn run(cli: Cli) -> Result<()> {
             lr_schedule,
             curv_warmup,
             rollout_weight,
+            idm_weight,
             rollout_warmup,
             predictor_epochs,
             predictor_batch,
@@ -415,6 +421,7 @@ fn run(cli: Cli) -> Result<()> {
                         predictor_epochs,
                         predictor_batch,
                         predictor_windows,
+                        idm: idm_weight,
                     };
                     let cfg = straightedge::model::Config { residual, curv, ..base };
                     Trainer::new(cfg, &dataset, options)?

@@ -601,3 +601,61 @@ fn a_weights_file_continues_into_the_predictor_only_phase() {
     assert!(Trainer::from_weights(&done, &data, 1, 16, 0, 0.0).err().unwrap().to_string().contains("already had a predictor-only phase"));
 }
 
+
+/// The inverse-dynamics loss: its head learns, it makes the latent follow what the actions move
+/// (the stay-put MSE of a run without it stays near 0 on this data: the agent barely registers),
+/// its gradient reaches the encoder but not the predictor, it is in checkpoints (resume stays bit
+/// for bit) and not in weight files, and a bad weight is refused.
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn the_inverse_dynamics_loss_trains_the_encoder_and_stays_out_of_weight_files() {
+    let data = tiny_data();
+    let lr = LearningRates { encoder: 1e-3, action_encoder: 1e-3, predictor: 1e-3, decoder: 3e-4 };
+    let opts = TrainOptions { idm: 10.0, epochs: 6, windows: 8, lr, ..options(0.0) };
+    let mut t = Trainer::new(tiny(EnvKind::Wall), &data, opts.clone()).unwrap();
+    let vars = t.vars().unwrap();
+    assert!(vars.keys().any(|k| k.starts_with("idm.")), "{:?}", vars.keys().collect::<Vec<_>>());
+    let (frames, chunks) = t.batch_for(&[(0, 0), (1, 3), (2, 5)]).unwrap();
+    let grads = t.loss_terms(&frames, &chunks).unwrap().idm.backward().unwrap();
+    let norm = |prefix: &str| -> f32 {
+        vars.iter()
+            .filter(|(k, _)| k.starts_with(prefix))
+            .filter_map(|(_, v)| grads.get(v))
+            .map(|g| g.sqr().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap())
+            .sum()
+    };
+    assert!(norm("encoder.") > 0.0 && norm("idm.") > 0.0);
+    assert_eq!((norm("predictor."), norm("action_encoder."), norm("decoder.")), (0.0, 0.0, 0.0));
+    let mut without = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { idm: 0.0, ..opts.clone() }).unwrap();
+    assert!(!without.vars().unwrap().keys().any(|k| k.starts_with("idm.")));
+    for _ in 0..6 {
+        t.run_epoch(|_, _, _| {}).unwrap();
+        without.run_epoch(|_, _, _| {}).unwrap();
+    }
+    let (first, last, other) = (&t.logs[0], t.logs.last().unwrap(), without.logs.last().unwrap());
+    assert!(last.train_idm < 0.85 * first.train_idm, "train L_idm {} → {}", first.train_idm, last.train_idm);
+    assert!(last.val_stay > 10.0 * other.val_stay, "stay-put MSE with L_idm {}, without {}", last.val_stay, other.val_stay);
+    assert_eq!((other.train_idm, other.val_idm), (0.0, 0.0));
+    // Weight files leave the head out (the loader refuses unknown tensors), and a predictor-only
+    // phase continues from them without it.
+    let summary = serde_json::json!({"options": t.options, "train_seconds": 1.0});
+    let bytes = t.export(DType::F32, &summary).unwrap();
+    weights::load(&bytes, Some(EnvKind::Wall)).unwrap();
+    let mut f = Trainer::from_weights(&bytes, &data, 1, 16, 0, 0.0).unwrap();
+    f.run_epoch(|_, _, _| {}).unwrap();
+    assert!(!f.vars().unwrap().keys().any(|k| k.starts_with("idm.")));
+    // Checkpoints hold it: a resumed run continues bit for bit.
+    let mut first = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { epochs: 2, ..opts.clone() }).unwrap();
+    first.run_epoch(|_, _, _| {}).unwrap();
+    let ckpt = first.checkpoint().unwrap();
+    first.run_epoch(|_, _, _| {}).unwrap();
+    let mut resumed = Trainer::resume(&ckpt, &data).unwrap();
+    resumed.run_epoch(|_, _, _| {}).unwrap();
+    let (a, b) = (first.vars().unwrap(), resumed.vars().unwrap());
+    assert_eq!(a.len(), b.len());
+    for (name, ta) in &a {
+        assert!(ta.flatten_all().unwrap().to_vec1::<f32>().unwrap() == b[name].flatten_all().unwrap().to_vec1::<f32>().unwrap(), "{name}");
+    }
+    let e = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { idm: f32::NAN, ..opts }).err().unwrap().to_string();
+    assert!(e.contains("inverse-dynamics"), "{e}");
+}

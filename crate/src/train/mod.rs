@@ -12,8 +12,14 @@
 //! as a planner does, against the same stop-gradient targets. Teacher forcing trains each step on
 //! true history only, so the errors a plan's 5-step rollout compounds are never trained away.
 //!
-//! Total = L_pred + λ·L_curv + var_weight·L_var + rollout·L_roll + L_dec, with one AdamW per
-//! parameter group.
+//! Optionally (`idm > 0`, not in the paper; PLDM's inverse-dynamics term) an inverse-dynamics
+//! loss L_idm: a small MLP head, used only in training and not shipped, predicts each normalised
+//! action chunk from the latents before and after it, and its gradient reaches the encoder
+//! through both. The prediction loss alone rewards a latent that ignores what the actions move
+//! (it is then trivially predictable); L_idm rewards one that encodes it.
+//!
+//! Total = L_pred + λ·L_curv + var_weight·L_var + rollout·L_roll + idm·L_idm + L_dec, with one
+//! AdamW per parameter group.
 //! An epoch draws `windows` random windows from every training episode (90% of the episodes;
 //! the last 10% are held out for validation, on fixed windows). The core does no I/O: the CLI
 //! writes the checkpoints and logs this module returns.
@@ -41,6 +47,40 @@ use adamw::{AdamW, AdamWParams};
 pub const WINDOW: usize = 4;
 /// Samples per batch whose first frame trains the decoder.
 pub const DECODED: usize = 8;
+/// The training-only parameter group of the inverse-dynamics head (in checkpoints, never in
+/// weight files).
+const IDM_GROUP: &str = "idm";
+/// Hidden width of the inverse-dynamics head.
+const IDM_HIDDEN: usize = 128;
+
+/// Inverse dynamics (training only): the latent before a chunk and the latent's change over it
+/// `[N, 2D]` → the chunk's normalised actions `[N, chunk]`, through one hidden ReLU layer. The
+/// change is an input of its own: a latent that barely registers the agent moves by a few
+/// hundredths per step, which a layer fed both whole latents would first have to learn to
+/// subtract, while the gradient on the change pushes it along the actions from the first step.
+struct IdmHead {
+    fc1: candle_nn::Linear,
+    fc2: candle_nn::Linear,
+}
+
+impl IdmHead {
+    fn new(cfg: &Config, vb: VarBuilder) -> Result<Self> {
+        Ok(IdmHead {
+            fc1: candle_nn::linear(2 * cfg.latent_dim, IDM_HIDDEN, vb.pp("fc1"))?,
+            fc2: candle_nn::linear(IDM_HIDDEN, cfg.chunk_dim(), vb.pp("fc2"))?,
+        })
+    }
+
+    /// MSE of the chunks `[B, W − 1, chunk]` predicted from successive latents of `z` `[B, W, D]`.
+    fn loss(&self, z: &Tensor, chunks: &Tensor) -> Result<Tensor> {
+        use candle_core::Module;
+        let (b, w, d) = z.dims3()?;
+        let (before, after) = (z.narrow(1, 0, w - 1)?, z.narrow(1, 1, w - 1)?);
+        let pairs = Tensor::cat(&[&before, &(after - &before)?], 2)?.reshape((b * (w - 1), 2 * d))?;
+        let out = self.fc2.forward(&self.fc1.forward(&pairs)?.relu()?)?;
+        Ok((out - chunks.reshape((b * (w - 1), chunks.dim(2)?))?)?.sqr()?.mean_all()?)
+    }
+}
 
 /// Learning rates per parameter group.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -60,7 +100,7 @@ impl LearningRates {
         match group {
             "encoder" => self.encoder,
             "action_encoder" => self.action_encoder,
-            "predictor" => self.predictor,
+            "predictor" | IDM_GROUP => self.predictor,
             _ => self.decoder,
         }
     }
@@ -152,6 +192,10 @@ pub struct TrainOptions {
     /// Random windows per training episode in each predictor-only epoch (0 = every window).
     #[serde(default)]
     pub predictor_windows: usize,
+    /// Weight of the inverse-dynamics loss L_idm (0 in the paper and in runs made before it
+    /// existed; see the module docs). The same for a straightened model and its twin.
+    #[serde(default)]
+    pub idm: f32,
 }
 
 fn default_predictor_batch() -> usize {
@@ -225,6 +269,7 @@ impl Default for TrainOptions {
             predictor_epochs: 0,
             predictor_batch: default_predictor_batch(),
             predictor_windows: 0,
+            idm: 0.0,
         }
     }
 }
@@ -264,6 +309,13 @@ pub struct EpochLog {
     /// baseline `val_roll` must beat.
     #[serde(default)]
     pub val_roll_stay: f32,
+    /// Mean training and validation L_idm (0 without the head; absent in older logs). The MSE of
+    /// predicting every normalised action as its mean is about 1.
+    #[serde(default)]
+    pub train_idm: f32,
+    /// See `train_idm`.
+    #[serde(default)]
+    pub val_idm: f32,
     /// An epoch of the predictor-only phase (encoder, decoder frozen; `train_curv`, `train_var`
     /// and `train_dec` are then 0).
     #[serde(default)]
@@ -293,6 +345,8 @@ pub struct BatchLosses {
     pub roll: f32,
     /// MSE of staying at the first latent over the rollout's steps.
     pub roll_stay: f32,
+    /// L_idm (0 without the head).
+    pub idm: f32,
 }
 
 /// The loss terms of one batch, as scalar tensors.
@@ -315,6 +369,8 @@ pub struct LossTerms {
     pub roll: Tensor,
     /// MSE of predicting z_1..z_3 by z_0 (a baseline for `roll`).
     pub roll_stay: Tensor,
+    /// Inverse-dynamics MSE (0 without the head).
+    pub idm: Tensor,
 }
 
 /// A training run in memory.
@@ -341,6 +397,8 @@ pub struct Trainer<'a> {
     /// The frozen encoder's latents of every training frame, `[train episodes · (steps + 1), D]`
     /// (built at the first predictor-only epoch, rebuilt after a resume).
     latents: Option<Tensor>,
+    /// The inverse-dynamics head, when `options.idm > 0`.
+    idm: Option<IdmHead>,
 }
 
 fn span(cfg: &Config) -> usize {
@@ -412,6 +470,9 @@ impl<'a> Trainer<'a> {
         if options.batch == 0 || options.windows == 0 || options.predictor_batch == 0 {
             return Err(Error::InvalidArgument("batch, windows and the predictor phase's batch must be at least 1".into()));
         }
+        if !(options.idm >= 0.0 && options.idm.is_finite()) {
+            return Err(Error::InvalidArgument(format!("the inverse-dynamics loss weight must be a finite number ≥ 0, got {}", options.idm)));
+        }
         if !(options.rollout >= 0.0 && options.rollout.is_finite()) {
             return Err(Error::InvalidArgument(format!("the rollout loss weight must be a finite number ≥ 0, got {}", options.rollout)));
         }
@@ -429,10 +490,13 @@ impl<'a> Trainer<'a> {
         let (mean, std) = action_stats(data, &train_eps);
         cfg.action_mean = mean;
         cfg.action_std = std;
-        let maps: Vec<(String, VarMap)> = GROUPS.iter().map(|g| (g.to_string(), VarMap::new())).collect();
+        // The head's group comes last, so the model's initialisation does not depend on it.
+        let groups = GROUPS.iter().copied().chain((options.idm > 0.0).then_some(IDM_GROUP));
+        let maps: Vec<(String, VarMap)> = groups.map(|g| (g.to_string(), VarMap::new())).collect();
         let vbs: HashMap<String, VarBuilder<'static>> =
             maps.iter().map(|(g, m)| (g.clone(), VarBuilder::from_varmap(m, DType::F32, &Device::Cpu).pp(g))).collect();
         let model = WorldModel::new(cfg, |g| vbs[g].clone())?;
+        let idm = vbs.get(IDM_GROUP).map(|vb| IdmHead::new(&model.cfg, vb.clone())).transpose()?;
         init_vars(&maps, options.seed)?;
         let opts = maps
             .iter()
@@ -462,6 +526,7 @@ impl<'a> Trainer<'a> {
             train_eps,
             val_windows,
             latents: None,
+            idm,
         })
     }
 
@@ -576,7 +641,11 @@ impl<'a> Trainer<'a> {
             Some(r) => r,
             None => (Tensor::new(0f32, &Device::Cpu)?, Tensor::new(0f32, &Device::Cpu)?),
         };
-        Ok(LossTerms { pred: pred_loss, curv, var, dec, mean_cos, std: std.mean_all()?, stay, roll, roll_stay })
+        let idm = match &self.idm {
+            Some(head) => head.loss(&z, chunks)?,
+            None => Tensor::new(0f32, &Device::Cpu)?,
+        };
+        Ok(LossTerms { pred: pred_loss, curv, var, dec, mean_cos, std: std.mean_all()?, stay, roll, roll_stay, idm })
     }
 
     /// Forward pass and losses on one batch; returns the total loss tensor and the numbers.
@@ -593,6 +662,7 @@ impl<'a> Trainer<'a> {
             stay: t.stay.to_scalar()?,
             roll: t.roll.to_scalar()?,
             roll_stay: t.roll_stay.to_scalar()?,
+            idm: t.idm.to_scalar()?,
         };
         let mut total = (&t.pred + &t.dec)?;
         let lambda = self.lambda_at(self.steps);
@@ -604,6 +674,9 @@ impl<'a> Trainer<'a> {
         }
         if train && rollout > 0.0 {
             total = (total + (t.roll * rollout)?)?;
+        }
+        if train && self.idm.is_some() {
+            total = (total + (t.idm * f64::from(self.options.idm))?)?;
         }
         Ok((total, numbers))
     }
@@ -641,10 +714,11 @@ impl<'a> Trainer<'a> {
             sum.curv += l.curv;
             sum.var += l.var;
             sum.dec += l.dec;
+            sum.idm += l.idm;
             on_step(i + 1, batches.len(), &l);
         }
         let n = batches.len().max(1) as f32;
-        let means = BatchLosses { pred: sum.pred / n, curv: sum.curv / n, var: sum.var / n, dec: sum.dec / n, ..BatchLosses::default() };
+        let means = BatchLosses { pred: sum.pred / n, curv: sum.curv / n, var: sum.var / n, dec: sum.dec / n, idm: sum.idm / n, ..BatchLosses::default() };
         self.finish_epoch(&means, false)
     }
 
@@ -666,6 +740,8 @@ impl<'a> Trainer<'a> {
             val_stay: val.stay,
             val_roll: val.roll,
             val_roll_stay: val.roll_stay,
+            train_idm: train.idm,
+            val_idm: val.idm,
             predictor_only,
             seconds: self.seconds(),
         };
@@ -771,6 +847,7 @@ impl<'a> Trainer<'a> {
             acc.stay += l.stay * k;
             acc.roll += l.roll * k;
             acc.roll_stay += l.roll_stay * k;
+            acc.idm += l.idm * k;
             n += k;
         }
         Ok(BatchLosses {
@@ -783,6 +860,7 @@ impl<'a> Trainer<'a> {
             stay: acc.stay / n,
             roll: acc.roll / n,
             roll_stay: acc.roll_stay / n,
+            idm: acc.idm / n,
         })
     }
 
@@ -798,8 +876,11 @@ impl<'a> Trainer<'a> {
 
     /// The trained model as a shipped weights file (f16 or f32), with the run's summary in the
     /// metadata (`training`) so the manifest can be rebuilt from the files alone.
+    /// The inverse-dynamics head is training-only and stays out of the file.
     pub fn export(&self, dtype: DType, summary: &serde_json::Value) -> Result<Vec<u8>> {
-        weights::to_safetensors(&self.named_vars()?, &self.model.cfg, dtype, &[("training", summary.to_string())])
+        let mut vars = self.named_vars()?;
+        vars.retain(|k, _| !k.starts_with(&format!("{IDM_GROUP}.")));
+        weights::to_safetensors(&vars, &self.model.cfg, dtype, &[("training", summary.to_string())])
     }
 
     /// Everything needed to continue bit for bit: weights (f32), optimiser moments, the
@@ -888,6 +969,11 @@ impl<'a> Trainer<'a> {
         if t.model.cfg != model.cfg {
             return Err(bad("the dataset's action statistics differ from the model's: not its training data".into()));
         }
+        // The predictor-only phase has no use for the inverse-dynamics head (the encoder is
+        // frozen), and weight files do not hold it.
+        t.idm = None;
+        t.maps.retain(|(g, _)| g != IDM_GROUP);
+        t.opts.truncate(t.maps.len());
         t.set_vars(&candle_core::safetensors::load_buffer(bytes, &Device::Cpu)?, bad)?;
         t.epoch = t.options.epochs;
         t.steps = t.total_steps();
@@ -905,7 +991,8 @@ impl<'a> Trainer<'a> {
         Ok(())
     }
 
-    /// Every trainable tensor by name (as in weight files).
+    /// Every trainable tensor by name (as in checkpoints: weight files leave out the
+    /// inverse-dynamics head).
     pub fn vars(&self) -> Result<HashMap<String, Tensor>> {
         self.named_vars()
     }
