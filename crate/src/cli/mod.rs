@@ -246,6 +246,9 @@ fn heatmaps(env: EnvKind, models: &[Loaded], goal_seeds: &[u64]) -> Result<Vec<s
     Ok(goals.iter().zip(per_goal).map(|((s, g), models)| serde_json::json!({"env": env.name(), "goal": [g[0], g[1]], "goal_seed": s, "models": models})).collect())
 }
 
+/// GD starts per plan in `eval --all`'s restarts column.
+const ALL_RESTARTS: usize = 4;
+
 fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     let started = Instant::now();
     let mut md = String::new();
@@ -255,6 +258,7 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     let mut json = Vec::new();
     let gd = Planner::Gd(GdOptions::default());
     let cem = Planner::Cem(CemOptions::default());
+    let gd_restarts = Planner::Gd(GdOptions { restarts: ALL_RESTARTS, ..GdOptions::default() });
     for env in EnvKind::ALL {
         let paths = default_models(&a.weights, env);
         if paths.is_empty() {
@@ -266,6 +270,7 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
         let ol = evaluate(env, &models, &gd, Mode::OpenLoop, a.episodes, seeds, salt)?;
         let mpc = evaluate(env, &models, &gd, Mode::Mpc, a.episodes, seeds, salt)?;
         let cem_ol = evaluate(env, &models, &cem, Mode::OpenLoop, a.episodes, seeds, salt)?;
+        let restart_ol = evaluate(env, &models, &gd_restarts, Mode::OpenLoop, a.episodes, seeds, salt)?;
         let heat = heatmaps(env, &models, &goal_seeds)?;
         for (i, m) in models.iter().enumerate() {
             let of = |key: &str| heat.iter().filter_map(|h| h["models"][i][key].as_f64()).collect::<Vec<_>>();
@@ -276,12 +281,13 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
         }
         json.extend(heat);
         for (i, m) in models.iter().enumerate() {
-            let (o, p, c) = (&ol["results"][i], &mpc["results"][i], &cem_ol["results"][i]);
+            let (o, p, c, r) = (&ol["results"][i], &mpc["results"][i], &cem_ol["results"][i], &restart_ol["results"][i]);
             writeln!(md, "| {env} | {} | {} | {} | {} | {:.1} | {:.1} |", m.name, pct(o), pct(p), paper_row(env, &m.variant, m.model.cfg.latent == straightedge::model::LatentKind::Spatial), o["plan_ms_mean"].as_f64().unwrap_or(0.0), p["plan_ms_mean"].as_f64().unwrap_or(0.0))?;
-            writeln!(cem_md, "| {env} | {} | {} | {:.1} | {} | {:.1} |", m.name, pct(o), o["plan_ms_mean"].as_f64().unwrap_or(0.0), pct(c), c["plan_ms_mean"].as_f64().unwrap_or(0.0))?;
+            let ms = |v: &serde_json::Value| v["plan_ms_mean"].as_f64().unwrap_or(0.0);
+            writeln!(cem_md, "| {env} | {} | {} | {:.1} | {} | {:.1} | {} | {:.1} |", m.name, pct(o), ms(o), pct(r), ms(r), pct(c), ms(c))?;
         }
         // The pairs are reproducible from the seeds (`eval --json` prints them); keep the file small.
-        let mut blocks = [ol, mpc, cem_ol];
+        let mut blocks = [ol, mpc, cem_ol, restart_ol];
         for b in &mut blocks {
             if let Some(o) = b.as_object_mut() {
                 o.remove("pairs");
@@ -297,7 +303,8 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     writeln!(text, "## Planning success (GD: Adam, lr 0.1, 100 steps, cosine decay, zero init, H = 5)\n")?;
     writeln!(text, "| env | model | open loop % | MPC % | paper OL / MPC % | OL ms/plan | MPC ms/plan |\n|---|---|---|---|---|---|---|\n{md}")?;
     writeln!(text, "## GD versus CEM (open loop; CEM 200 samples, top 30, 10 iterations)\n")?;
-    writeln!(text, "| env | model | GD % | GD ms/plan | CEM % | CEM ms/plan |\n|---|---|---|---|---|---|\n{cem_md}")?;
+    writeln!(text, "GD × {ALL_RESTARTS}: the same GD run from {ALL_RESTARTS} starts per plan in one batch (the zero plan and {} noisy ones, std 1 in normalised units), keeping the result the model predicts cheapest (`eval --restarts {ALL_RESTARTS}`; not the paper's planner).\n", ALL_RESTARTS - 1)?;
+    writeln!(text, "| env | model | GD % | GD ms/plan | GD × {ALL_RESTARTS} % | GD × {ALL_RESTARTS} ms/plan | CEM % | CEM ms/plan |\n|---|---|---|---|---|---|---|---|\n{cem_md}")?;
     let goals_s = goal_seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
     writeln!(text, "## Heatmaps (latent vs geodesic distance; scene of reset seed 0, goal seeds {goals_s})\n")?;
     writeln!(text, "Per model: Spearman ρ of the squared latent distance from the goal's embedding to every free cell's (agent at rest there) against the 8-connected A* geodesic distance, as `straightedge heatmap --env ENV --goal-seed S`; mean and range over the goals, and the mean Pearson r. Goals inside the scene's walls are skipped (the `goals` column counts the rest).\n")?;
