@@ -13,7 +13,7 @@
 # phase (SPEC).
 # UMaze and Teleport train 16 epochs (19.3–20.5 minutes each with the straight and plain runs side
 # by side, session 4), Medium 14 (18 fit the budget with one candle thread each, but did not plan
-# better on the validation pairs: see README); Wall and PushT 10. VARIANTS=straight (or plain)
+# better on the validation pairs: see README); Wall 30 (session 10) and PushT 10. VARIANTS=straight (or plain)
 # trains one variant only, so the two can run at once on the two cores. LATENT=spatial trains the
 # spatial pair (<env>-spatial-*: an 8 × 8 × 8 token grid, the agg curvature variant; same data,
 # epochs and λ as the global pair). Run it in the background; rerun to resume.
@@ -37,17 +37,19 @@ mkdir -p data runs weights
 # encoder's latents, with the rollout loss at weight 1, run as `train --from-weights` on the
 # joint phase's file (as the shipped models were made). Session 8: Medium's phase is two epochs of
 # every window, affordable since the training convolutions' patch gather became one op (README).
+# idm: weight of the inverse-dynamics loss (session 10, Wall only: without it the Wall latent
+# barely registers the agent; README), the same for both twins.
 declare -A SPEC=(
-  [wall]="1920 50 0 10 2 1.0 constant 0 1 0 0"
-  [umaze]="2000 100 0 16 2 1.0 constant 0 1 0 0"
-  [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5 2 0"
-  [teleport]="2000 100 0 16 2 1.0 constant 0 0.5 1 30"
-  [pusht]="3000 100 0 10 1 1.0 constant 0 1 0 0"
+  [wall]="1920 50 0 30 2 1.0 constant 0 1 2 0 10"
+  [umaze]="2000 100 0 16 2 1.0 constant 0 1 0 0 0"
+  [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5 2 0 0"
+  [teleport]="2000 100 0 16 2 1.0 constant 0 0.5 1 30 0"
+  [pusht]="3000 100 0 10 1 1.0 constant 0 1 0 0 0"
 )
 
 for env in "${@:-wall umaze medium teleport pusht}"; do
   for e in $env; do
-    read -r episodes steps dseed epochs windows lambda schedule warmup vtarget pepochs pwindows <<<"${SPEC[$e]}"
+    read -r episodes steps dseed epochs windows lambda schedule warmup vtarget pepochs pwindows idm <<<"${SPEC[$e]}"
     data="data/$e-$episodes.safetensors"
     if [ ! -f "$data" ]; then
       "$BIN" gen-data --env "$e" --episodes "$episodes" --steps "$steps" --seed "$dseed" --out "$data"
@@ -63,7 +65,7 @@ for env in "${@:-wall umaze medium teleport pusht}"; do
       joint="weights/$name.safetensors"; [ "$pepochs" != 0 ] && joint="runs/$name-joint.safetensors"
       if [ ! -f "$joint" ] || [ "$pepochs" = 0 ]; then
         "$BIN" train --env "$e" --latent "$latent" --lambda "$l" --epochs "$epochs" --windows "$windows" --seed 0 --residual \
-          --lr-schedule "$schedule" --curv-warmup "$w" --var-target "$vtarget" --data "$data" --out "$joint" --checkpoint "runs/$name.ckpt" "${resume[@]}"
+          --lr-schedule "$schedule" --curv-warmup "$w" --var-target "$vtarget" --idm-weight "$idm" --data "$data" --out "$joint" --checkpoint "runs/$name.ckpt" "${resume[@]}"
       fi
       if [ "$pepochs" != 0 ]; then
         from=(--from-weights "$joint"); [ -f "runs/$name-pred.ckpt" ] && from=(--resume "runs/$name-pred.ckpt")

@@ -1,0 +1,65 @@
+// Where do Wall models fail? GD (the paper's settings) and MPC (budget 10 replans) on three kinds
+// of hand-drawn Wall pairs, 30 each, judged by the simulator: "same" (start and goal in the left
+// room, at least 10 px apart: no wall in the way), "door" (start just left of the door, goal just
+// right of it: a straight line through it), "cross" (anywhere in the left room to anywhere in the
+// right one, like the evaluation pairs). Pairs come from a fixed seed, so every model gets the same.
+// Usage: node scripts/wall-probe.mjs MODEL.safetensors ...   (needs pkg-node/, built by scripts/test.sh)
+import { readFileSync } from "node:fs";
+import { createRequire } from "node:module";
+import { basename, dirname, join } from "node:path";
+import { fileURLToPath } from "node:url";
+
+const ROOT = join(dirname(fileURLToPath(import.meta.url)), "..");
+const se = createRequire(import.meta.url)(join(ROOT, "pkg-node", "straightedge.js"));
+const PAIRS = 30;
+const env = new se.Env("wall");
+
+function pairs(kind) {
+  let seed = 7;
+  const rnd = () => (seed = (seed * 16807) % 2147483647) / 2147483647;
+  const free = (door, q) => {
+    try {
+      env.setState([q[0], q[1], door]);
+      return true;
+    } catch {
+      return false;
+    }
+  };
+  const out = [];
+  while (out.length < PAIRS) {
+    const door = 16.5 + 32 * rnd();
+    let s, g;
+    if (kind === "same") {
+      [s, g] = [[6 + 21 * rnd(), 6 + 53 * rnd()], [6 + 21 * rnd(), 6 + 53 * rnd()]];
+      if (Math.hypot(s[0] - g[0], s[1] - g[1]) < 10) continue;
+    } else if (kind === "door") {
+      [s, g] = [[18 + 9 * rnd(), door + (rnd() - 0.5) * 4], [38 + 9 * rnd(), door + (rnd() - 0.5) * 4]];
+    } else {
+      [s, g] = [[6 + 21 * rnd(), 6 + 53 * rnd()], [38 + 21 * rnd(), 6 + 53 * rnd()]];
+    }
+    if (free(door, s) && free(door, g)) out.push({ start: [s[0], s[1], door], goal: [g[0], g[1], door] });
+  }
+  return out;
+}
+
+const files = process.argv.slice(2);
+if (!files.length) {
+  console.error("usage: node scripts/wall-probe.mjs MODEL.safetensors ...");
+  process.exit(2);
+}
+for (const file of files) {
+  const model = new se.Model(new Uint8Array(readFileSync(file)), "wall");
+  const row = [];
+  for (const kind of ["same", "door", "cross"]) {
+    let [ol, mpc] = [0, 0];
+    for (const p of pairs(kind)) {
+      const plan = model.plan(env, p.start, p.goal, { planner: "gd" });
+      const states = env.rollout(p.start, plan.actions);
+      if (env.isSuccess(Array.from(states.slice(states.length - 3)), p.goal)) ol++;
+      if (model.mpc(env, p.start, p.goal, { budget: 10 }).success) mpc++;
+    }
+    row.push(`${kind}: open loop ${ol}/${PAIRS}, MPC ${mpc}/${PAIRS}`);
+  }
+  model.free();
+  console.log(`${basename(file)}  ${row.join(" · ")}`);
+}
