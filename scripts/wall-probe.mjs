@@ -3,6 +3,8 @@
 // room, at least 10 px apart: no wall in the way), "door" (start just left of the door, goal just
 // right of it: a straight line through it), "cross" (anywhere in the left room to anywhere in the
 // right one, like the evaluation pairs). Pairs come from a fixed seed, so every model gets the same.
+// It also counts the open-loop plans' actions longer than 1.8, the longest in the training data
+// (the planner's box, [−2, 2]² per step, allows 2.8).
 // Usage: node scripts/wall-probe.mjs MODEL.safetensors ...   (needs pkg-node/, built by scripts/test.sh)
 import { readFileSync } from "node:fs";
 import { createRequire } from "node:module";
@@ -50,10 +52,14 @@ if (!files.length) {
 for (const file of files) {
   const model = new se.Model(new Uint8Array(readFileSync(file)), "wall");
   const row = [];
+  let [long, steps] = [0, 0];
   for (const kind of ["same", "door", "cross"]) {
     let [ol, mpc] = [0, 0];
     for (const p of pairs(kind)) {
       const plan = model.plan(env, p.start, p.goal, { planner: "gd" });
+      for (let i = 0; i < plan.actions.length; i += 2, steps++) {
+        if (Math.hypot(plan.actions[i], plan.actions[i + 1]) > 1.8) long++;
+      }
       const states = env.rollout(p.start, plan.actions);
       if (env.isSuccess(Array.from(states.slice(states.length - 3)), p.goal)) ol++;
       if (model.mpc(env, p.start, p.goal, { budget: 10 }).success) mpc++;
@@ -61,5 +67,5 @@ for (const file of files) {
     row.push(`${kind}: open loop ${ol}/${PAIRS}, MPC ${mpc}/${PAIRS}`);
   }
   model.free();
-  console.log(`${basename(file)}  ${row.join(" · ")}`);
+  console.log(`${basename(file)}  ${row.join(" · ")} · steps longer than the data's: ${long}/${steps}`);
 }
