@@ -641,9 +641,19 @@ fn the_inverse_dynamics_loss_trains_the_encoder_and_stays_out_of_weight_files() 
     let summary = serde_json::json!({"options": t.options, "train_seconds": 1.0});
     let bytes = t.export(DType::F32, &summary).unwrap();
     weights::load(&bytes, Some(EnvKind::Wall)).unwrap();
-    let mut f = Trainer::from_weights(&bytes, &data, 1, 16, 0, 0.0).unwrap();
+    let mut f = Trainer::from_weights(&bytes, &data, 2, 16, 0, 0.0).unwrap();
     f.run_epoch(|_, _, _| {}).unwrap();
     assert!(!f.vars().unwrap().keys().any(|k| k.starts_with("idm.")));
+    // ... and that phase, interrupted, resumes bit for bit (its checkpoint has no head either).
+    let ckpt = f.checkpoint().unwrap();
+    f.run_epoch(|_, _, _| {}).unwrap();
+    let mut g = Trainer::resume(&ckpt, &data).unwrap();
+    g.run_epoch(|_, _, _| {}).unwrap();
+    let (a, b) = (f.vars().unwrap(), g.vars().unwrap());
+    assert_eq!(a.len(), b.len());
+    for (name, ta) in &a {
+        assert!(ta.flatten_all().unwrap().to_vec1::<f32>().unwrap() == b[name].flatten_all().unwrap().to_vec1::<f32>().unwrap(), "{name}");
+    }
     // Checkpoints hold it: a resumed run continues bit for bit.
     let mut first = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { epochs: 2, ..opts.clone() }).unwrap();
     first.run_epoch(|_, _, _| {}).unwrap();

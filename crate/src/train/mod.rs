@@ -14,8 +14,8 @@
 //!
 //! Optionally (`idm > 0`, not in the paper; PLDM's inverse-dynamics term) an inverse-dynamics
 //! loss L_idm: a small MLP head, used only in training and not shipped, predicts each normalised
-//! action chunk from the latents before and after it, and its gradient reaches the encoder
-//! through both. The prediction loss alone rewards a latent that ignores what the actions move
+//! action chunk from the latent before it and the latent's change over it, and its gradient
+//! reaches the encoder through both. The prediction loss alone rewards a latent that ignores what the actions move
 //! (it is then trivially predictable); L_idm rewards one that encodes it.
 //!
 //! Total = L_pred + λ·L_curv + var_weight·L_var + rollout·L_roll + idm·L_idm + L_dec, with one
@@ -926,6 +926,10 @@ impl<'a> Trainer<'a> {
             return Err(bad("the dataset's action statistics differ from the checkpoint's: not the same dataset".into()));
         }
         let tensors: HashMap<String, Tensor> = candle_core::safetensors::load_buffer(bytes, &Device::Cpu)?;
+        if !tensors.keys().any(|k| k.starts_with(&format!("{IDM_GROUP}."))) {
+            // A predictor-only phase's checkpoint (its run began from a weights file).
+            t.drop_idm();
+        }
         t.set_vars(&tensors, bad)?;
         let opt_t: Vec<usize> = serde_json::from_value(from("opt_t")?).map_err(|e| bad(e.to_string()))?;
         for (i, (g, _)) in t.maps.iter().enumerate() {
@@ -969,16 +973,20 @@ impl<'a> Trainer<'a> {
         if t.model.cfg != model.cfg {
             return Err(bad("the dataset's action statistics differ from the model's: not its training data".into()));
         }
-        // The predictor-only phase has no use for the inverse-dynamics head (the encoder is
-        // frozen), and weight files do not hold it.
-        t.idm = None;
-        t.maps.retain(|(g, _)| g != IDM_GROUP);
-        t.opts.truncate(t.maps.len());
+        t.drop_idm();
         t.set_vars(&candle_core::safetensors::load_buffer(bytes, &Device::Cpu)?, bad)?;
         t.epoch = t.options.epochs;
         t.steps = t.total_steps();
         t.elapsed_before = summary.get("train_seconds").and_then(serde_json::Value::as_f64).unwrap_or(0.0);
         Ok(t)
+    }
+
+    /// Drops the inverse-dynamics head and its optimiser: the predictor-only phase has no use for
+    /// it (the encoder is frozen), and the weight files it starts from do not hold it.
+    fn drop_idm(&mut self) {
+        self.idm = None;
+        self.maps.retain(|(g, _)| g != IDM_GROUP);
+        self.opts.truncate(self.maps.len()); // its group is the last one
     }
 
     /// Sets every variable from the tensor of its name (as f32); `bad` words a missing one.
