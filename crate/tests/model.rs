@@ -649,11 +649,7 @@ fn the_inverse_dynamics_loss_trains_the_encoder_and_stays_out_of_weight_files() 
     f.run_epoch(|_, _, _| {}).unwrap();
     let mut g = Trainer::resume(&ckpt, &data).unwrap();
     g.run_epoch(|_, _, _| {}).unwrap();
-    let (a, b) = (f.vars().unwrap(), g.vars().unwrap());
-    assert_eq!(a.len(), b.len());
-    for (name, ta) in &a {
-        assert!(ta.flatten_all().unwrap().to_vec1::<f32>().unwrap() == b[name].flatten_all().unwrap().to_vec1::<f32>().unwrap(), "{name}");
-    }
+    assert!(snapshot(&f) == snapshot(&g), "the resumed predictor-only phase differs");
     // Checkpoints hold it: a resumed run continues bit for bit.
     let mut first = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { epochs: 2, ..opts.clone() }).unwrap();
     first.run_epoch(|_, _, _| {}).unwrap();
@@ -661,11 +657,7 @@ fn the_inverse_dynamics_loss_trains_the_encoder_and_stays_out_of_weight_files() 
     first.run_epoch(|_, _, _| {}).unwrap();
     let mut resumed = Trainer::resume(&ckpt, &data).unwrap();
     resumed.run_epoch(|_, _, _| {}).unwrap();
-    let (a, b) = (first.vars().unwrap(), resumed.vars().unwrap());
-    assert_eq!(a.len(), b.len());
-    for (name, ta) in &a {
-        assert!(ta.flatten_all().unwrap().to_vec1::<f32>().unwrap() == b[name].flatten_all().unwrap().to_vec1::<f32>().unwrap(), "{name}");
-    }
+    assert!(snapshot(&first) == snapshot(&resumed), "the resumed run differs");
     let e = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { idm: f32::NAN, ..opts }).err().unwrap().to_string();
     assert!(e.contains("inverse-dynamics"), "{e}");
 }

@@ -347,6 +347,9 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
     let repeat = |t: &Tensor| -> Result<Tensor> { Ok(t.unsqueeze(1)?.broadcast_as((b, r, d))?.reshape((b * r, d))?) };
     let (z0_rep, goal_rep) = if r == 1 { (z0.clone(), goal.clone()) } else { (repeat(&z0)?, repeat(&goal)?) };
     let objective = Objective::new(dynamics, &goal_rep, opts.cost, opts.agg_weight)?;
+    // The chosen plans are scored against the goals once more; without restarts the batch's
+    // objective is that one already.
+    let per_plan = if r == 1 { None } else { Some(Objective::new(dynamics, &goal, opts.cost, opts.agg_weight)?) };
     let len = opts.horizon * c;
     let mut noise = rng::rng(opts.seed);
     let init: Vec<f32> = (0..b * r)
@@ -400,7 +403,7 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
     let iterates = iterates.iter().map(pick).collect();
     let flat: Vec<f32> = chosen.iter().flat_map(|&k| best[k].1.iter().copied()).collect();
     let chunks = Tensor::from_vec(flat, (b, opts.horizon, c), &Device::Cpu)?;
-    finish(dynamics, &z0, &chunks, &Objective::new(dynamics, &goal, opts.cost, opts.agg_weight)?, losses, iterates, start)
+    finish(dynamics, &z0, &chunks, per_plan.as_ref().unwrap_or(&objective), losses, iterates, start)
 }
 
 /// Plans by the cross-entropy method: a diagonal Gaussian over the chunks, refitted to the best
