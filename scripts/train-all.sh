@@ -38,30 +38,40 @@ mkdir -p data runs weights
 # joint phase's file (as the shipped models were made). Session 8: Medium's phase is two epochs of
 # every window, affordable since the training convolutions' patch gather became one op (README).
 # idm: weight of the inverse-dynamics loss (session 10, Wall only: without it the Wall latent
-# barely registers the agent; README), the same for both twins.
+# barely registers the agent; README), the same for both twins. cross: the fraction of
+# trajectories steered through Wall's door (`gen-data --cross-rate`; in the data file's name when
+# not 0). Random walks of 50 steps cross in about 1 of 10; session 11 trained the Wall pair on 0.6
+# (PLDM's Two-Rooms rate) and it planned no better on the validation pairs (README), so the shipped
+# pair keeps 0.
 declare -A SPEC=(
-  [wall]="1920 50 0 30 2 1.0 constant 0 1 2 0 10"
-  [umaze]="2000 100 0 16 2 1.0 constant 0 1 0 0 0"
-  [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5 2 0 0"
-  [teleport]="2000 100 0 16 2 1.0 constant 0 0.5 1 30 0"
-  [pusht]="3000 100 0 10 1 1.0 constant 0 1 0 0 0"
+  [wall]="1920 50 0 30 2 1.0 constant 0 1 2 0 10 0"
+  [umaze]="2000 100 0 16 2 1.0 constant 0 1 0 0 0 0"
+  [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5 2 0 0 0"
+  [teleport]="2000 100 0 16 2 1.0 constant 0 0.5 1 30 0 0"
+  [pusht]="3000 100 0 10 1 1.0 constant 0 1 0 0 0 0"
 )
 
 for env in "${@:-wall umaze medium teleport pusht}"; do
   for e in $env; do
-    read -r episodes steps dseed epochs windows lambda schedule warmup vtarget pepochs pwindows idm <<<"${SPEC[$e]}"
+    read -r episodes steps dseed epochs windows lambda schedule warmup vtarget pepochs pwindows idm cross <<<"${SPEC[$e]}"
     data="data/$e-$episodes.safetensors"
+    [ "$cross" != 0 ] && data="data/$e-$episodes-cross$(awk "BEGIN { print $cross * 100 }").safetensors"
     if [ ! -f "$data" ]; then
-      "$BIN" gen-data --env "$e" --episodes "$episodes" --steps "$steps" --seed "$dseed" --out "$data"
+      "$BIN" gen-data --env "$e" --episodes "$episodes" --steps "$steps" --seed "$dseed" --cross-rate "$cross" --out "$data"
     fi
     for variant in ${VARIANTS:-straight plain}; do
       latent="${LATENT:-global}"
       name="$e-$latent-$variant"
       l=$lambda; w=$warmup; [ "$variant" = plain ] && l=0 && w=0
-      resume=(); [ -f "runs/$name.ckpt" ] && resume=(--resume "runs/$name.ckpt")
       if [ -f "weights/$name.safetensors" ] && [ -z "${FORCE:-}" ]; then
         echo "weights/$name.safetensors exists (FORCE=1 to retrain)"; continue
       fi
+      # A checkpoint resumes only the run that wrote it: one trained on other data is set aside.
+      for f in "runs/$name.ckpt" "runs/$name-joint.safetensors" "runs/$name-pred.ckpt"; do
+        if [ -f "$f" ] && [ "$(cat "$f.data" 2>/dev/null)" != "$data" ]; then mkdir -p runs/old && mv "$f" runs/old/; fi
+      done
+      echo "$data" >"runs/$name.ckpt.data"; echo "$data" >"runs/$name-joint.safetensors.data"; echo "$data" >"runs/$name-pred.ckpt.data"
+      resume=(); [ -f "runs/$name.ckpt" ] && resume=(--resume "runs/$name.ckpt")
       joint="weights/$name.safetensors"; [ "$pepochs" != 0 ] && joint="runs/$name-joint.safetensors"
       if [ ! -f "$joint" ] || [ "$pepochs" = 0 ]; then
         "$BIN" train --env "$e" --latent "$latent" --lambda "$l" --epochs "$epochs" --windows "$windows" --seed 0 --residual \

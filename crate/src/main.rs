@@ -61,6 +61,9 @@ enum Command {
         /// Frame side in pixels.
         #[arg(long, default_value_t = 64)]
         image_size: usize,
+        /// Fraction of trajectories steered through Wall's door (wall only; 0: all random walks).
+        #[arg(long, default_value_t = 0.0)]
+        cross_rate: f32,
         /// Output path (.safetensors).
         #[arg(long)]
         out: PathBuf,
@@ -284,12 +287,12 @@ fn run(cli: Cli) -> Result<()> {
             img.save_with_format(&out, image::ImageFormat::Png).with_context(|| format!("cannot write {}", out.display()))?;
             eprintln!("wrote {}", out.display());
         }
-        Command::GenData { env, episodes, steps, seed, image_size, out } => {
+        Command::GenData { env, episodes, steps, seed, image_size, cross_rate, out } => {
             let bar = ProgressBar::new(episodes as u64);
             bar.set_style(ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} episodes {elapsed_precise} eta {eta}")?.progress_chars("=> "));
             bar.set_prefix(format!("gen-data {env}"));
             let t0 = std::time::Instant::now();
-            let data = dataset::generate(env, episodes, steps, seed, image_size, |n| bar.set_position(n as u64))?;
+            let data = dataset::generate_with_crossings(env, episodes, steps, seed, image_size, cross_rate, |n| bar.set_position(n as u64))?;
             bar.finish();
             let gen_s = t0.elapsed().as_secs_f64();
             let bytes = data.to_safetensors()?;
@@ -466,7 +469,7 @@ fn run(cli: Cli) -> Result<()> {
                 "variant": if trainer.options.lambda > 0.0 { "straight" } else { "plain" },
                 "lambda": trainer.options.lambda,
                 "curv": trainer.model.cfg.curv.name(),
-                "dataset": DatasetInfo { seed: dataset.seed, episodes: dataset.episodes, steps: dataset.steps },
+                "dataset": DatasetInfo { seed: dataset.seed, episodes: dataset.episodes, steps: dataset.steps, cross_rate: dataset.cross_rate },
                 "train_seconds": last.seconds,
                 "epochs": trainer.epoch,
                 "val_pred_loss": last.val_pred,

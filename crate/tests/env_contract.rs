@@ -158,3 +158,50 @@ fn native_and_wasm_datasets_are_identical() {
     eprintln!("datasets: {got:?}");
     assert_eq!(got, DATASETS.iter().map(|(k, h)| (*k, h.to_string())).collect::<Vec<_>>());
 }
+
+/// Wall's crossing trajectories (the door-heavy share of a `gen-data --cross-rate` dataset) pass
+/// the door, take the random walk's steps, and are reproducible; other environments refuse them,
+/// and a dataset draws its crossing episodes by their own seeds and records the rate.
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn crossing_trajectories_pass_the_door_and_only_wall_has_them() {
+    use straightedge::env::{dataset, rng, wall, Trajectory};
+    let mut env = make(EnvKind::Wall);
+    let mid = (wall::WALL_X0 + wall::WALL_X1) / 2.0;
+    let crosses = |t: &Trajectory| t.states.iter().any(|s| (s[0] < mid) != (t.states[0][0] < mid));
+    let mut crossed = 0;
+    for seed in 0..40 {
+        let t = env.crossing_trajectory(seed, 50).unwrap();
+        assert_eq!((t.states.len(), t.actions.len()), (51, 50));
+        assert_eq!(t, env.crossing_trajectory(seed, 50).unwrap(), "seed {seed} is not reproducible");
+        for a in &t.actions {
+            let len = a[0].hypot(a[1]);
+            assert!((0.2 - 1e-4..=1.8 + 1e-4).contains(&len), "seed {seed}: step of length {len}");
+        }
+        crossed += crosses(&t) as usize;
+    }
+    let random = (0..40).filter(|&seed| crosses(&env.random_trajectory(seed, 50).unwrap())).count();
+    assert!(crossed >= 38, "only {crossed} of 40 crossing trajectories crossed");
+    assert!(random <= 10, "{random} of 40 random walks crossed");
+
+    for k in [EnvKind::Umaze, EnvKind::Medium, EnvKind::Teleport, EnvKind::Pusht] {
+        let err = make(k).crossing_trajectory(0, 10).unwrap_err().to_string();
+        assert!(err.contains("no crossing trajectories"), "{k:?}: {err}");
+        assert!(dataset::generate_with_crossings(k, 2, 4, 0, 16, 0.5, |_| {}).is_err(), "{k:?}");
+    }
+    assert!(dataset::generate_with_crossings(EnvKind::Wall, 2, 4, 0, 16, 1.5, |_| {}).is_err());
+
+    let (seed, steps) = (3, 20);
+    let d = dataset::generate_with_crossings(EnvKind::Wall, 40, steps, seed, 16, 0.5, |_| {}).unwrap();
+    assert_eq!(d.cross_rate, 0.5);
+    assert_eq!(dataset::Dataset::from_safetensors(&d.to_safetensors().unwrap()).unwrap(), d);
+    let mut drawn = 0;
+    for e in 0..40 {
+        let episode_seed = rng::derive_seed(seed, e as u64);
+        let (c, r) = (env.crossing_trajectory(episode_seed, steps).unwrap(), env.random_trajectory(episode_seed, steps).unwrap());
+        let states: Vec<Vec<f32>> = (0..=steps).map(|t| d.state(e, t).to_vec()).collect();
+        assert!(states == c.states || states == r.states, "episode {e} is neither of its seed's trajectories");
+        drawn += (states == c.states && c.states != r.states) as usize;
+    }
+    assert!((10..=30).contains(&drawn), "{drawn} of 40 episodes were crossing trajectories at rate 0.5");
+}

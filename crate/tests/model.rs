@@ -369,7 +369,7 @@ fn manifest_listed_loading_checks_hash_size_and_config() {
         variant: "straight".into(),
         lambda: 0.1,
         config: cfg.clone(),
-        dataset: weights::DatasetInfo { seed: 2, episodes: 12, steps: 16 },
+        dataset: weights::DatasetInfo { seed: 2, episodes: 12, steps: 16, cross_rate: 0.0 },
         train_seconds: 0.0,
         epochs: 0,
         val_pred_loss: 0.0,

@@ -9,8 +9,10 @@
 //! | `states` | F32 | `[episodes, steps + 1, state_dim]` | true simulator states |
 //!
 //! and string metadata `format`, `env`, `seed`, `episodes`, `steps`, `image_size`,
-//! `state_names` (comma-separated). Episode `e` is `random_trajectory(derive_seed(seed, e))`,
-//! so any episode can be regenerated on its own.
+//! `state_names` (comma-separated), `cross_rate`. Episode `e` is
+//! `random_trajectory(derive_seed(seed, e))`, or `crossing_trajectory` of the same seed if it is
+//! among the `cross_rate` fraction drawn to cross (Wall only; files without `cross_rate` have
+//! none), so any episode can be regenerated on its own.
 
 use std::collections::HashMap;
 
@@ -39,6 +41,8 @@ pub struct Dataset {
     pub image_size: usize,
     /// Names of the state components.
     pub state_names: Vec<String>,
+    /// Fraction of episodes drawn to be crossing trajectories (0: all random walks).
+    pub cross_rate: f32,
     /// `[episodes, steps + 1, size, size, 3]` RGB bytes.
     pub obs: Vec<u8>,
     /// `[episodes, steps, 2]`.
@@ -108,6 +112,7 @@ impl Dataset {
             ("steps".into(), self.steps.to_string()),
             ("image_size".into(), self.image_size.to_string()),
             ("state_names".into(), self.state_names.join(",")),
+            ("cross_rate".into(), self.cross_rate.to_string()),
         ])
     }
 
@@ -126,6 +131,10 @@ impl Dataset {
         let (episodes, steps, image_size) = (num("episodes")?, num("steps")?, num("image_size")?);
         let seed = get("seed")?.parse::<u64>().map_err(|_| bad("seed is not a number".into()))?;
         let state_names: Vec<String> = get("state_names")?.split(',').map(str::to_string).collect();
+        let cross_rate = match meta.get("cross_rate") {
+            None => 0.0,
+            Some(v) => v.parse::<f32>().ok().filter(|r| (0.0..=1.0).contains(r)).ok_or_else(|| bad(format!("cross_rate '{v}' is not a fraction")))?,
+        };
         let tensor = |name: &str, dtype: Dtype, shape: Vec<usize>| {
             let t = st.tensor(name).map_err(|e| bad(format!("{name}: {e}")))?;
             if t.dtype() != dtype || t.shape() != shape.as_slice() {
@@ -145,6 +154,7 @@ impl Dataset {
             steps,
             image_size,
             state_names,
+            cross_rate,
         })
     }
 }
@@ -157,22 +167,45 @@ pub fn generate(
     steps: usize,
     seed: u64,
     image_size: usize,
+    progress: impl FnMut(usize),
+) -> Result<Dataset> {
+    generate_with_crossings(env, episodes, steps, seed, image_size, 0.0, progress)
+}
+
+/// [`generate`], with each episode drawn (by its own seed) to be a
+/// [`crossing_trajectory`](super::Environment::crossing_trajectory) with probability
+/// `cross_rate`.
+pub fn generate_with_crossings(
+    env: EnvKind,
+    episodes: usize,
+    steps: usize,
+    seed: u64,
+    image_size: usize,
+    cross_rate: f32,
     mut progress: impl FnMut(usize),
 ) -> Result<Dataset> {
     if episodes == 0 || steps == 0 {
         return Err(Error::InvalidArgument("episodes and steps must be at least 1".into()));
     }
+    if !(0.0..=1.0).contains(&cross_rate) {
+        return Err(Error::InvalidArgument(format!("cross rate {cross_rate} is not a fraction in [0, 1]")));
+    }
     if !(8..=512).contains(&image_size) {
         return Err(Error::InvalidArgument(format!("image size {image_size} is outside 8..=512")));
     }
     let mut sim = make(env);
+    if cross_rate > 0.0 {
+        sim.crossing_trajectory(seed, 1)?;
+    }
     let state_names: Vec<String> = sim.state_names().iter().map(|s| s.to_string()).collect();
     let frame = image_size * image_size * 3;
     let mut obs = Vec::with_capacity(episodes * (steps + 1) * frame);
     let mut actions = Vec::with_capacity(episodes * steps * 2);
     let mut states = Vec::with_capacity(episodes * (steps + 1) * state_names.len());
     for e in 0..episodes {
-        let traj = sim.random_trajectory(rng::derive_seed(seed, e as u64), steps)?;
+        let episode_seed = rng::derive_seed(seed, e as u64);
+        let crosses = cross_rate > 0.0 && rng::uniform(&mut rng::rng(rng::derive_seed(episode_seed, 2)), 0.0, 1.0) < cross_rate;
+        let traj = if crosses { sim.crossing_trajectory(episode_seed, steps)? } else { sim.random_trajectory(episode_seed, steps)? };
         for s in &traj.states {
             obs.extend(rgba_to_rgb(&sim.render_state(s, image_size)));
             states.extend_from_slice(s);
@@ -180,5 +213,5 @@ pub fn generate(
         actions.extend(traj.actions.iter().flatten());
         progress(e + 1);
     }
-    Ok(Dataset { env, seed, episodes, steps, image_size, state_names, obs, actions, states })
+    Ok(Dataset { env, seed, episodes, steps, image_size, state_names, cross_rate, obs, actions, states })
 }

@@ -191,6 +191,11 @@ pub trait Environment {
     fn sample_start_goal(&mut self, seed: u64) -> Result<StartGoal>;
     /// A random (non-expert, not goal-directed) trajectory as in the paper's data collection.
     fn random_trajectory(&mut self, seed: u64, steps: usize) -> Result<Trajectory>;
+    /// A random trajectory steered through the environment's bottleneck (Wall: the door), for
+    /// datasets that need more crossings than random walks make. Only Wall has one.
+    fn crossing_trajectory(&mut self, _seed: u64, _steps: usize) -> Result<Trajectory> {
+        Err(Error::InvalidArgument(format!("{} has no crossing trajectories (only wall has a door)", self.kind().name())))
+    }
     /// Whether the agent could stand at (x, y), with the rest of `context` (door, block) fixed.
     fn is_free(&self, context: &[f32], x: f32, y: f32) -> bool;
     /// `context` with the agent moved to (x, y) and at rest; refuses blocked positions.

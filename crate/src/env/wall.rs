@@ -40,6 +40,10 @@ pub const MARGIN: f32 = 1.0;
 /// Success threshold on ‖Δxy‖.
 pub const SUCCESS_RADIUS: f32 = 4.5;
 const SIGMA: f32 = 1.7;
+/// Concentration of the random walk's heading.
+const KAPPA: f64 = 5.0;
+/// A crossing trajectory heads for its next waypoint until it is this close (px).
+const WAYPOINT_RADIUS: f32 = 2.5;
 
 /// The Wall environment.
 #[derive(Clone, Debug)]
@@ -183,7 +187,40 @@ impl Environment for WallEnv {
         let mut states = vec![self.state()];
         let mut actions = Vec::with_capacity(steps);
         for _ in 0..steps {
-            heading = rng::von_mises(&mut r, heading, 5.0);
+            heading = rng::von_mises(&mut r, heading, KAPPA);
+            let len = rng::truncated_normal(&mut r, 1.0, 0.4, 0.2, 1.8);
+            let a = [(len * libm::cos(heading)) as f32, (len * libm::sin(heading)) as f32];
+            let a = self.action_space().check_and_clip(a)?;
+            states.push(self.step(a)?.state);
+            actions.push(a);
+        }
+        Ok(Trajectory { states, actions })
+    }
+
+    /// The same walk, steered through the door: from a uniform free start and door, the heading
+    /// is drawn around the direction of the door's near mouth, then of its far mouth, then of a
+    /// uniform point in the other room (von Mises, κ = 5, the same step lengths), after which it
+    /// walks freely as above. PLDM's Two-Rooms data makes 60 % of its trajectories cross
+    /// (`cross_wall_rate`); in uniform random walks of 50 steps about 1 in 10 does.
+    fn crossing_trajectory(&mut self, seed: u64, steps: usize) -> Result<Trajectory> {
+        let mut r = rng::rng(seed);
+        self.reset(rng::derive_seed(seed, 1));
+        let left = self.x < (WALL_X0 + WALL_X1) / 2.0;
+        let (near, far) = if left { (WALL_X0 - 3.0, WALL_X1 + 3.0) } else { (WALL_X1 + 3.0, WALL_X0 - 3.0) };
+        let target = Self::random_free(&mut r, self.door_y, Some(left));
+        let waypoints = [[near, self.door_y], [far, self.door_y], target];
+        let mut next = 0;
+        let mut heading = 0.0;
+        let mut states = vec![self.state()];
+        let mut actions = Vec::with_capacity(steps);
+        for _ in 0..steps {
+            while next < waypoints.len() && (waypoints[next][0] - self.x).hypot(waypoints[next][1] - self.y) < WAYPOINT_RADIUS {
+                next += 1;
+            }
+            heading = match waypoints.get(next) {
+                Some(w) => rng::von_mises(&mut r, ((w[1] - self.y) as f64).atan2((w[0] - self.x) as f64), KAPPA),
+                None => rng::von_mises(&mut r, heading, KAPPA),
+            };
             let len = rng::truncated_normal(&mut r, 1.0, 0.4, 0.2, 1.8);
             let a = [(len * libm::cos(heading)) as f32, (len * libm::sin(heading)) as f32];
             let a = self.action_space().check_and_clip(a)?;

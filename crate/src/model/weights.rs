@@ -59,6 +59,14 @@ pub struct DatasetInfo {
     pub episodes: usize,
     /// Steps per episode.
     pub steps: usize,
+    /// Fraction of episodes drawn to cross Wall's door (`gen-data --cross-rate`); 0, and left out
+    /// of the JSON, for plain random walks.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub cross_rate: f32,
+}
+
+fn is_zero(x: &f32) -> bool {
+    *x == 0.0
 }
 
 /// The manifest file.
