@@ -1,5 +1,5 @@
 // Benchmark of the wasm package in Node (one thread): the same cases as `straightedge bench`,
-// medians after one warm-up, printed as {"target": "wasm", "cases": [{name, median_ms}]}.
+// medians after warm-up (at least `reps` runs, cheap cases for 1 s), printed as {"target": "wasm", "cases": [{name, median_ms}]}.
 // Usage: node scripts/bench-wasm.mjs [reps]   (needs pkg-node/, built by scripts/test.sh)
 import { readFileSync, existsSync } from "node:fs";
 import { createRequire } from "node:module";
@@ -17,11 +17,15 @@ const PAIR_SEED = Number(0x6576_616c_7061_6972n % 9007199254740991n);
 // each case is warmed up ten times before it is timed.
 function median(fn, warmup = 10) {
   for (let i = 0; i < warmup; i++) fn();
+  // At least `reps` runs, and cheap cases until they have been timed for 1 s (at most 200 runs),
+  // as the native bench does: single readings swing by up to 2×.
   const times = [];
-  for (let i = 0; i < Math.max(1, reps); i++) {
+  let timed = 0;
+  while (times.length < Math.max(1, reps) || (timed < 1000 && times.length < 200)) {
     const t = performance.now();
     fn();
     times.push(performance.now() - t);
+    timed += times[times.length - 1];
   }
   times.sort((a, b) => a - b);
   return times[Math.floor(times.length / 2)];

@@ -395,7 +395,8 @@ pub struct BenchArgs {
     /// Folder of the shipped weights.
     #[arg(long, default_value = "weights")]
     weights: PathBuf,
-    /// Repetitions per case (after one warm-up).
+    /// Repetitions per case at least (after one warm-up); cheap cases repeat until they have
+    /// been timed for 1 s (at most 200 times), since single readings swing by up to 2×.
     #[arg(long, default_value_t = 5)]
     reps: usize,
     /// Print JSON.
@@ -403,13 +404,19 @@ pub struct BenchArgs {
     json: bool,
 }
 
+/// A case's timed runs go on until they add up to this much (unless `MAX_REPS` come first).
+const MIN_TIMED_MS: f64 = 1000.0;
+const MAX_REPS: usize = 200;
+
 fn median_ms(reps: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
     f()?;
     let mut v = Vec::with_capacity(reps);
-    for _ in 0..reps.max(1) {
+    let mut timed = 0.0;
+    while v.len() < reps.max(1) || (timed < MIN_TIMED_MS && v.len() < MAX_REPS) {
         let t = Instant::now();
         f()?;
         v.push(t.elapsed().as_secs_f64() * 1e3);
+        timed += v[v.len() - 1];
     }
     v.sort_by(f64::total_cmp);
     Ok(v[v.len() / 2])

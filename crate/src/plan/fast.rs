@@ -148,11 +148,13 @@ fn row_block<const R: usize>(x: &[f32], k: usize, w: &[f32], n: usize, y: &mut [
 #[inline(always)]
 fn tile<const R: usize, const W: usize>(x: &[f32], k: usize, w: &[f32], n: usize, y: &mut [f32], c: usize) {
     let mut acc = [[0f32; W]; R];
-    let x: &[f32] = &x[..R * k];
-    for i in 0..k {
-        let wr: &[f32; W] = w[i * n + c..i * n + c + W].try_into().expect("tile inside the matrix");
+    assert!(c + W <= n && w.len() >= k * n, "tile inside the matrix");
+    let xs: [&[f32]; R] = std::array::from_fn(|r| &x[r * k..(r + 1) * k]);
+    // Rows of w and columns of x side by side, so neither is indexed (no bounds check per step).
+    for (i, wrow) in w.chunks_exact(n).take(k).enumerate() {
+        let wr: &[f32; W] = wrow[c..c + W].try_into().expect("tile inside the matrix");
         for r in 0..R {
-            let xv = x[r * k + i];
+            let xv = xs[r][i];
             for q in 0..W {
                 acc[r][q] += xv * wr[q];
             }
