@@ -88,6 +88,25 @@ impl WallEnv {
     }
 }
 
+impl WallEnv {
+    /// `steps` of the data's random walk from the current state: each heading is drawn (von
+    /// Mises, κ = 5) around `mean(self, previous heading)`, each step length from N(1, 0.4)
+    /// truncated to [0.2, 1.8].
+    fn walk(&mut self, r: &mut Rng, steps: usize, mut heading: f64, mut mean: impl FnMut(&Self, f64) -> f64) -> Result<Trajectory> {
+        let mut states = vec![self.state()];
+        let mut actions = Vec::with_capacity(steps);
+        for _ in 0..steps {
+            heading = rng::von_mises(r, mean(self, heading), KAPPA);
+            let len = rng::truncated_normal(r, 1.0, 0.4, 0.2, 1.8);
+            let a = [(len * libm::cos(heading)) as f32, (len * libm::sin(heading)) as f32];
+            let a = self.action_space().check_and_clip(a)?;
+            states.push(self.step(a)?.state);
+            actions.push(a);
+        }
+        Ok(Trajectory { states, actions })
+    }
+}
+
 impl Environment for WallEnv {
     fn kind(&self) -> EnvKind {
         EnvKind::Wall
@@ -183,18 +202,8 @@ impl Environment for WallEnv {
     fn random_trajectory(&mut self, seed: u64, steps: usize) -> Result<Trajectory> {
         let mut r = rng::rng(seed);
         self.reset(rng::derive_seed(seed, 1));
-        let mut heading = rng::uniform(&mut r, -std::f32::consts::PI, std::f32::consts::PI) as f64;
-        let mut states = vec![self.state()];
-        let mut actions = Vec::with_capacity(steps);
-        for _ in 0..steps {
-            heading = rng::von_mises(&mut r, heading, KAPPA);
-            let len = rng::truncated_normal(&mut r, 1.0, 0.4, 0.2, 1.8);
-            let a = [(len * libm::cos(heading)) as f32, (len * libm::sin(heading)) as f32];
-            let a = self.action_space().check_and_clip(a)?;
-            states.push(self.step(a)?.state);
-            actions.push(a);
-        }
-        Ok(Trajectory { states, actions })
+        let heading = rng::uniform(&mut r, -std::f32::consts::PI, std::f32::consts::PI) as f64;
+        self.walk(&mut r, steps, heading, |_, h| h)
     }
 
     /// The same walk, steered through the door: from a uniform free start and door, the heading
@@ -210,24 +219,15 @@ impl Environment for WallEnv {
         let target = Self::random_free(&mut r, self.door_y, Some(left));
         let waypoints = [[near, self.door_y], [far, self.door_y], target];
         let mut next = 0;
-        let mut heading = 0.0;
-        let mut states = vec![self.state()];
-        let mut actions = Vec::with_capacity(steps);
-        for _ in 0..steps {
-            while next < waypoints.len() && (waypoints[next][0] - self.x).hypot(waypoints[next][1] - self.y) < WAYPOINT_RADIUS {
+        self.walk(&mut r, steps, 0.0, |env, heading| {
+            while next < waypoints.len() && (waypoints[next][0] - env.x).hypot(waypoints[next][1] - env.y) < WAYPOINT_RADIUS {
                 next += 1;
             }
-            heading = match waypoints.get(next) {
-                Some(w) => rng::von_mises(&mut r, ((w[1] - self.y) as f64).atan2((w[0] - self.x) as f64), KAPPA),
-                None => rng::von_mises(&mut r, heading, KAPPA),
-            };
-            let len = rng::truncated_normal(&mut r, 1.0, 0.4, 0.2, 1.8);
-            let a = [(len * libm::cos(heading)) as f32, (len * libm::sin(heading)) as f32];
-            let a = self.action_space().check_and_clip(a)?;
-            states.push(self.step(a)?.state);
-            actions.push(a);
-        }
-        Ok(Trajectory { states, actions })
+            match waypoints.get(next) {
+                Some(w) => ((w[1] - env.y) as f64).atan2((w[0] - env.x) as f64),
+                None => heading,
+            }
+        })
     }
 
     fn is_free(&self, context: &[f32], x: f32, y: f32) -> bool {
