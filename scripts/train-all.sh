@@ -16,7 +16,10 @@
 # better on the validation pairs: see README); Wall 30 (session 10) and PushT 10. VARIANTS=straight (or plain)
 # trains one variant only, so the two can run at once on the two cores. LATENT=spatial trains the
 # spatial pair (<env>-spatial-*: an 8 × 8 × 8 token grid, the agg curvature variant; same data,
-# epochs and λ as the global pair). Run it in the background; rerun to resume.
+# epochs and λ as the global pair). Run it in the background; rerun to resume. A retrain with
+# FORCE=1 resumes whatever runs/<name>* holds: `train` refuses a checkpoint or joint-phase file
+# made on other data (its action statistics differ), but one from the same data resumes, finished
+# or not, so move runs/<name>* aside to start afresh.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
@@ -66,11 +69,6 @@ for env in "${@:-wall umaze medium teleport pusht}"; do
       if [ -f "weights/$name.safetensors" ] && [ -z "${FORCE:-}" ]; then
         echo "weights/$name.safetensors exists (FORCE=1 to retrain)"; continue
       fi
-      # A checkpoint resumes only the run that wrote it: one trained on other data is set aside.
-      for f in "runs/$name.ckpt" "runs/$name-joint.safetensors" "runs/$name-pred.ckpt"; do
-        if [ -f "$f" ] && [ "$(cat "$f.data" 2>/dev/null)" != "$data" ]; then mkdir -p runs/old && mv "$f" runs/old/; fi
-      done
-      echo "$data" >"runs/$name.ckpt.data"; echo "$data" >"runs/$name-joint.safetensors.data"; echo "$data" >"runs/$name-pred.ckpt.data"
       resume=(); [ -f "runs/$name.ckpt" ] && resume=(--resume "runs/$name.ckpt")
       joint="weights/$name.safetensors"; [ "$pepochs" != 0 ] && joint="runs/$name-joint.safetensors"
       if [ ! -f "$joint" ] || [ "$pepochs" = 0 ]; then

@@ -150,7 +150,8 @@ fn tile<const R: usize, const W: usize>(x: &[f32], k: usize, w: &[f32], n: usize
     let mut acc = [[0f32; W]; R];
     assert!(c + W <= n && w.len() >= k * n, "tile inside the matrix");
     let xs: [&[f32]; R] = std::array::from_fn(|r| &x[r * k..(r + 1) * k]);
-    // Rows of w and columns of x side by side, so neither is indexed (no bounds check per step).
+    // w's rows come from an iterator and each row of x is sliced once, so a step checks one
+    // index (x's) instead of slicing w and indexing x.
     for (i, wrow) in w.chunks_exact(n).take(k).enumerate() {
         let wr: &[f32; W] = wrow[c..c + W].try_into().expect("tile inside the matrix");
         for r in 0..R {
