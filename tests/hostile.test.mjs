@@ -70,7 +70,7 @@ test("every export survives hostile arguments, and a plan afterwards is unchange
     sampleStartGoal: 1, isFree: 2, placeAgent: 2, grid: 0, geodesic: 3, rollout: 2, stateNames: 0,
   };
   const modelMethods = {
-    config: 0, encode: 2, encodeState: 2, encodeStates: 3, decodeRgba: 2, plan: 4, planBatch: 5, mpc: 4, heatmap: 2, conditioning: 3, landscape: 7,
+    config: 0, encode: 3, encodeState: 2, encodeStates: 3, decodeRgba: 2, plan: 4, planBatch: 5, mpc: 4, heatmap: 2, conditioning: 3, landscape: 7,
   };
   const other = new se.Env("wall");
   const objects = [env, other, start, goal];
@@ -78,7 +78,7 @@ test("every export survives hostile arguments, and a plan afterwards is unchange
   const sensible = {
     reset: [1], step: [0.1, 0.1], setState: [start], render: [32], renderState: [start, 32], isSuccess: [start, goal],
     sampleStartGoal: [2], isFree: [1, 1], placeAgent: [1, 1], geodesic: [1, 1, 8], rollout: [start, new Float32Array(4)],
-    encode: [new Uint8Array(64 * 64 * 3), 1], encodeState: [env, start], encodeStates: [env, Float32Array.from(start), 1],
+    encode: [new Uint8Array(64 * 64 * 3), 1, undefined], encodeState: [env, start], encodeStates: [env, Float32Array.from(start), 1],
     decodeRgba: [new Float32Array(model.latentDim), 1], plan: [env, start, goal, { steps: 3 }],
     planBatch: [env, Float32Array.from(start), Float32Array.from(goal), 1, { steps: 3 }],
     mpc: [env, start, goal, { steps: 3, budget: 1 }], heatmap: [env, goal], conditioning: [env, start, 2],

@@ -515,7 +515,8 @@ fn run(cli: Cli) -> Result<()> {
                     "pairs": c.len(),
                 })
             };
-            let mut out = summary(train::trajectory_cosines(&wm, &frames, trajectories, steps + 1, curv)?);
+            let proprio: Vec<f32> = states.iter().flat_map(|traj| wm.proprio_of(traj)).collect();
+            let mut out = summary(train::trajectory_cosines(&wm, &frames, &proprio, trajectories, steps + 1, curv)?);
             out["env"] = env.name().into();
             out["model"] = model.display().to_string().into();
             out["curv"] = curv.name().into();

@@ -376,6 +376,12 @@ impl Model {
         self.model.cfg.latent_dim
     }
 
+    /// Proprio inputs per frame (0: the model sees frames only).
+    #[wasm_bindgen(getter, js_name = proprioDim)]
+    pub fn proprio_dim(&self) -> usize {
+        self.model.cfg.proprio_dim
+    }
+
     /// Side of the model's square input (and decoded) frames.
     #[wasm_bindgen(getter, js_name = imageSize)]
     pub fn image_size(&self) -> usize {
@@ -383,9 +389,11 @@ impl Model {
     }
 
     /// Encodes `n` RGB frames (n × S × S × 3 bytes, S = the config's image size) to n latents
-    /// (row-major).
-    pub fn encode(&self, rgb: Vec<u8>, n: usize) -> Result<Vec<f32>, JsError> {
-        let z = self.model.encode_rgb(&rgb, n).map_err(err)?;
+    /// (row-major). A model with a proprio encoder (`proprioDim` > 0: PushT's) also needs each
+    /// frame's proprio inputs (`n × proprioDim` numbers: the pusher's x, y, vx, vy) in `proprio`;
+    /// `encodeStates` takes them from the states instead.
+    pub fn encode(&self, rgb: Vec<u8>, n: usize, proprio: Option<Vec<f32>>) -> Result<Vec<f32>, JsError> {
+        let z = self.model.encode_rgb(&rgb, proprio.as_deref().unwrap_or(&[]), n).map_err(err)?;
         z.flatten_all().and_then(|t| t.to_vec1()).map_err(|e| JsError::new(&e.to_string()))
     }
 

@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use candle_core::{DType, Device, Tensor, Var};
 use straightedge::env::dataset::{self, Dataset};
 use straightedge::env::EnvKind;
-use straightedge::model::{weights, Config};
+use straightedge::model::{weights, Config, Observation};
 use straightedge::train::adamw::{AdamW, AdamWParams};
 use straightedge::train::{LearningRates, LrSchedule, TrainOptions, Trainer, VarKind};
 #[cfg(target_arch = "wasm32")]
@@ -118,9 +118,10 @@ fn variance_hinges_and_the_stay_baseline_follow_their_definitions() {
 fn stop_gradient_target_sends_gradient_only_through_the_predicted_branch() {
     let data = tiny_data();
     let t = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { var_weight: 0.0, ..options(0.0) }).unwrap();
-    let (frames, chunks) = t.batch_for(&[(0, 0), (1, 3)]).unwrap();
-    let frames = Var::from_tensor(&frames).unwrap();
-    let terms = t.loss_terms(frames.as_tensor(), &chunks).unwrap();
+    let (obs, chunks) = t.batch_for(&[(0, 0), (1, 3)]).unwrap();
+    let frames = Var::from_tensor(&obs.frames).unwrap();
+    let obs = Observation::from(frames.as_tensor().clone());
+    let terms = t.loss_terms(&obs, &chunks).unwrap();
     let grads = terms.pred.backward().unwrap();
     let g = grads.get(frames.as_tensor()).expect("frames get a gradient").clone();
     // Window layout: 4 frames per sample. Frame 3 is only ever a (stop-gradient) target.
@@ -130,7 +131,7 @@ fn stop_gradient_target_sends_gradient_only_through_the_predicted_branch() {
         assert!(per_frame[s * 4 + 1] > 0.0, "history frame of sample {s} received none");
     }
     // Without the stop-gradient the target frame would be reached: the test can fail.
-    let z = t.model.encode(frames.as_tensor()).unwrap().reshape((2, 4, 16)).unwrap();
+    let z = t.model.encode(&obs).unwrap().reshape((2, 4, 16)).unwrap();
     let pred = t.model.predict(&z.narrow(1, 0, 3).unwrap(), &chunks).unwrap();
     let no_sg = (pred - z.narrow(1, 1, 3).unwrap()).unwrap().sqr().unwrap().mean_all().unwrap();
     let g2 = no_sg.backward().unwrap().get(frames.as_tensor()).unwrap().clone();
@@ -269,7 +270,7 @@ fn the_same_weights_give_the_same_latents_natively_and_in_wasm() {
     let mut env = straightedge::env::make(EnvKind::Umaze);
     env.set_state(&[1.3, 2.9, 0.0, 0.0]).unwrap();
     let rgb = straightedge::env::render::rgba_to_rgb(&env.render(64));
-    let z: Vec<f32> = model.encode_rgb(&rgb, 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    let z: Vec<f32> = model.encode_rgb(&rgb, &[], 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
     // Recorded natively; the wasm build must reproduce them within 1e-5.
     const EXPECTED: [f32; 16] = [
         0.01685582, 0.24918383, 1.1012671, -0.13905106, -0.36211678, -0.613931, -0.094130665, -0.6449609, -0.188965,
@@ -292,15 +293,15 @@ fn encoding_many_frames_matches_encoding_each_alone() {
         env.reset(i as u64); // a different start each frame
         rgb.extend(straightedge::env::render::rgba_to_rgb(&env.render(64)));
     }
-    let all: Vec<f32> = model.encode_rgb(&rgb, n).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    let all: Vec<f32> = model.encode_rgb(&rgb, &[], n).unwrap().flatten_all().unwrap().to_vec1().unwrap();
     let per = rgb.len() / n;
     let d = all.len() / n;
     for i in 0..n {
-        let one: Vec<f32> = model.encode_rgb(&rgb[i * per..(i + 1) * per], 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+        let one: Vec<f32> = model.encode_rgb(&rgb[i * per..(i + 1) * per], &[], 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
         let worst = one.iter().zip(&all[i * d..(i + 1) * d]).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
         assert!(worst <= 1e-5, "frame {i}: batched latent differs by {worst}");
     }
-    assert!(model.encode_rgb(&rgb[..rgb.len() - 1], n).is_err());
+    assert!(model.encode_rgb(&rgb[..rgb.len() - 1], &[], n).is_err());
 }
 
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
@@ -660,4 +661,72 @@ fn the_inverse_dynamics_loss_trains_the_encoder_and_stays_out_of_weight_files() 
     assert!(snapshot(&first) == snapshot(&resumed), "the resumed run differs");
     let e = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { idm: f32::NAN, ..opts }).err().unwrap().to_string();
     assert!(e.contains("inverse-dynamics"), "{e}");
+}
+
+/// PushT's models see the pusher's own state beside each frame (the paper's proprio encoder: x,
+/// y, vx, vy → a 10-d embedding, LayerNorm'd): the embedding is the last entries of z and follows
+/// the proprio while the visual part follows the frame; training measures the proprio statistics
+/// and its loss reaches the proprio encoder; checkpoints resume bit for bit and weight files
+/// carry it; and a missing, misshapen or non-finite proprio is refused with a message.
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn pusht_models_encode_the_pushers_proprio_beside_each_frame() {
+    let data = dataset::generate(EnvKind::Pusht, 12, 16, 2, 64, |_| {}).unwrap();
+    let cfg = Config { latent_dim: 26, ..tiny(EnvKind::Pusht) };
+    assert_eq!((cfg.proprio_dim, cfg.proprio_emb, cfg.visual_dim()), (4, 10, 16));
+    assert_eq!((Config::global(EnvKind::Pusht).latent_dim, Config::global(EnvKind::Umaze).proprio_dim), (74, 0));
+    let mut t = Trainer::new(cfg, &data, TrainOptions { epochs: 2, ..options(0.1) }).unwrap();
+    // The statistics are the training episodes' (the last one is held out).
+    let xs: Vec<f32> = (0..11).flat_map(|e| (0..=16).map(move |k| (e, k))).map(|(e, k)| data.state(e, k)[0]).collect();
+    let mean = xs.iter().sum::<f32>() / xs.len() as f32;
+    assert!((t.model.cfg.proprio_mean[0] - mean).abs() < 1e-3 * mean.abs().max(1.0), "{} vs {mean}", t.model.cfg.proprio_mean[0]);
+    assert!(t.model.cfg.proprio_std.iter().all(|s| *s > 0.0), "{:?}", t.model.cfg.proprio_std);
+    let vars = t.vars().unwrap();
+    assert!(vars.contains_key("proprio_encoder.fc.weight"), "{:?}", vars.keys().collect::<Vec<_>>());
+    let (obs, chunks) = t.batch_for(&[(0, 0), (1, 3), (2, 1)]).unwrap();
+    assert_eq!(obs.proprio.as_ref().unwrap().dims(), &[12, 4]);
+    let grads = t.loss_terms(&obs, &chunks).unwrap().pred.backward().unwrap();
+    let g = grads.get(&vars["proprio_encoder.fc.weight"]).expect("L_pred reaches the proprio encoder");
+    assert!(g.sqr().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap() > 0.0);
+    // Resume is bit for bit with the extra group.
+    t.run_epoch(|_, _, _| {}).unwrap();
+    let ckpt = t.checkpoint().unwrap();
+    t.run_epoch(|_, _, _| {}).unwrap();
+    let mut r = Trainer::resume(&ckpt, &data).unwrap();
+    r.run_epoch(|_, _, _| {}).unwrap();
+    assert!(snapshot(&t) == snapshot(&r), "the resumed run differs");
+    // The file is self-describing: it loads, and the encoder splits z as documented.
+    let bytes = t.export(DType::F32, &serde_json::json!({})).unwrap();
+    let model = weights::load(&bytes, Some(EnvKind::Pusht)).unwrap();
+    let rgb = data.frame(0, 0).to_vec();
+    let p = EnvKind::Pusht.proprio(data.state(0, 0));
+    let moved = [p[0] + 40.0, p[1], p[2] + 30.0, p[3]];
+    let z: Vec<f32> = model.encode_rgb(&[rgb.clone(), rgb.clone()].concat(), &[p.clone(), moved.to_vec()].concat(), 2).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    let (a, b) = z.split_at(26);
+    assert_eq!(&a[..16], &b[..16], "the visual part depends on the frame only");
+    assert!(a[16..].iter().zip(&b[16..]).any(|(x, y)| (x - y).abs() > 1e-3), "the proprio embedding ignores the proprio");
+    let norm: f32 = a[16..].iter().map(|v| v * v).sum::<f32>() / 10.0;
+    assert!((norm - 1.0).abs() < 0.05, "the proprio embedding is LayerNorm'd (mean square {norm})");
+    // Refusals.
+    let msg = |r: straightedge::Result<candle_core::Tensor>| r.unwrap_err().to_string();
+    assert!(msg(model.encode_rgb(&rgb, &[], 1)).contains("expected 1 × 4 proprio values"));
+    assert!(msg(model.encode_rgb(&rgb, &p[..3], 1)).contains("proprio"));
+    assert!(msg(model.encode_rgb(&rgb, &[f32::NAN, 0.0, 0.0, 0.0], 1)).contains("finite"));
+    assert!(msg(model.encode(&model.frames_tensor(&rgb, 1).unwrap().into())).contains("needs the agent's proprio"));
+    let frames_only = weights::load(&seeded_model_file(), Some(EnvKind::Umaze)).unwrap();
+    assert!(msg(frames_only.encode_rgb(&rgb, &p, 1)).contains("sees frames only"));
+    let bad = |c: Config| c.validate().unwrap_err().to_string();
+    let pusht = Config::global(EnvKind::Pusht);
+    assert!(bad(Config { proprio_dim: 3, proprio_mean: vec![0.0; 3], proprio_std: vec![1.0; 3], ..pusht.clone() }).contains("has 4 proprio inputs"));
+    assert!(bad(Config { proprio_emb: 0, ..pusht.clone() }).contains("both be 0 or both positive"));
+    assert!(bad(Config { proprio_std: vec![1.0, 0.0, 1.0, 1.0], ..pusht.clone() }).contains("std > 0"));
+    assert!(bad(Config { env: EnvKind::Umaze, ..pusht.clone() }).contains("umaze has 0 proprio inputs"));
+    // Files from before the proprio encoder (no proprio fields) still load as frames-only models.
+    let mut old = serde_json::to_value(Config { latent_dim: 64, proprio_dim: 0, proprio_emb: 0, proprio_mean: vec![], proprio_std: vec![], ..pusht }).unwrap();
+    for k in ["proprio_dim", "proprio_emb", "proprio_mean", "proprio_std"] {
+        old.as_object_mut().unwrap().remove(k);
+    }
+    let old: Config = serde_json::from_value(old).unwrap();
+    old.validate().unwrap();
+    assert_eq!((old.proprio_dim, old.visual_dim()), (0, 64));
 }

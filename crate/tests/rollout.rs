@@ -31,7 +31,7 @@ fn rollout_error_follows_its_definition() {
         let z: Vec<Vec<f32>> = (0..=h)
             .map(|k| {
                 let rgb = render::rgba_to_rgb(&sim.render_state(&tr.states[k * fs], 64));
-                model.encode_rgb(&rgb, 1).unwrap().flatten_all().unwrap().to_vec1().unwrap()
+                model.encode_rgb(&rgb, &[], 1).unwrap().flatten_all().unwrap().to_vec1().unwrap()
             })
             .collect();
         let raw: Vec<f32> = tr.actions.iter().flatten().copied().collect();

@@ -81,7 +81,7 @@ fn spatial_latents_are_a_grid_of_layer_normed_tokens_and_agree_across_targets() 
     let mut env = straightedge::env::make(EnvKind::Umaze);
     env.set_state(&[1.3, 2.9, 0.0, 0.0]).unwrap();
     let rgb = straightedge::env::render::rgba_to_rgb(&env.render(64));
-    let z: Vec<f32> = model.encode_rgb(&rgb, 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    let z: Vec<f32> = model.encode_rgb(&rgb, &[], 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
     assert_eq!(z.len(), 128);
     // Each token (2 consecutive values: token-major) is LayerNorm'd with gain 1 and bias 0 at
     // initialisation: mean 0, variance var/(var + 1e-5) ≤ 1 (near 1 unless the token's two

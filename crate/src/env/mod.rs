@@ -64,6 +64,23 @@ impl EnvKind {
             _ => vec![state[0], state[1]],
         }
     }
+
+    /// The agent's own state, which a proprio encoder sees beside the frame (PushT: the pusher's
+    /// x, y, vx, vy, as the paper's; empty for the other envs, whose models see frames only).
+    pub fn proprio(self, state: &[f32]) -> Vec<f32> {
+        match self {
+            EnvKind::Pusht => vec![state[0], state[1], state[5], state[6]],
+            _ => Vec::new(),
+        }
+    }
+
+    /// Length of [`proprio`](Self::proprio).
+    pub fn proprio_dim(self) -> usize {
+        match self {
+            EnvKind::Pusht => 4,
+            _ => 0,
+        }
+    }
 }
 
 impl fmt::Display for EnvKind {

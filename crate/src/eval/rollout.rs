@@ -60,14 +60,16 @@ pub fn rollout_error(model: &WorldModel, env: &mut dyn Environment, seed: u64, n
     let (fs, d, size) = (model.cfg.frameskip, model.cfg.latent_dim, model.cfg.image_size);
     let mut rgb = Vec::with_capacity(n * (horizon + 1) * size * size * 3);
     let mut raw = Vec::with_capacity(n * horizon * fs * 2);
+    let mut proprio = Vec::new();
     for i in 0..n {
         let tr = env.random_trajectory(rng::derive_seed(seed ^ ROLLOUT_SALT, i as u64), horizon * fs)?;
         for k in 0..=horizon {
             rgb.extend(render::rgba_to_rgb(&env.render_state(&tr.states[k * fs], size)));
+            proprio.extend(model.proprio_of(&tr.states[k * fs..=k * fs]));
         }
         raw.extend(tr.actions.iter().flatten());
     }
-    let z = model.encode_rgb(&rgb, n * (horizon + 1))?.reshape((n, horizon + 1, d))?;
+    let z = model.encode_rgb(&rgb, &proprio, n * (horizon + 1))?.reshape((n, horizon + 1, d))?;
     let chunks = Tensor::from_vec(model.normalize_actions(&raw), (n, horizon, model.cfg.chunk_dim()), &Device::Cpu)?;
     let z0 = z.narrow(1, 0, 1)?;
     let rolled = model.rollout(&z0.squeeze(1)?, &chunks)?;

@@ -21,7 +21,8 @@ pub struct Config {
     pub res_stages: usize,
     /// Width of the hidden layer of the encoder's projection head.
     pub head_hidden: usize,
-    /// Size of the global latent z (after LayerNorm).
+    /// Size of the latent z: the visual latent (after LayerNorm), then the proprio embedding's
+    /// `proprio_emb` entries, if the model has a proprio encoder.
     pub latent_dim: usize,
     /// Env actions per model step (the frameskip).
     pub frameskip: usize,
@@ -65,6 +66,21 @@ pub struct Config {
     /// measure this one. (Absent in older files: flatten.)
     #[serde(default)]
     pub curv: CurvKind,
+    /// Inputs of the proprio encoder: the env's [`EnvKind::proprio`] (PushT: the pusher's x, y,
+    /// vx, vy), normalised by `proprio_mean` / `proprio_std`; 0 = frames only. (Absent in older
+    /// files: 0.)
+    #[serde(default)]
+    pub proprio_dim: usize,
+    /// Size of the proprio embedding (a linear map, then LayerNorm), the last entries of z: the
+    /// predictor sees it beside the visual latent, predicts it, and the planning cost includes it.
+    #[serde(default)]
+    pub proprio_emb: usize,
+    /// Per-component mean of the proprio inputs in the training data.
+    #[serde(default)]
+    pub proprio_mean: Vec<f32>,
+    /// Per-component std of the proprio inputs in the training data.
+    #[serde(default)]
+    pub proprio_std: Vec<f32>,
 }
 
 /// The encoder's output kind.
@@ -171,7 +187,28 @@ impl Config {
             token_channels: 0,
             agg_dim: 0,
             curv: CurvKind::Flatten,
+            proprio_dim: 0,
+            proprio_emb: 0,
+            proprio_mean: Vec::new(),
+            proprio_std: Vec::new(),
         }
+        .with_proprio()
+    }
+
+    /// Gives a global-latent config the env's proprio encoder (PushT: 4 inputs to a 10-d
+    /// embedding, as the paper's, after a 64-d visual latent), or none for an env without one.
+    /// Statistics are placeholders until training measures them.
+    pub fn with_proprio(mut self) -> Self {
+        let n = self.env.proprio_dim();
+        let emb = if n > 0 { 10 } else { 0 };
+        self.latent_dim = self.visual_dim() + emb;
+        (self.proprio_dim, self.proprio_emb, self.proprio_mean, self.proprio_std) = (n, emb, vec![0.0; n], vec![1.0; n]);
+        self
+    }
+
+    /// Size of the visual part of z (all of it without a proprio encoder).
+    pub fn visual_dim(&self) -> usize {
+        self.latent_dim.saturating_sub(self.proprio_emb)
     }
 
     /// The spatial preset: a 3-stage CNN (8→16→32 channels, a residual block on the 8 × 8
@@ -190,6 +227,10 @@ impl Config {
             token_channels: 8,
             agg_dim: 128,
             curv: CurvKind::Agg,
+            proprio_dim: 0,
+            proprio_emb: 0,
+            proprio_mean: Vec::new(),
+            proprio_std: Vec::new(),
             ..Self::global(env)
         }
     }
@@ -283,6 +324,26 @@ impl Config {
         }
         if self.agg_dim > 1024 || self.token_channels > 512 {
             return bad(format!("agg_dim {} / token_channels {} too large (≤ 1024 / 512)", self.agg_dim, self.token_channels));
+        }
+        if (self.proprio_dim == 0) != (self.proprio_emb == 0) {
+            return bad(format!("proprio_dim {} and proprio_emb {} must both be 0 or both positive", self.proprio_dim, self.proprio_emb));
+        }
+        if self.proprio_dim > 0 {
+            if self.proprio_dim != self.env.proprio_dim() {
+                return bad(format!("proprio_dim is {}, {} has {} proprio inputs", self.proprio_dim, self.env, self.env.proprio_dim()));
+            }
+            if self.proprio_emb > 256 || self.proprio_emb >= self.latent_dim {
+                return bad(format!("proprio_emb {} must be at most 256 and less than latent_dim {}", self.proprio_emb, self.latent_dim));
+            }
+            if self.latent != LatentKind::Global {
+                return bad("a proprio encoder is supported for global latents only".into());
+            }
+        }
+        if self.proprio_mean.len() != self.proprio_dim || self.proprio_std.len() != self.proprio_dim {
+            return bad("proprio_mean/proprio_std must have proprio_dim entries".into());
+        }
+        if self.proprio_std.iter().any(|s| !(s.is_finite() && *s > 0.0)) || self.proprio_mean.iter().any(|m| !m.is_finite()) {
+            return bad("proprio statistics must be finite, std > 0".into());
         }
         match self.latent {
             LatentKind::Global => {

@@ -69,7 +69,7 @@ enum Head {
     Spatial { tokens: Conv, norm: LayerNorm, agg: AggHead },
 }
 
-/// Frames `[B, 3, S, S]` in `[0, 1]` → latents `[B, latent_dim]` (LayerNorm'd: the whole vector
+/// Frames `[B, 3, S, S]` in `[0, 1]` → visual latents `[B, visual_dim]` (LayerNorm'd: the whole vector
 /// for global latents, each token for spatial ones).
 pub struct Encoder {
     stages: Vec<Stage>,
@@ -99,8 +99,8 @@ impl Encoder {
         let head = match cfg.latent {
             LatentKind::Global => Head::Global {
                 fc1: linear(flat, cfg.head_hidden, vb.pp("fc1"))?,
-                fc2: linear(cfg.head_hidden, cfg.latent_dim, vb.pp("fc2"))?,
-                norm: layer_norm(cfg.latent_dim, 1e-5, vb.pp("norm"))?,
+                fc2: linear(cfg.head_hidden, cfg.visual_dim(), vb.pp("fc2"))?,
+                norm: layer_norm(cfg.visual_dim(), 1e-5, vb.pp("norm"))?,
             },
             LatentKind::Spatial => Head::Spatial {
                 tokens: Conv::new(c_in, cfg.token_channels, 1, 1, 0, vb.pp("tokens"))?,

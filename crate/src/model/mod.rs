@@ -32,6 +32,9 @@ pub const ENCODE_BATCH: usize = 16;
 /// weight files.
 pub const GROUPS: [&str; 4] = ["encoder", "action_encoder", "predictor", "decoder"];
 
+/// The proprio encoder's group (only in models with one; trained at the action encoder's rate).
+pub const PROPRIO_GROUP: &str = "proprio_encoder";
+
 /// Action chunk (frameskip × action_dim normalised values) → embedding, then LayerNorm.
 pub struct ActionEncoder {
     pub(crate) fc: Linear,
@@ -51,7 +54,44 @@ impl Module for ActionEncoder {
     }
 }
 
-/// A world model: the four parts and their config.
+/// Normalised proprio inputs (`proprio_dim` values) → embedding, then LayerNorm (the paper's
+/// PushT proprio encoder).
+pub struct ProprioEncoder {
+    pub(crate) fc: Linear,
+    pub(crate) norm: LayerNorm,
+}
+
+impl ProprioEncoder {
+    /// Builds (or loads) the proprio encoder.
+    pub fn new(cfg: &Config, vb: VarBuilder) -> CResult<Self> {
+        Ok(ProprioEncoder { fc: linear(cfg.proprio_dim, cfg.proprio_emb, vb.pp("fc"))?, norm: layer_norm(cfg.proprio_emb, 1e-5, vb.pp("norm"))? })
+    }
+}
+
+impl Module for ProprioEncoder {
+    fn forward(&self, x: &Tensor) -> CResult<Tensor> {
+        self.norm.forward(&self.fc.forward(x)?)
+    }
+}
+
+/// What the encoder is given of `n` states: frames `[n, 3, S, S]` in [0, 1], and for a model with
+/// a proprio encoder the normalised proprio inputs `[n, proprio_dim]`.
+#[derive(Clone, Debug)]
+pub struct Observation {
+    /// The frames.
+    pub frames: Tensor,
+    /// The normalised proprio inputs (None for a frames-only model).
+    pub proprio: Option<Tensor>,
+}
+
+impl From<Tensor> for Observation {
+    /// Frames alone (for a frames-only model).
+    fn from(frames: Tensor) -> Self {
+        Observation { frames, proprio: None }
+    }
+}
+
+/// A world model: the four parts (five with a proprio encoder) and their config.
 pub struct WorldModel {
     /// Hyperparameters (and the training data's action statistics).
     pub cfg: Config,
@@ -63,6 +103,8 @@ pub struct WorldModel {
     pub predictor: Predictor,
     /// Latent → frame (pictures only).
     pub decoder: Decoder,
+    /// Agent state → the last `proprio_emb` entries of z (PushT).
+    pub proprio_encoder: Option<ProprioEncoder>,
 }
 
 impl WorldModel {
@@ -74,6 +116,7 @@ impl WorldModel {
             action_encoder: ActionEncoder::new(&cfg, vb_for("action_encoder"))?,
             predictor: Predictor::new(&cfg, vb_for("predictor"))?,
             decoder: Decoder::new(&cfg, vb_for("decoder"))?,
+            proprio_encoder: if cfg.proprio_dim > 0 { Some(ProprioEncoder::new(&cfg, vb_for(PROPRIO_GROUP))?) } else { None },
             cfg,
         })
     }
@@ -100,19 +143,71 @@ impl WorldModel {
         Ok(Tensor::from_vec(chw, (n, 3, s, s), &Device::Cpu)?)
     }
 
-    /// Encodes `[n, 3, S, S]` frames to `[n, latent_dim]`.
-    pub fn encode(&self, frames: &Tensor) -> Result<Tensor> {
-        Ok(self.encoder.forward(frames)?)
+    /// Frames and raw proprio inputs (`n × proprio_dim` values, as [`EnvKind::proprio`] gives
+    /// them; empty for a frames-only model) → what the encoder takes, the proprio normalised by
+    /// the training data's statistics.
+    ///
+    /// [`EnvKind::proprio`]: crate::env::EnvKind::proprio
+    pub fn observation(&self, rgb: &[u8], proprio: &[f32], n: usize) -> Result<Observation> {
+        let frames = self.frames_tensor(rgb, n)?;
+        let p = self.cfg.proprio_dim;
+        if proprio.len() != n * p {
+            return Err(crate::Error::InvalidArgument(if p == 0 {
+                format!("this {} model sees frames only, but {} proprio values were given", self.cfg.env, proprio.len())
+            } else {
+                format!("expected {n} × {p} proprio values (the agent's {}), got {}", proprio_names(self.cfg.env), proprio.len())
+            }));
+        }
+        if proprio.iter().any(|v| !v.is_finite()) {
+            return Err(crate::Error::InvalidArgument("proprio values must be finite".into()));
+        }
+        if p == 0 {
+            return Ok(frames.into());
+        }
+        let norm: Vec<f32> = proprio.iter().enumerate().map(|(i, v)| (v - self.cfg.proprio_mean[i % p]) / self.cfg.proprio_std[i % p]).collect();
+        Ok(Observation { frames, proprio: Some(Tensor::from_vec(norm, (n, p), &Device::Cpu)?) })
     }
 
-    /// Encodes RGB bytes of `n` frames, [`ENCODE_BATCH`] at a time; the batches change only
-    /// speed and peak memory (`cat` carries any gradient back to each batch).
-    pub fn encode_rgb(&self, rgb: &[u8], n: usize) -> Result<Tensor> {
-        let frame = self.cfg.image_size * self.cfg.image_size * 3;
-        if n <= ENCODE_BATCH || rgb.len() != n * frame {
-            return self.encode(&self.frames_tensor(rgb, n)?); // one batch, or the size error
+    /// The proprio inputs of simulator states of the model's env, concatenated (empty for a
+    /// frames-only model).
+    pub fn proprio_of<S: AsRef<[f32]>>(&self, states: &[S]) -> Vec<f32> {
+        if self.cfg.proprio_dim == 0 {
+            return Vec::new();
         }
-        let parts = rgb.chunks(ENCODE_BATCH * frame).map(|c| self.encode(&self.frames_tensor(c, c.len() / frame)?)).collect::<Result<Vec<_>>>()?;
+        states.iter().flat_map(|s| self.cfg.env.proprio(s.as_ref())).collect()
+    }
+
+    /// Encodes an observation of `n` states to `[n, latent_dim]`: the visual latent, then (with a
+    /// proprio encoder) the proprio embedding.
+    pub fn encode(&self, obs: &Observation) -> Result<Tensor> {
+        let visual = self.encoder.forward(&obs.frames)?;
+        match (&self.proprio_encoder, &obs.proprio) {
+            (None, None) => Ok(visual),
+            (Some(enc), Some(p)) => Ok(Tensor::cat(&[visual, enc.forward(p)?], D::Minus1)?),
+            (Some(_), None) => Err(crate::Error::InvalidArgument(format!(
+                "this {} model also needs the agent's proprio ({}) beside each frame",
+                self.cfg.env,
+                proprio_names(self.cfg.env)
+            ))),
+            (None, Some(_)) => Err(crate::Error::InvalidArgument(format!("this {} model sees frames only, but proprio inputs were given", self.cfg.env))),
+        }
+    }
+
+    /// Encodes RGB bytes of `n` frames with their raw proprio inputs (see
+    /// [`observation`](Self::observation)), [`ENCODE_BATCH`] at a time; the batches change only
+    /// speed and peak memory (`cat` carries any gradient back to each batch).
+    pub fn encode_rgb(&self, rgb: &[u8], proprio: &[f32], n: usize) -> Result<Tensor> {
+        let (frame, p) = (self.cfg.image_size * self.cfg.image_size * 3, self.cfg.proprio_dim);
+        if n <= ENCODE_BATCH || rgb.len() != n * frame || proprio.len() != n * p {
+            return self.encode(&self.observation(rgb, proprio, n)?); // one batch, or the size error
+        }
+        let parts = (0..n)
+            .step_by(ENCODE_BATCH)
+            .map(|i| {
+                let m = ENCODE_BATCH.min(n - i);
+                self.encode(&self.observation(&rgb[i * frame..(i + m) * frame], &proprio[i * p..(i + m) * p], m)?)
+            })
+            .collect::<Result<Vec<_>>>()?;
         Ok(Tensor::cat(&parts, 0)?)
     }
 
@@ -167,6 +262,11 @@ impl WorldModel {
         let (b, t, d) = z.dims3()?;
         let (n, c) = (self.cfg.tokens(), self.cfg.token_dim());
         debug_assert_eq!(n * c, d);
+        if self.cfg.proprio_emb > 0 {
+            // The curvature is the visual latent's (the paper straightens the image encoder's
+            // trajectories); the proprio embedding is left out.
+            return velocity_cosines(&z.narrow(2, 0, self.cfg.visual_dim())?);
+        }
         match kind {
             CurvKind::Flatten => velocity_cosines(z),
             CurvKind::Patch => velocity_cosines(&z.reshape((b, t, n, c))?.transpose(1, 2)?.contiguous()?.reshape((b * n, t, c))?),
@@ -194,6 +294,14 @@ impl WorldModel {
             }
         }
         Ok(out)
+    }
+}
+
+/// Names of an env's proprio inputs, for messages.
+fn proprio_names(env: crate::env::EnvKind) -> &'static str {
+    match env.proprio_dim() {
+        0 => "none",
+        _ => "pusher x, y, vx, vy",
     }
 }
 

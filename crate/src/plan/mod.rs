@@ -527,7 +527,7 @@ pub fn observe(model: &WorldModel, env: &dyn Environment, states: &[&[f32]]) -> 
             crate::env::check_state_shape(env.state_names(), st)?;
             rgb.extend(render::rgba_to_rgb(&env.render_state(st, s)));
         }
-        parts.push(model.encode_rgb(&rgb, batch.len())?);
+        parts.push(model.encode_rgb(&rgb, &model.proprio_of(batch), batch.len())?);
     }
     Ok(Tensor::cat(&parts, 0)?.to_dtype(DType::F32)?)
 }

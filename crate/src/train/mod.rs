@@ -39,7 +39,7 @@ use web_time::Instant;
 use crate::env::dataset::Dataset;
 use crate::env::EnvKind;
 use crate::env::rng::{self as erng};
-use crate::model::{weights, Config, CurvKind, WorldModel, GROUPS};
+use crate::model::{weights, Config, CurvKind, Observation, WorldModel, GROUPS, PROPRIO_GROUP};
 use crate::{Error, Result};
 use adamw::{AdamW, AdamWParams};
 
@@ -99,7 +99,7 @@ impl LearningRates {
     fn of(&self, group: &str) -> f64 {
         match group {
             "encoder" => self.encoder,
-            "action_encoder" => self.action_encoder,
+            "action_encoder" | PROPRIO_GROUP => self.action_encoder,
             "predictor" | IDM_GROUP => self.predictor,
             _ => self.decoder,
         }
@@ -455,6 +455,25 @@ fn action_stats(data: &Dataset, eps: &[usize]) -> (Vec<f32>, Vec<f32>) {
     (mean, std)
 }
 
+/// Mean and std of the proprio inputs ([`EnvKind::proprio`]) over every frame of the training
+/// episodes (empty for an env without them).
+fn proprio_stats(data: &Dataset, eps: &[usize]) -> (Vec<f32>, Vec<f32>) {
+    let p = data.env.proprio_dim();
+    let (mut s, mut s2, mut n) = (vec![0f64; p], vec![0f64; p], 0f64);
+    for &e in eps {
+        for t in 0..=data.steps {
+            for (k, v) in data.env.proprio(data.state(e, t)).into_iter().enumerate() {
+                s[k] += f64::from(v);
+                s2[k] += f64::from(v).powi(2);
+            }
+            n += 1.0;
+        }
+    }
+    let mean: Vec<f32> = s.iter().map(|v| (v / n) as f32).collect();
+    let std: Vec<f32> = (0..p).map(|k| ((s2[k] / n - (s[k] / n).powi(2)).max(1e-8).sqrt()) as f32).collect();
+    (mean, std)
+}
+
 impl<'a> Trainer<'a> {
     /// A new run on `data` with the given architecture (action statistics are measured here).
     pub fn new(mut cfg: Config, data: &'a Dataset, options: TrainOptions) -> Result<Self> {
@@ -490,8 +509,16 @@ impl<'a> Trainer<'a> {
         let (mean, std) = action_stats(data, &train_eps);
         cfg.action_mean = mean;
         cfg.action_std = std;
-        // The head's group comes last, so the model's initialisation does not depend on it.
-        let groups = GROUPS.iter().copied().chain((options.idm > 0.0).then_some(IDM_GROUP));
+        if cfg.proprio_dim > 0 {
+            (cfg.proprio_mean, cfg.proprio_std) = proprio_stats(data, &train_eps);
+        }
+        // The proprio encoder's group (if any) follows the four, and the head's comes last, so
+        // the other groups' initialisation depends on neither.
+        let groups = GROUPS
+            .iter()
+            .copied()
+            .chain((cfg.proprio_dim > 0).then_some(PROPRIO_GROUP))
+            .chain((options.idm > 0.0).then_some(IDM_GROUP));
         let maps: Vec<(String, VarMap)> = groups.map(|g| (g.to_string(), VarMap::new())).collect();
         let vbs: HashMap<String, VarBuilder<'static>> =
             maps.iter().map(|(g, m)| (g.clone(), VarBuilder::from_varmap(m, DType::F32, &Device::Cpu).pp(g))).collect();
@@ -566,27 +593,32 @@ impl<'a> Trainer<'a> {
         self.elapsed_before + self.started.elapsed().as_secs_f64()
     }
 
-    /// Frames `[B·4, 3, S, S]` and normalised chunks `[B, 3, chunk]` for windows (episode, t0).
-    fn batch(&self, windows: &[(usize, usize)]) -> Result<(Tensor, Tensor)> {
+    /// The observation of `B·4` frames (with their proprio inputs, for a model with a proprio
+    /// encoder) and normalised chunks `[B, 3, chunk]` for windows (episode, t0).
+    fn batch(&self, windows: &[(usize, usize)]) -> Result<(Observation, Tensor)> {
         let cfg = &self.model.cfg;
         let fs = cfg.frameskip;
         let mut rgb = Vec::with_capacity(windows.len() * WINDOW * self.data.frame_len());
+        let mut proprio = Vec::with_capacity(windows.len() * WINDOW * cfg.proprio_dim);
         let mut raw = Vec::with_capacity(windows.len() * (WINDOW - 1) * cfg.chunk_dim());
         for &(e, t0) in windows {
             for k in 0..WINDOW {
                 rgb.extend_from_slice(self.data.frame(e, t0 + k * fs));
+                if cfg.proprio_dim > 0 {
+                    proprio.extend(cfg.env.proprio(self.data.state(e, t0 + k * fs)));
+                }
             }
             for t in t0..t0 + (WINDOW - 1) * fs {
                 raw.extend(self.data.action(e, t));
             }
         }
-        let frames = self.model.frames_tensor(&rgb, windows.len() * WINDOW)?;
+        let frames = self.model.observation(&rgb, &proprio, windows.len() * WINDOW)?;
         let chunks = Tensor::from_vec(self.model.normalize_actions(&raw), (windows.len(), WINDOW - 1, cfg.chunk_dim()), &Device::Cpu)?;
         Ok((frames, chunks))
     }
 
     /// The four loss terms on one batch, as tensors (so each can be differentiated alone).
-    pub fn loss_terms(&self, frames: &Tensor, chunks: &Tensor) -> Result<LossTerms> {
+    pub fn loss_terms(&self, frames: &Observation, chunks: &Tensor) -> Result<LossTerms> {
         self.loss_terms_with(frames, chunks, true)
     }
 
@@ -608,10 +640,10 @@ impl<'a> Trainer<'a> {
 
     /// [`loss_terms`](Self::loss_terms), rolling the predictor out only if `with_roll` (a training
     /// step whose rollout weight is 0 has no use for it; `roll` and `roll_stay` are then 0).
-    fn loss_terms_with(&self, frames: &Tensor, chunks: &Tensor, with_roll: bool) -> Result<LossTerms> {
+    fn loss_terms_with(&self, obs: &Observation, chunks: &Tensor, with_roll: bool) -> Result<LossTerms> {
         let cfg = &self.model.cfg;
         let b = chunks.dim(0)?;
-        let z = self.model.encode(frames)?.reshape((b, WINDOW, cfg.latent_dim))?;
+        let z = self.model.encode(obs)?.reshape((b, WINDOW, cfg.latent_dim))?;
         let (pred_loss, rollout) = self.prediction_losses(&z, chunks, with_roll)?;
         let (cos, mask) = self.model.curvature_cosines(&z, cfg.curv)?;
         let n_pairs = mask.sum_all()?.to_scalar::<f32>()?;
@@ -635,7 +667,7 @@ impl<'a> Trainer<'a> {
         let first: Vec<u32> = (0..nd as u32).map(|i| i * WINDOW as u32).collect();
         let idx = Tensor::from_vec(first, nd, &Device::Cpu)?;
         let recon = self.model.decoder_forward(&flat.index_select(&idx, 0)?.detach())?;
-        let dec = (recon - frames.index_select(&idx, 0)?.detach())?.sqr()?.mean_all()?;
+        let dec = (recon - obs.frames.index_select(&idx, 0)?.detach())?.sqr()?.mean_all()?;
         let stay = (z.narrow(1, 1, WINDOW - 1)? - z.narrow(1, 0, WINDOW - 1)?)?.detach().sqr()?.mean_all()?;
         let (roll, roll_stay) = match rollout {
             Some(r) => r,
@@ -649,7 +681,7 @@ impl<'a> Trainer<'a> {
     }
 
     /// Forward pass and losses on one batch; returns the total loss tensor and the numbers.
-    fn losses(&self, frames: &Tensor, chunks: &Tensor, train: bool) -> Result<(Tensor, BatchLosses)> {
+    fn losses(&self, frames: &Observation, chunks: &Tensor, train: bool) -> Result<(Tensor, BatchLosses)> {
         let rollout = self.rollout_at(self.steps);
         let t = self.loss_terms_with(frames, chunks, !train || rollout > 0.0)?;
         let numbers = BatchLosses {
@@ -771,7 +803,14 @@ impl<'a> Trainer<'a> {
             return Ok(z.clone());
         }
         let t = self.data.steps + 1;
-        let parts = self.train_eps.iter().map(|&e| Ok(self.model.encode_rgb(self.data.frames(e), t)?.detach())).collect::<Result<Vec<_>>>()?;
+        let parts = self
+            .train_eps
+            .iter()
+            .map(|&e| {
+                let states: Vec<&[f32]> = (0..t).map(|k| self.data.state(e, k)).collect();
+                Ok(self.model.encode_rgb(self.data.frames(e), &self.model.proprio_of(&states), t)?.detach())
+            })
+            .collect::<Result<Vec<_>>>()?;
         let z = Tensor::cat(&parts, 0)?;
         self.latents = Some(z.clone());
         Ok(z)
@@ -1005,14 +1044,15 @@ impl<'a> Trainer<'a> {
         self.named_vars()
     }
 
-    /// The frames `[B·4, 3, S, S]` and normalised chunks `[B, 3, chunk]` of some windows
-    /// (episode, first env step).
-    pub fn batch_for(&self, windows: &[(usize, usize)]) -> Result<(Tensor, Tensor)> {
+    /// The observation of `B·4` frames (frames `[B·4, 3, S, S]`, and proprio inputs for a model
+    /// with a proprio encoder) and normalised chunks `[B, 3, chunk]` of some windows (episode,
+    /// first env step).
+    pub fn batch_for(&self, windows: &[(usize, usize)]) -> Result<(Observation, Tensor)> {
         self.batch(windows)
     }
 
     /// The total training loss on a batch (what `run_epoch` differentiates).
-    pub fn loss_on(&self, frames: &Tensor, chunks: &Tensor) -> Result<Tensor> {
+    pub fn loss_on(&self, frames: &Observation, chunks: &Tensor) -> Result<Tensor> {
         Ok(self.losses(frames, chunks, true)?.0)
     }
 }
@@ -1050,19 +1090,25 @@ pub fn pose_cosines(kind: EnvKind, trajectories: &[Vec<Vec<f32>>], frameskip: us
 /// Cosine similarity of successive latent velocities along trajectories (the paper's Fig. 5),
 /// under the curvature variant `kind`: every frameskip-th frame of each trajectory is encoded,
 /// and each consecutive velocity pair (per token, for `patch`) with both norms above 1e-6
-/// contributes one cosine. `frames` holds `n` trajectories of `t` frames each (RGB bytes).
-pub fn trajectory_cosines(model: &WorldModel, frames: &[u8], n: usize, t: usize, kind: CurvKind) -> Result<Vec<f32>> {
+/// contributes one cosine. `frames` holds `n` trajectories of `t` frames each (RGB bytes), and
+/// `proprio` their frames' proprio inputs (`n · t · proprio_dim` values; empty for a frames-only
+/// model).
+pub fn trajectory_cosines(model: &WorldModel, frames: &[u8], proprio: &[f32], n: usize, t: usize, kind: CurvKind) -> Result<Vec<f32>> {
     let mut out = Vec::new();
-    let s = model.cfg.image_size;
+    let (s, p) = (model.cfg.image_size, model.cfg.proprio_dim);
     let per = s * s * 3;
+    if frames.len() != n * t * per || proprio.len() != n * t * p {
+        return Err(Error::InvalidArgument(format!("expected {n} trajectories of {t} frames and {} proprio values each", t * p)));
+    }
     for i in 0..n {
         let traj = &frames[i * t * per..][..t * per];
         let picked: Vec<u8> = (0..t).step_by(model.cfg.frameskip).flat_map(|k| traj[k * per..][..per].iter().copied()).collect();
+        let picked_p: Vec<f32> = (0..t).step_by(model.cfg.frameskip).flat_map(|k| proprio[(i * t + k) * p..][..p].iter().copied()).collect();
         let m = picked.len() / per;
         if m < 3 {
             continue;
         }
-        let z = model.encode_rgb(&picked, m)?.unsqueeze(0)?;
+        let z = model.encode_rgb(&picked, &picked_p, m)?.unsqueeze(0)?;
         let (cos, mask) = model.curvature_cosines(&z, kind)?;
         let (cos, mask): (Vec<f32>, Vec<f32>) = (cos.flatten_all()?.to_vec1()?, mask.flatten_all()?.to_vec1()?);
         out.extend(cos.iter().zip(&mask).filter(|(_, &k)| k > 0.0).map(|(c, _)| *c));
