@@ -127,8 +127,10 @@ fn model_paths(models: Option<&str>, dir: &Path, env: EnvKind) -> Result<Vec<Pat
     Ok(paths)
 }
 
-/// Evaluates models on one env; returns the JSON of the shape.
-fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, episodes: usize, seeds: &[u64], salt: u64) -> Result<serde_json::Value> {
+/// Evaluates models on one env; returns the JSON of the shape, and each model's runs
+/// (one per seed).
+fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, episodes: usize, seeds: &[u64], salt: u64) -> Result<(serde_json::Value, Vec<Vec<eval::SeedRun>>)> {
+    let mut runs = Vec::new();
     let mut results = Vec::new();
     let pairs: Vec<_> = seeds.iter().map(|&s| eval::pairs(env, s, episodes, salt)).collect::<straightedge::Result<_>>()?;
     for m in models {
@@ -138,6 +140,14 @@ fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, epis
         for (seed, p) in seeds.iter().zip(&pairs) {
             let run = eval::run_pairs(&m.model, env, p, planner, mode, *seed)?;
             eprintln!("  {} {} {} seed {seed}: {:.1}% ({:.1} ms/plan)", m.name, planner.name(), mode.name(), 100.0 * run.rate(), run.plan_ms_mean);
+            if let Some((failed, model, optimiser)) = run.failures_by_cause() {
+                let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len().max(1) as f32;
+                eprintln!(
+                    "    model cost: plan {:.4}, the pair's own actions {:.4} (mean); of {failed} failures, {model} planned cheaper than the pair's own actions (the model's error), {optimiser} not (the optimiser's)",
+                    mean(&run.plan_cost),
+                    mean(&run.reference_cost),
+                );
+            }
             rates.push(run.rate());
             ms.push(run.plan_ms_mean);
             per_seed.push(run);
@@ -147,12 +157,14 @@ fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, epis
             "model": m.name, "variant": m.variant, "success_mean": mean, "success_std": std,
             "plan_ms_mean": eval::mean_std(&ms).0, "per_seed": per_seed,
         }));
+        runs.push(per_seed);
     }
-    Ok(serde_json::json!({
+    let out = serde_json::json!({
         "env": env.name(), "planner": planner.name(), "mode": mode.name(), "episodes": episodes, "seeds": seeds,
         "pairs_salt": format!("{salt:#x}"), "mpc_budget_replans": eval::MPC_BUDGET,
         "pairs": pairs, "results": results,
-    }))
+    });
+    Ok((out, runs))
 }
 
 /// Runs `eval`.
@@ -168,7 +180,7 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
     let env = a.env.context("--env is required")?;
     let paths = model_paths(a.models.as_deref(), &a.weights, env)?;
     let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
-    let out = evaluate(env, &models, &planner_named(&a.planner, a.keep_best, a.lr, a.restarts, a.agg_weight)?, mode_named(&a.mode)?, a.episodes, &seeds, salt)?;
+    let (out, _) = evaluate(env, &models, &planner_named(&a.planner, a.keep_best, a.lr, a.restarts, a.agg_weight)?, mode_named(&a.mode)?, a.episodes, &seeds, salt)?;
     if a.json {
         println!("{out}");
     } else {
@@ -254,6 +266,7 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     let mut md = String::new();
     let mut cem_md = String::new();
     let mut heat_md = String::new();
+    let mut cause_md = String::new();
     let goal_seeds = heatmap_goal_seeds(salt);
     let mut json = Vec::new();
     let gd = Planner::Gd(GdOptions::default());
@@ -267,10 +280,10 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
         }
         let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
         eprintln!("{env}:");
-        let ol = evaluate(env, &models, &gd, Mode::OpenLoop, a.episodes, seeds, salt)?;
-        let mpc = evaluate(env, &models, &gd, Mode::Mpc, a.episodes, seeds, salt)?;
-        let cem_ol = evaluate(env, &models, &cem, Mode::OpenLoop, a.episodes, seeds, salt)?;
-        let restart_ol = evaluate(env, &models, &gd_restarts, Mode::OpenLoop, a.episodes, seeds, salt)?;
+        let (ol, ol_runs) = evaluate(env, &models, &gd, Mode::OpenLoop, a.episodes, seeds, salt)?;
+        let (mpc, _) = evaluate(env, &models, &gd, Mode::Mpc, a.episodes, seeds, salt)?;
+        let (cem_ol, _) = evaluate(env, &models, &cem, Mode::OpenLoop, a.episodes, seeds, salt)?;
+        let (restart_ol, _) = evaluate(env, &models, &gd_restarts, Mode::OpenLoop, a.episodes, seeds, salt)?;
         let heat = heatmaps(env, &models, &goal_seeds)?;
         for (i, m) in models.iter().enumerate() {
             let of = |key: &str| heat.iter().filter_map(|h| h["models"][i][key].as_f64()).collect::<Vec<_>>();
@@ -285,6 +298,7 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
             writeln!(md, "| {env} | {} | {} | {} | {} | {:.1} | {:.1} |", m.name, pct(o), pct(p), paper_row(env, &m.variant, m.model.cfg.latent == straightedge::model::LatentKind::Spatial), o["plan_ms_mean"].as_f64().unwrap_or(0.0), p["plan_ms_mean"].as_f64().unwrap_or(0.0))?;
             let ms = |v: &serde_json::Value| v["plan_ms_mean"].as_f64().unwrap_or(0.0);
             writeln!(cem_md, "| {env} | {} | {} | {:.1} | {} | {:.1} | {} | {:.1} |", m.name, pct(o), ms(o), pct(r), ms(r), pct(c), ms(c))?;
+            writeln!(cause_md, "| {env} | {} | {} |", m.name, causes(&ol_runs[i]))?;
         }
         // The pairs are reproducible from the seeds (`eval --json` prints them); keep the file small.
         let mut blocks = [ol, mpc, cem_ol, restart_ol];
@@ -306,6 +320,9 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     writeln!(text, "GD × {ALL_RESTARTS}: the same GD run from {ALL_RESTARTS} starts per plan in one batch (the zero plan and {} noisy ones, std 1 in normalised units), keeping the result the model predicts cheapest (`eval --restarts {ALL_RESTARTS}`; not the paper's planner).\n", ALL_RESTARTS - 1)?;
     writeln!(text, "| env | model | GD % | GD ms/plan | GD × {ALL_RESTARTS} % | GD × {ALL_RESTARTS} ms/plan | CEM % | CEM ms/plan |\n|---|---|---|---|---|---|---|---|\n{cem_md}")?;
     let goals_s = goal_seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
+    writeln!(text, "## Why open-loop GD fails: the model or the optimiser\n")?;
+    writeln!(text, "The mazes' and PushT's pairs are cut from random trajectories, so the actions that really took the simulator from start to goal are known. The model prices them with the planner's own cost (`reference_cost` in `eval --json`). A failed episode is the model's error when GD returned a plan the model rates cheaper than those actions (it found what the model asked for, and the model was wrong), and the optimiser's when it did not (a plan at least as good by the model's reckoning existed). Summed over the seeds of the GD open-loop runs above; Wall's pairs are drawn, not cut from a trajectory, so it has no reference.\n")?;
+    writeln!(text, "| env | model | failures | the model's | the optimiser's | mean cost: plan / the pair's actions |\n|---|---|---|---|---|---|\n{cause_md}")?;
     writeln!(text, "## Heatmaps (latent vs geodesic distance; scene of reset seed 0, goal seeds {goals_s})\n")?;
     writeln!(text, "Per model: Spearman ρ of the squared latent distance from the goal's embedding to every free cell's (agent at rest there) against the 8-connected A* geodesic distance, as `straightedge heatmap --env ENV --goal-seed S`; mean and range over the goals, and the mean Pearson r. Goals inside the scene's walls are skipped (the `goals` column counts the rest).\n")?;
     writeln!(text, "| env | model | Spearman ρ mean | ρ range | Pearson r mean | goals |\n|---|---|---|---|---|---|\n{heat_md}")?;
@@ -343,6 +360,22 @@ pub struct HeatmapArgs {
     /// Folder of the shipped weights.
     #[arg(long, default_value = "weights")]
     weights: PathBuf,
+}
+
+/// The "failures | the model's | the optimiser's | mean costs" cells of one model's open-loop
+/// runs (one per seed, summed), or dashes without reference costs.
+fn causes(runs: &[eval::SeedRun]) -> String {
+    let split: Option<Vec<(usize, usize, usize)>> = runs.iter().map(eval::SeedRun::failures_by_cause).collect();
+    match split {
+        Some(s) if !s.is_empty() => {
+            let (f, m, o) = s.iter().fold((0, 0, 0), |(a, b, c), x| (a + x.0, b + x.1, c + x.2));
+            let mean = |v: Vec<f32>| v.iter().sum::<f32>() / v.len().max(1) as f32;
+            let plan = mean(runs.iter().flat_map(|r| r.plan_cost.iter().copied()).collect());
+            let reference = mean(runs.iter().flat_map(|r| r.reference_cost.iter().copied()).collect());
+            format!("{f} | {m} | {o} | {plan:.3} / {reference:.3}")
+        }
+        _ => "— | — | — | —".into(),
+    }
 }
 
 /// Runs `heatmap`.

@@ -327,7 +327,7 @@ impl Environment for MazeEnv {
     fn sample_start_goal(&mut self, seed: u64) -> Result<StartGoal> {
         let t = self.random_trajectory(seed, 25)?;
         let goal = t.states.last().cloned().unwrap_or_default();
-        Ok(StartGoal { start: t.states[0].clone(), goal })
+        Ok(StartGoal { start: t.states[0].clone(), goal, actions: t.actions })
     }
 
     /// Independent uniform actions in [-1, 1]² from a uniform free start at rest; inertia turns

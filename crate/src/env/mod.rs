@@ -147,6 +147,11 @@ pub struct StartGoal {
     pub start: Vec<f32>,
     /// Goal state.
     pub goal: Vec<f32>,
+    /// The env actions that took the simulator from `start` to `goal`, when the pair was cut
+    /// from a trajectory (the mazes and PushT: 25 actions); empty when start and goal were drawn
+    /// on their own (Wall). Evaluation prices them with the model (`reference_cost`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub actions: Vec<[f32; 2]>,
 }
 
 /// The grid on which geodesic distances and heatmaps are computed (cell centres at

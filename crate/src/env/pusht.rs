@@ -296,7 +296,7 @@ impl Environment for PushTEnv {
         let mut start = t.states[0].clone();
         start[5] = 0.0;
         start[6] = 0.0;
-        Ok(StartGoal { start, goal: t.states[25].clone() })
+        Ok(StartGoal { start, goal: t.states[25].clone(), actions: t.actions })
     }
 
     /// Random exploration that seeks contact but ignores any goal: every few steps the pusher

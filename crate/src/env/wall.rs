@@ -194,7 +194,7 @@ impl Environment for WallEnv {
         let left_first = rng::index(&mut r, 2) == 0;
         let s = Self::random_free(&mut r, door_y, Some(!left_first));
         let g = Self::random_free(&mut r, door_y, Some(left_first));
-        Ok(StartGoal { start: vec![s[0], s[1], door_y], goal: vec![g[0], g[1], door_y] })
+        Ok(StartGoal { start: vec![s[0], s[1], door_y], goal: vec![g[0], g[1], door_y], actions: Vec::new() })
     }
 
     /// Heading as a von Mises random walk (κ = 5), step length ~ N(1, 0.4) truncated to

@@ -6,6 +6,7 @@ pub mod figure;
 pub mod heatmap;
 pub mod rollout;
 
+use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
 use crate::env::{self, rng, EnvKind, StartGoal};
@@ -77,6 +78,11 @@ pub struct SeedRun {
     /// the model's objective from how well the model's optimum does in the simulator.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub plan_cost: Vec<f32>,
+    /// Per-episode cost the model predicts, under the same objective, for the actions that made
+    /// the pair (open loop, for envs whose pairs are cut from a trajectory: the mazes and PushT).
+    /// A plan cheaper than this that misses the goal is the model's error, not the optimiser's.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub reference_cost: Vec<f32>,
     /// Mean planning time per plan (ms; plans are batched over the episodes, so this is the
     /// batch's time divided by its plans).
     pub plan_ms_mean: f64,
@@ -86,6 +92,21 @@ impl SeedRun {
     /// Fraction of episodes that succeeded.
     pub fn rate(&self) -> f64 {
         self.success.iter().filter(|&&s| s).count() as f64 / self.success.len().max(1) as f64
+    }
+
+    /// Whose fault the failed episodes are (open loop, with reference costs): `(failures, the
+    /// model's, the optimiser's)`. A failure is the model's when the plan it returned is, by the
+    /// model's own cost, cheaper than the actions that really made the pair (the optimiser found
+    /// what the model asked for; the model was wrong), and the optimiser's when it is not (a
+    /// better plan by the model's reckoning existed and was not found). None without reference
+    /// costs.
+    pub fn failures_by_cause(&self) -> Option<(usize, usize, usize)> {
+        if self.reference_cost.is_empty() || self.reference_cost.len() != self.plan_cost.len() {
+            return None;
+        }
+        let failed: Vec<bool> = self.success.iter().zip(&self.plan_cost).zip(&self.reference_cost).filter(|((s, _), _)| !**s).map(|((_, p), r)| p < r).collect();
+        let model = failed.iter().filter(|&&m| m).count();
+        Some((failed.len(), model, failed.len() - model))
     }
 }
 
@@ -97,12 +118,15 @@ pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner
     let mut envs: Vec<Box<dyn env::Environment>> = pairs.iter().map(|_| env::make(kind)).collect();
     let starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
     let goals: Vec<Vec<f32>> = pairs.iter().map(|p| p.goal.clone()).collect();
+    let mut reference_cost = Vec::new();
     let (finals, success, plan_ms, plan_cost) = match mode {
         Mode::OpenLoop => {
             let z0 = plan::observe(model, envs[0].as_ref(), &refs(&starts))?;
             let zg = plan::observe(model, envs[0].as_ref(), &refs(&goals))?;
             let bounds = Bounds::for_model(model, &envs[0].action_space());
-            let plans = planner.plan(&plan::fast::FastRollout::new(model)?, &z0, &zg, &bounds)?;
+            let fast = plan::fast::FastRollout::new(model)?;
+            let plans = planner.plan(&fast, &z0, &zg, &bounds)?;
+            reference_cost = reference_costs(&fast, model, pairs, &z0, &zg, planner)?;
             let mut finals = Vec::new();
             let mut success = Vec::new();
             for (i, p) in plans.plans.iter().enumerate() {
@@ -124,7 +148,20 @@ pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner
         }
     };
     let final_distance = finals.iter().zip(&goals).map(|(s, g)| ((s[0] - g[0]).powi(2) + (s[1] - g[1]).powi(2)).sqrt()).collect();
-    Ok(SeedRun { seed, success, final_distance, plan_cost, plan_ms_mean: plan_ms })
+    Ok(SeedRun { seed, success, final_distance, plan_cost, reference_cost, plan_ms_mean: plan_ms })
+}
+
+/// The model's cost, under `planner`'s objective, of the actions that made each pair (empty
+/// unless every pair carries exactly the plan's `horizon · frameskip` actions).
+pub fn reference_costs(dynamics: &dyn plan::Dynamics, model: &WorldModel, pairs: &[StartGoal], z0: &Tensor, zg: &Tensor, planner: &Planner) -> Result<Vec<f32>> {
+    let (h, fs) = (planner.horizon(), model.cfg.frameskip);
+    if pairs.is_empty() || pairs.iter().any(|p| p.actions.len() != h * fs) {
+        return Ok(Vec::new());
+    }
+    let raw: Vec<f32> = pairs.iter().flat_map(|p| p.actions.iter().flatten().copied()).collect();
+    let chunks = Tensor::from_vec(model.normalize_actions(&raw), (pairs.len(), h, model.cfg.chunk_dim()), &Device::Cpu)?;
+    let (cost, agg_weight) = planner.objective();
+    Ok(plan::objective(dynamics, &dynamics.rollout(z0, &chunks)?, zg, cost, agg_weight)?.to_vec1()?)
 }
 
 /// Borrows each state as a slice.
@@ -193,6 +230,23 @@ mod tests {
         assert!((spearman(&a, &[4.0, 3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
         assert_eq!(ranks(&[3.0, 1.0, 3.0]), vec![2.5, 1.0, 2.5]);
         assert!(pearson(&[1.0], &[1.0]).is_nan());
+    }
+
+    #[test]
+    fn failures_are_split_by_whether_the_plan_undercut_the_pairs_own_actions() {
+        let run = |plan_cost: Vec<f32>, reference_cost: Vec<f32>| SeedRun {
+            seed: 0,
+            success: vec![true, false, false, false],
+            final_distance: vec![0.0; 4],
+            plan_cost,
+            reference_cost,
+            plan_ms_mean: 1.0,
+        };
+        // Episode 0 succeeded (not counted); 1 planned below its reference (the model's error);
+        // 2 and 3 did not (ties count as the optimiser's).
+        assert_eq!(run(vec![0.5, 0.1, 0.4, 0.2], vec![0.1, 0.3, 0.2, 0.2]).failures_by_cause(), Some((3, 1, 2)));
+        assert_eq!(run(vec![0.5, 0.1, 0.4, 0.2], vec![]).failures_by_cause(), None);
+        assert_eq!(run(vec![], vec![]).failures_by_cause(), None);
     }
 
     #[test]

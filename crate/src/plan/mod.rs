@@ -504,6 +504,14 @@ impl Planner {
         }
     }
 
+    /// The objective's cost kind and aggregation weight.
+    pub fn objective(&self) -> (Cost, f32) {
+        match self {
+            Planner::Gd(o) => (o.cost, o.agg_weight),
+            Planner::Cem(o) => (o.cost, o.agg_weight),
+        }
+    }
+
     /// The short name (`gd` / `cem`).
     pub fn name(&self) -> &'static str {
         match self {
