@@ -14,7 +14,8 @@
 # UMaze and Teleport train 16 epochs (19.3–20.5 minutes each with the straight and plain runs side
 # by side, session 4), Medium 14 (18 fit the budget with one candle thread each, but did not plan
 # better on the validation pairs: see README); Wall 30 (session 10) and PushT 36 (session 12: its
-# models see the pusher's proprio beside the frame, `Config::global`; 16.5 minutes side by side). VARIANTS=straight (or plain)
+# models see the pusher's proprio beside the frame, `Config::global`; 16.5 minutes side by side,
+# then one predictor-only epoch of 15 windows per episode: 19.0–19.5 minutes in all). VARIANTS=straight (or plain)
 # trains one variant only, so the two can run at once on the two cores. LATENT=spatial trains the
 # spatial pair (<env>-spatial-*: an 8 × 8 × 8 token grid, the agg curvature variant; same data,
 # epochs and λ as the global pair). Run it in the background; rerun to resume. A retrain with
@@ -52,7 +53,7 @@ declare -A SPEC=(
   [umaze]="2000 100 0 16 2 1.0 constant 0 1 0 0 0 0"
   [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5 2 0 0 0"
   [teleport]="2000 100 0 16 2 1.0 constant 0 0.5 1 30 0 0"
-  [pusht]="3000 100 0 36 1 1.0 constant 0 1 0 0 0 0"
+  [pusht]="3000 100 0 36 1 1.0 constant 0 1 1 15 0 0"
 )
 
 for env in "${@:-wall umaze medium teleport pusht}"; do
