@@ -65,20 +65,31 @@ impl EnvKind {
         }
     }
 
-    /// The agent's own state, which a proprio encoder sees beside the frame (PushT: the pusher's
-    /// x, y, vx, vy, as the paper's; empty for the other envs, whose models see frames only).
-    pub fn proprio(self, state: &[f32]) -> Vec<f32> {
+    /// Where in the state the agent's own state lies, which a proprio encoder sees beside the
+    /// frame (PushT: the pusher's x, y, vx, vy, as the paper's; none for the other envs, whose
+    /// models see frames only).
+    fn proprio_indices(self) -> &'static [usize] {
         match self {
-            EnvKind::Pusht => vec![state[0], state[1], state[5], state[6]],
-            _ => Vec::new(),
+            EnvKind::Pusht => &[0, 1, 5, 6],
+            _ => &[],
         }
+    }
+
+    /// The proprio inputs of `state` (see [`proprio_indices`](Self::proprio_indices)).
+    pub fn proprio(self, state: &[f32]) -> Vec<f32> {
+        self.proprio_indices().iter().map(|&i| state[i]).collect()
     }
 
     /// Length of [`proprio`](Self::proprio).
     pub fn proprio_dim(self) -> usize {
+        self.proprio_indices().len()
+    }
+
+    /// Names of the proprio inputs, for messages ("pusher x, y, vx, vy"; "none").
+    pub fn proprio_names(self) -> &'static str {
         match self {
-            EnvKind::Pusht => 4,
-            _ => 0,
+            EnvKind::Pusht => "pusher x, y, vx, vy",
+            _ => "none",
         }
     }
 }

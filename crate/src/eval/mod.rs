@@ -104,9 +104,14 @@ impl SeedRun {
         if self.reference_cost.is_empty() || self.reference_cost.len() != self.plan_cost.len() {
             return None;
         }
-        let failed: Vec<bool> = self.success.iter().zip(&self.plan_cost).zip(&self.reference_cost).filter(|((s, _), _)| !**s).map(|((_, p), r)| p < r).collect();
-        let model = failed.iter().filter(|&&m| m).count();
-        Some((failed.len(), model, failed.len() - model))
+        let (mut failed, mut model) = (0, 0);
+        for ((&ok, p), r) in self.success.iter().zip(&self.plan_cost).zip(&self.reference_cost) {
+            if !ok {
+                failed += 1;
+                model += usize::from(p < r);
+            }
+        }
+        Some((failed, model, failed - model))
     }
 }
 

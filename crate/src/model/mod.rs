@@ -155,7 +155,7 @@ impl WorldModel {
             return Err(crate::Error::InvalidArgument(if p == 0 {
                 format!("this {} model sees frames only, but {} proprio values were given", self.cfg.env, proprio.len())
             } else {
-                format!("expected {n} × {p} proprio values (the agent's {}), got {}", proprio_names(self.cfg.env), proprio.len())
+                format!("expected {n} × {p} proprio values (the agent's {}), got {}", self.cfg.env.proprio_names(), proprio.len())
             }));
         }
         if proprio.iter().any(|v| !v.is_finite()) {
@@ -164,7 +164,7 @@ impl WorldModel {
         if p == 0 {
             return Ok(frames.into());
         }
-        let norm: Vec<f32> = proprio.iter().enumerate().map(|(i, v)| (v - self.cfg.proprio_mean[i % p]) / self.cfg.proprio_std[i % p]).collect();
+        let norm = standardize(proprio, &self.cfg.proprio_mean, &self.cfg.proprio_std);
         Ok(Observation { frames, proprio: Some(Tensor::from_vec(norm, (n, p), &Device::Cpu)?) })
     }
 
@@ -187,7 +187,7 @@ impl WorldModel {
             (Some(_), None) => Err(crate::Error::InvalidArgument(format!(
                 "this {} model also needs the agent's proprio ({}) beside each frame",
                 self.cfg.env,
-                proprio_names(self.cfg.env)
+                self.cfg.env.proprio_names()
             ))),
             (None, Some(_)) => Err(crate::Error::InvalidArgument(format!("this {} model sees frames only, but proprio inputs were given", self.cfg.env))),
         }
@@ -214,8 +214,7 @@ impl WorldModel {
     /// Normalises raw env actions `[.., frameskip, action_dim]` flattened into chunks
     /// `[.., frameskip · action_dim]` by the training data's statistics.
     pub fn normalize_actions(&self, raw: &[f32]) -> Vec<f32> {
-        let d = self.cfg.action_dim;
-        raw.iter().enumerate().map(|(i, a)| (a - self.cfg.action_mean[i % d]) / self.cfg.action_std[i % d]).collect()
+        standardize(raw, &self.cfg.action_mean, &self.cfg.action_std)
     }
 
     /// The inverse of [`normalize_actions`](Self::normalize_actions).
@@ -297,12 +296,10 @@ impl WorldModel {
     }
 }
 
-/// Names of an env's proprio inputs, for messages.
-fn proprio_names(env: crate::env::EnvKind) -> &'static str {
-    match env.proprio_dim() {
-        0 => "none",
-        _ => "pusher x, y, vx, vy",
-    }
+/// Rows of `mean.len()` components, flattened, each component standardised by its mean and std.
+fn standardize(raw: &[f32], mean: &[f32], std: &[f32]) -> Vec<f32> {
+    let d = mean.len();
+    raw.iter().enumerate().map(|(i, v)| (v - mean[i % d]) / std[i % d]).collect()
 }
 
 /// Cosine similarity of successive velocities along dim 1 of `z` `[B, T, D]` (T ≥ 3): returns

@@ -437,41 +437,31 @@ fn init_vars(maps: &[(String, VarMap)], seed: u64) -> Result<()> {
     Ok(())
 }
 
-/// Mean and std of the dataset's actions per component (from the training episodes only).
-fn action_stats(data: &Dataset, eps: &[usize]) -> (Vec<f32>, Vec<f32>) {
-    let (mut s, mut s2, mut n) = ([0f64; 2], [0f64; 2], 0f64);
-    for &e in eps {
-        for t in 0..data.steps {
-            let a = data.action(e, t);
-            for k in 0..2 {
-                s[k] += a[k] as f64;
-                s2[k] += (a[k] as f64).powi(2);
-            }
-            n += 1.0;
+/// Per-component mean and (population) std of rows of `d` values, accumulated in f64 (std at
+/// least 1e-4).
+fn component_stats<R: AsRef<[f32]>>(rows: impl IntoIterator<Item = R>, d: usize) -> (Vec<f32>, Vec<f32>) {
+    let (mut s, mut s2, mut n) = (vec![0f64; d], vec![0f64; d], 0f64);
+    for row in rows {
+        for (k, &v) in row.as_ref().iter().enumerate() {
+            s[k] += f64::from(v);
+            s2[k] += f64::from(v).powi(2);
         }
+        n += 1.0;
     }
     let mean: Vec<f32> = s.iter().map(|v| (v / n) as f32).collect();
-    let std: Vec<f32> = (0..2).map(|k| ((s2[k] / n - (s[k] / n).powi(2)).max(1e-8).sqrt()) as f32).collect();
+    let std: Vec<f32> = (0..d).map(|k| ((s2[k] / n - (s[k] / n).powi(2)).max(1e-8).sqrt()) as f32).collect();
     (mean, std)
+}
+
+/// Mean and std of the dataset's actions per component (from the training episodes only).
+fn action_stats(data: &Dataset, eps: &[usize]) -> (Vec<f32>, Vec<f32>) {
+    component_stats(eps.iter().flat_map(|&e| (0..data.steps).map(move |t| data.action(e, t))), 2)
 }
 
 /// Mean and std of the proprio inputs ([`EnvKind::proprio`]) over every frame of the training
 /// episodes (empty for an env without them).
 fn proprio_stats(data: &Dataset, eps: &[usize]) -> (Vec<f32>, Vec<f32>) {
-    let p = data.env.proprio_dim();
-    let (mut s, mut s2, mut n) = (vec![0f64; p], vec![0f64; p], 0f64);
-    for &e in eps {
-        for t in 0..=data.steps {
-            for (k, v) in data.env.proprio(data.state(e, t)).into_iter().enumerate() {
-                s[k] += f64::from(v);
-                s2[k] += f64::from(v).powi(2);
-            }
-            n += 1.0;
-        }
-    }
-    let mean: Vec<f32> = s.iter().map(|v| (v / n) as f32).collect();
-    let std: Vec<f32> = (0..p).map(|k| ((s2[k] / n - (s[k] / n).powi(2)).max(1e-8).sqrt()) as f32).collect();
-    (mean, std)
+    component_stats(eps.iter().flat_map(|&e| (0..=data.steps).map(move |t| data.env.proprio(data.state(e, t)))), data.env.proprio_dim())
 }
 
 impl<'a> Trainer<'a> {
