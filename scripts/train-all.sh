@@ -45,11 +45,11 @@ mkdir -p data runs weights
 # idm: weight of the inverse-dynamics loss (session 10, Wall only: without it the Wall latent
 # barely registers the agent; README), the same for both twins. cross: the fraction of
 # trajectories steered through Wall's door (`gen-data --cross-rate`; in the data file's name when
-# not 0). Random walks of 50 steps cross in about 1 of 10; session 11 trained the Wall pair on 0.6
-# (PLDM's Two-Rooms rate) and it planned no better on the validation pairs (README), so the shipped
-# pair keeps 0.
+# not 0). Random walks of 50 steps cross in about 1 of 10; the shipped Wall pair (session 13) trains
+# on 0.6, PLDM's Two-Rooms rate: on validation pairs cut from walks through the door it planned
+# better than the pair trained on 0 (README).
 declare -A SPEC=(
-  [wall]="1920 50 0 30 2 1.0 constant 0 1 2 0 10 0"
+  [wall]="1920 50 0 30 2 1.0 constant 0 1 2 0 10 0.6"
   [umaze]="2000 100 0 16 2 1.0 constant 0 1 0 0 0 0"
   [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5 2 0 0 0"
   [teleport]="2000 100 0 16 2 1.0 constant 0 0.5 1 30 0 0"

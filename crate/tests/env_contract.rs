@@ -108,18 +108,16 @@ fn evaluation_pairs_are_reproducible_and_reachable() {
         if kind == EnvKind::Wall {
             let left = |s: &[f32]| s[0] < 32.5;
             assert_ne!(left(&p.start), left(&p.goal), "wall pairs lie in different rooms");
-            assert!(p.actions.is_empty(), "wall pairs are drawn, not cut from a trajectory");
-        } else {
-            // Cut from a trajectory: its 25 actions take the simulator from start to goal.
-            assert_eq!(p.actions.len(), 25, "{kind}");
-            env.set_state(&p.start).unwrap();
-            let mut last = env.state();
-            for &a in &p.actions {
-                last = env.step(a).unwrap().state;
-            }
-            let gap = last.iter().zip(&p.goal).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
-            assert!(gap < 1e-3, "{kind}: the pair's actions end {gap} from its goal");
         }
+        // Cut from a trajectory: its 25 actions take the simulator from start to goal.
+        assert_eq!(p.actions.len(), 25, "{kind}");
+        env.set_state(&p.start).unwrap();
+        let mut last = env.state();
+        for &a in &p.actions {
+            last = env.step(a).unwrap().state;
+        }
+        let gap = last.iter().zip(&p.goal).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(gap < 1e-3, "{kind}: the pair's actions end {gap} from its goal");
     }
 }
 
@@ -216,3 +214,4 @@ fn crossing_trajectories_pass_the_door_and_only_wall_has_them() {
     }
     assert!((10..=30).contains(&drawn), "{drawn} of 40 episodes were crossing trajectories at rate 0.5");
 }
+

@@ -158,9 +158,9 @@ pub struct StartGoal {
     pub start: Vec<f32>,
     /// Goal state.
     pub goal: Vec<f32>,
-    /// The env actions that took the simulator from `start` to `goal`, when the pair was cut
-    /// from a trajectory (the mazes and PushT: 25 actions); empty when start and goal were drawn
-    /// on their own (Wall). Evaluation prices them with the model (`reference_cost`).
+    /// The env actions that took the simulator from `start` to `goal` (every env's pairs are cut
+    /// from a random trajectory: 25 actions); empty for a pair made by hand. Evaluation prices
+    /// them with the model (`reference_cost`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub actions: Vec<[f32; 2]>,
 }

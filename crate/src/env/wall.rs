@@ -42,6 +42,10 @@ pub const SUCCESS_RADIUS: f32 = 4.5;
 const SIGMA: f32 = 1.7;
 /// Concentration of the random walk's heading.
 const KAPPA: f64 = 5.0;
+/// Env steps between an evaluation pair's start and goal.
+const PAIR_STEPS: usize = 25;
+/// Walks an evaluation pair may draw before giving up.
+const MAX_PAIR_WALKS: u64 = 100_000;
 /// A crossing trajectory heads for its next waypoint until it is this close (px).
 const WAYPOINT_RADIUS: f32 = 2.5;
 
@@ -70,6 +74,17 @@ impl WallEnv {
         let in_wall_band = (WALL_X0 - MARGIN..=WALL_X1 + MARGIN).contains(&x);
         let in_door = (y - door_y).abs() <= DOOR_HALF - MARGIN;
         inside && (!in_wall_band || in_door)
+    }
+
+    /// The room `x` lies in (`true`: right), `None` in the wall's band (the door's passage).
+    fn room(x: f32) -> Option<bool> {
+        if x < WALL_X0 - MARGIN {
+            Some(false)
+        } else if x > WALL_X1 + MARGIN {
+            Some(true)
+        } else {
+            None
+        }
     }
 
     fn random_free(rng: &mut Rng, door_y: f32, room: Option<bool>) -> [f32; 2] {
@@ -186,15 +201,22 @@ impl Environment for WallEnv {
         (dx * dx + dy * dy).sqrt() < SUCCESS_RADIUS
     }
 
-    /// Start and goal in different rooms (as DINO-WM evaluates Wall), same door; any such pair is
-    /// reachable within 25 steps of up to 4 px per axis.
+    /// Start and goal in different rooms, cut from a held-out random walk of the data's policy
+    /// (from a uniform free start and door) that passes the door within 25 steps, so the walk's
+    /// 25 actions take the start to the goal. Walks are drawn by seeds derived from `seed` until
+    /// one crosses (about one in 38: 106 of the first 4,000).
     fn sample_start_goal(&mut self, seed: u64) -> Result<StartGoal> {
-        let mut r = rng::rng(seed);
-        let door_y = rng::uniform(&mut r, DOOR_RANGE.0, DOOR_RANGE.1);
-        let left_first = rng::index(&mut r, 2) == 0;
-        let s = Self::random_free(&mut r, door_y, Some(!left_first));
-        let g = Self::random_free(&mut r, door_y, Some(left_first));
-        Ok(StartGoal { start: vec![s[0], s[1], door_y], goal: vec![g[0], g[1], door_y], actions: Vec::new() })
+        for k in 0..MAX_PAIR_WALKS {
+            let t = self.random_trajectory(rng::derive_seed(seed, k), PAIR_STEPS)?;
+            let (start, goal) = (&t.states[0], &t.states[PAIR_STEPS]);
+            match (Self::room(start[0]), Self::room(goal[0])) {
+                (Some(a), Some(b)) if a != b => {
+                    return Ok(StartGoal { start: start.clone(), goal: goal.clone(), actions: t.actions });
+                }
+                _ => {}
+            }
+        }
+        Err(Error::InvalidArgument(format!("wall: no walk of {MAX_PAIR_WALKS} from seed {seed} passed the door")))
     }
 
     /// Heading as a von Mises random walk (κ = 5), step length ~ N(1, 0.4) truncated to
@@ -246,3 +268,4 @@ impl Environment for WallEnv {
         Grid { x0: LO, y0: LO, cell: 1.0, width: (HI - LO) as usize, height: (HI - LO) as usize }
     }
 }
+
