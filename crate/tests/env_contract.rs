@@ -214,4 +214,3 @@ fn crossing_trajectories_pass_the_door_and_only_wall_has_them() {
     }
     assert!((10..=30).contains(&drawn), "{drawn} of 40 episodes were crossing trajectories at rate 0.5");
 }
-

@@ -268,4 +268,3 @@ impl Environment for WallEnv {
         Grid { x0: LO, y0: LO, cell: 1.0, width: (HI - LO) as usize, height: (HI - LO) as usize }
     }
 }
-
