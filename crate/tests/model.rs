@@ -39,10 +39,16 @@ fn options(lambda: f32) -> TrainOptions {
 
 #[cfg(not(target_arch = "wasm32"))]
 #[test]
-fn tiny_training_lowers_the_loss_and_straightening_raises_the_cosine() {
-    // 80 episodes (8 for validation), every group at lr 1e-3 and a weak variance hinge (0.1): at
-    // the defaults (44 episodes, 4 for validation) which twin came out straighter depended on the
-    // seed (session 4: for seeds 3 and 4 this setting gives margins of 0.14 and 0.33).
+fn tiny_training_lowers_the_losses_and_straightening_lowers_the_curvature_it_trains_on() {
+    // 80 episodes (8 for validation), every group at lr 1e-3 and a weak variance hinge (0.1).
+    // What this run cannot show is which twin ends straighter on *validation*: at this size
+    // (216 steps of batch 8) the encoder barely tracks the agent, the latent's velocity is mostly
+    // jitter, and the sign of the twins' val-cosine gap changes with the seed and the host's
+    // float paths. Session 14, on an AVX-512 host like CI's: in 48 paired runs over a dozen
+    // settings (Wall and UMaze, λ 1–5, hinge 0.1–1, constant or cosine rates, seeds 3–10) the
+    // straightened twin's val cosine minus its twin's ranged from −0.31 to +0.54, and 17 were
+    // negative. That claim is checked on the shipped models instead (next test). The curvature
+    // the optimiser sees is not noisy: here λ = 1 ends near 0.75 where its twin stays near 1.14.
     let data = dataset::generate(EnvKind::Wall, 80, 24, 1, 64, |_| {}).unwrap();
     let mut logs = Vec::new();
     for lambda in [0.0, 1.0] {
@@ -56,14 +62,50 @@ fn tiny_training_lowers_the_loss_and_straightening_raises_the_cosine() {
         assert!(last.val_pred < first.pred, "λ={lambda}: val L_pred {} did not fall below {}", last.val_pred, first.pred);
         assert!(t.logs[11].train_dec < t.logs[0].train_dec, "λ={lambda}: decoder loss did not fall");
         assert!(last.latent_std > 0.05, "λ={lambda}: latents collapsed (std {})", last.latent_std);
-        logs.push(last);
+        logs.push(t.logs.clone());
     }
+    // The last three epochs' mean training L_curv (each epoch's batches are fresh windows).
+    let tail = |l: &[straightedge::train::EpochLog]| l[9..].iter().map(|e| e.train_curv).sum::<f32>() / 3.0;
+    let (plain, straight) = (tail(&logs[0]), tail(&logs[1]));
+    eprintln!("training L_curv over the last 3 epochs: {straight:.3} straightened, {plain:.3} unstraightened");
+    assert!(straight < plain - 0.15, "straightened training L_curv {straight} is not clearly below the plain twin's {plain}");
     assert!(
-        logs[1].val_cos > logs[0].val_cos + 0.05,
-        "straightened val cosine {} is not above the plain twin's {}",
-        logs[1].val_cos,
-        logs[0].val_cos
+        logs[1][9..].iter().all(|e| e.train_curv < logs[1][0].train_curv),
+        "the straightened twin's training L_curv did not fall from epoch 1's {}",
+        logs[1][0].train_curv
     );
+}
+
+/// The claim at the scale where it holds: every shipped straightened model's latent
+/// trajectories are straighter than its twin's on the same held-out random trajectories (the
+/// `curvature` command's statistic, on fresh trajectories from a seed no training used).
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn shipped_straightened_models_are_straighter_than_their_twins_on_held_out_trajectories() {
+    use straightedge::env::{make, render::rgba_to_rgb, rng};
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights");
+    let manifest: weights::Manifest =
+        serde_json::from_str(&std::fs::read_to_string(format!("{dir}/manifest.json")).unwrap()).unwrap();
+    let (n, steps) = (12, 50);
+    for env in EnvKind::ALL {
+        let mut sim = make(env);
+        let trajectories: Vec<_> =
+            (0..n).map(|i| sim.random_trajectory(rng::derive_seed(0x7465_7374_2d68_656c, i as u64), steps).unwrap()).collect();
+        let mut means = HashMap::new();
+        for entry in manifest.models.iter().filter(|m| m.env == env && m.latent == "global") {
+            let model = weights::load_listed(&std::fs::read(format!("{dir}/{}", entry.file)).unwrap(), entry).unwrap();
+            let size = model.cfg.image_size;
+            let frames: Vec<u8> =
+                trajectories.iter().flat_map(|t| t.states.iter().flat_map(|s| rgba_to_rgb(&sim.render_state(s, size)))).collect();
+            let proprio: Vec<f32> = trajectories.iter().flat_map(|t| model.proprio_of(&t.states)).collect();
+            let c = straightedge::train::trajectory_cosines(&model, &frames, &proprio, n, steps + 1, model.cfg.curv).unwrap();
+            assert!(c.len() > n, "{}: only {} cosines", entry.file, c.len());
+            means.insert(entry.variant.clone(), c.iter().sum::<f32>() / c.len() as f32);
+        }
+        let (straight, plain) = (means["straight"], means["plain"]);
+        eprintln!("{}: held-out cosine {straight:.3} straightened, {plain:.3} unstraightened", env.name());
+        assert!(straight > plain, "{}: straightened held-out cosine {straight} is not above its twin's {plain}", env.name());
+    }
 }
 
 /// The variance hinges and the stay-put baseline, recomputed by hand from the batch's latents:

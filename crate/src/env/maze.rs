@@ -26,7 +26,7 @@ use rapier2d::prelude::*;
 
 use super::render::Canvas;
 use super::rng::{self, Rng};
-use super::{check_state_shape, ActionSpace, EnvKind, Environment, Grid, StartGoal, Step, Trajectory};
+use super::{check_state_shape, ActionSpace, EnvKind, Environment, Grid, StartGoal, Step, Trajectory, PAIR_STEPS};
 use crate::{Error, Result};
 
 /// The UMaze grid (row = x).
@@ -322,10 +322,10 @@ impl Environment for MazeEnv {
         (dx * dx + dy * dy).sqrt() < SUCCESS_RADIUS
     }
 
-    /// The start is a uniform free position at rest; the goal is where 25 steps of the random
-    /// data-collection policy take it (so it is reachable within 25 steps).
+    /// The start is a uniform free position at rest; the goal is where [`PAIR_STEPS`] steps of the
+    /// random data-collection policy take it (so it is reachable within that many steps).
     fn sample_start_goal(&mut self, seed: u64) -> Result<StartGoal> {
-        let t = self.random_trajectory(seed, 25)?;
+        let t = self.random_trajectory(seed, PAIR_STEPS)?;
         let goal = t.states.last().cloned().unwrap_or_default();
         Ok(StartGoal { start: t.states[0].clone(), goal, actions: t.actions })
     }

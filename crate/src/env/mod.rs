@@ -19,6 +19,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::{Error, Result};
 
+/// Env steps from an evaluation pair's start to its goal: the planner's horizon of 5 model steps
+/// of frameskip-5 chunks (the paper's "reachable within 25 steps").
+pub const PAIR_STEPS: usize = 25;
+
 /// Which environment.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -220,7 +224,7 @@ pub trait Environment {
     fn action_space(&self) -> ActionSpace;
     /// Whether `state` counts as reaching `goal` (the paper's thresholds).
     fn is_success(&self, state: &[f32], goal: &[f32]) -> bool;
-    /// A start and goal for evaluation, the goal reachable within 25 env steps.
+    /// A start and goal for evaluation, the goal reachable within [`PAIR_STEPS`] env steps.
     fn sample_start_goal(&mut self, seed: u64) -> Result<StartGoal>;
     /// A random (non-expert, not goal-directed) trajectory as in the paper's data collection.
     fn random_trajectory(&mut self, seed: u64, steps: usize) -> Result<Trajectory>;

@@ -26,7 +26,7 @@ use rapier2d::prelude::*;
 
 use super::render::{Canvas, OrientedBox};
 use super::rng::{self, Rng};
-use super::{check_state_shape, ActionSpace, EnvKind, Environment, Grid, StartGoal, Step, Trajectory};
+use super::{check_state_shape, ActionSpace, EnvKind, Environment, Grid, StartGoal, Step, Trajectory, PAIR_STEPS};
 use crate::{Error, Result};
 
 /// Side of the arena (px).
@@ -290,13 +290,13 @@ impl Environment for PushTEnv {
         d2.sqrt() < SUCCESS_POS && da < SUCCESS_ANGLE
     }
 
-    /// Start and goal 25 steps apart on a random trajectory of the data-collection policy.
+    /// Start and goal [`PAIR_STEPS`] steps apart on a random trajectory of the data-collection policy.
     fn sample_start_goal(&mut self, seed: u64) -> Result<StartGoal> {
-        let t = self.random_trajectory(seed, 25)?;
+        let t = self.random_trajectory(seed, PAIR_STEPS)?;
         let mut start = t.states[0].clone();
         start[5] = 0.0;
         start[6] = 0.0;
-        Ok(StartGoal { start, goal: t.states[25].clone(), actions: t.actions })
+        Ok(StartGoal { start, goal: t.states[PAIR_STEPS].clone(), actions: t.actions })
     }
 
     /// Random exploration that seeks contact but ignores any goal: every few steps the pusher

@@ -18,7 +18,7 @@
 
 use super::render::Canvas;
 use super::rng::{self, Rng};
-use super::{check_state_shape, ActionSpace, EnvKind, Environment, Grid, StartGoal, Step, Trajectory};
+use super::{check_state_shape, ActionSpace, EnvKind, Environment, Grid, StartGoal, Step, Trajectory, PAIR_STEPS};
 use crate::{Error, Result};
 
 /// Side of the square arena (px).
@@ -42,8 +42,6 @@ pub const SUCCESS_RADIUS: f32 = 4.5;
 const SIGMA: f32 = 1.7;
 /// Concentration of the random walk's heading.
 const KAPPA: f64 = 5.0;
-/// Env steps between an evaluation pair's start and goal.
-const PAIR_STEPS: usize = 25;
 /// Walks an evaluation pair may draw before giving up.
 const MAX_PAIR_WALKS: u64 = 100_000;
 /// A crossing trajectory heads for its next waypoint until it is this close (px).
