@@ -2,6 +2,10 @@
 //! the stop-gradient and the detached decoder hold, resume is bit-for-bit, latents agree natively
 //! and in wasm, and bad weight bytes are refused with a message instead of a panic.
 
+// Most of these tests are native only (they train, or read files); under wasm the helpers and
+// imports they share with the wasm ones go unused.
+#![cfg_attr(target_arch = "wasm32", allow(unused))]
+
 use std::collections::HashMap;
 
 use candle_core::{DType, Device, Tensor, Var};

@@ -1,6 +1,10 @@
 //! The planners on the paper's linear latent model (where the optimum is known), batching, bad
 //! input, and one real plan through a shipped world model executed in the simulator.
 
+// Most of these tests are native only (they train, or read files); under wasm the helpers and
+// imports they share with the wasm ones go unused.
+#![cfg_attr(target_arch = "wasm32", allow(unused))]
+
 use candle_core::{Device, Tensor};
 use straightedge::env::{self, EnvKind};
 use straightedge::model::weights;

@@ -2,6 +2,10 @@
 //! curvature variants against their definitions, the aggregation head trained only through the
 //! curvature loss, self-describing files, and the same latents natively and in wasm.
 
+// Most of these tests are native only (they train, or read files); under wasm the helpers and
+// imports they share with the wasm ones go unused.
+#![cfg_attr(target_arch = "wasm32", allow(unused))]
+
 use candle_core::{DType, Device, Tensor};
 use straightedge::env::dataset;
 use straightedge::env::EnvKind;
