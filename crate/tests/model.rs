@@ -80,6 +80,13 @@ fn tiny_training_lowers_the_losses_and_straightening_lowers_the_curvature_it_tra
     );
 }
 
+/// The shipped weights' folder and its manifest.
+#[cfg(not(target_arch = "wasm32"))]
+fn shipped() -> (&'static str, weights::Manifest) {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights");
+    (dir, serde_json::from_str(&std::fs::read_to_string(format!("{dir}/manifest.json")).unwrap()).unwrap())
+}
+
 /// The claim at the scale where it holds: every shipped straightened model's latent
 /// trajectories are straighter than its twin's on the same held-out random trajectories (the
 /// `curvature` command's statistic, on fresh trajectories from a seed no training used).
@@ -87,9 +94,7 @@ fn tiny_training_lowers_the_losses_and_straightening_lowers_the_curvature_it_tra
 #[test]
 fn shipped_straightened_models_are_straighter_than_their_twins_on_held_out_trajectories() {
     use straightedge::env::{make, render::rgba_to_rgb, rng};
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights");
-    let manifest: weights::Manifest =
-        serde_json::from_str(&std::fs::read_to_string(format!("{dir}/manifest.json")).unwrap()).unwrap();
+    let (dir, manifest) = shipped();
     let (n, steps) = (12, 50);
     for env in EnvKind::ALL {
         let mut sim = make(env);
@@ -440,9 +445,7 @@ fn manifest_listed_loading_checks_hash_size_and_config() {
 #[cfg(not(target_arch = "wasm32"))]
 #[test]
 fn shipped_weights_match_the_manifest_and_load() {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights");
-    let manifest: weights::Manifest =
-        serde_json::from_str(&std::fs::read_to_string(format!("{dir}/manifest.json")).unwrap()).unwrap();
+    let (dir, manifest) = shipped();
     assert!(!manifest.models.is_empty());
     for entry in &manifest.models {
         let bytes = std::fs::read(format!("{dir}/{}", entry.file)).unwrap();
