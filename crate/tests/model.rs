@@ -100,12 +100,13 @@ fn shipped_straightened_models_are_straighter_than_their_twins_on_held_out_traje
         let mut sim = make(env);
         let trajectories: Vec<_> =
             (0..n).map(|i| sim.random_trajectory(rng::derive_seed(0x7465_7374_2d68_656c, i as u64), steps).unwrap()).collect();
+        // Rendered once per env: every shipped model sees 64 × 64 frames (checked below).
+        let frames: Vec<u8> =
+            trajectories.iter().flat_map(|t| t.states.iter().flat_map(|s| rgba_to_rgb(&sim.render_state(s, 64)))).collect();
         let mut means = HashMap::new();
         for entry in manifest.models.iter().filter(|m| m.env == env && m.latent == "global") {
             let model = weights::load_listed(&std::fs::read(format!("{dir}/{}", entry.file)).unwrap(), entry).unwrap();
-            let size = model.cfg.image_size;
-            let frames: Vec<u8> =
-                trajectories.iter().flat_map(|t| t.states.iter().flat_map(|s| rgba_to_rgb(&sim.render_state(s, size)))).collect();
+            assert_eq!(model.cfg.image_size, 64, "{}", entry.file);
             let proprio: Vec<f32> = trajectories.iter().flat_map(|t| model.proprio_of(&t.states)).collect();
             let c = straightedge::train::trajectory_cosines(&model, &frames, &proprio, n, steps + 1, model.cfg.curv).unwrap();
             assert!(c.len() > n, "{}: only {} cosines", entry.file, c.len());
