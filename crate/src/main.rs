@@ -10,7 +10,6 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use straightedge::env::geodesic::{distance_map, Neighbors};
-use straightedge::env::render::rgba_to_rgb;
 use straightedge::env::{dataset, make, rng, state_from_json, EnvKind};
 use straightedge::model::{CurvKind, LatentKind};
 use straightedge::model::weights::{self, DatasetInfo, Manifest, ManifestEntry};
@@ -237,9 +236,6 @@ enum Command {
         dir: PathBuf,
     },
 }
-
-/// Salt that keeps held-out trajectories apart from any gen-data seed.
-const HELD_OUT_SALT: u64 = 0x6865_6c64_6f75_7421;
 
 fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -490,16 +486,7 @@ fn run(cli: Cli) -> Result<()> {
             let bytes = std::fs::read(&model).with_context(|| format!("cannot read {}", model.display()))?;
             let wm = weights::load(&bytes, Some(env))?;
             let mut sim = make(env);
-            let size = wm.cfg.image_size;
-            let mut frames = Vec::with_capacity(trajectories * (steps + 1) * size * size * 3);
-            let mut states = Vec::with_capacity(trajectories);
-            for i in 0..trajectories {
-                let traj = sim.random_trajectory(rng::derive_seed(seed ^ HELD_OUT_SALT, i as u64), steps)?;
-                for s in &traj.states {
-                    frames.extend(rgba_to_rgb(&sim.render_state(s, size)));
-                }
-                states.push(traj.states);
-            }
+            let states = train::held_out_trajectories(sim.as_mut(), seed, trajectories, steps)?;
             let curv = curv.unwrap_or(wm.cfg.curv);
             if curv == CurvKind::Agg && wm.cfg.agg_dim == 0 {
                 bail!("--curv agg: {} has global latents and no aggregation head", model.display());
@@ -515,8 +502,7 @@ fn run(cli: Cli) -> Result<()> {
                     "pairs": c.len(),
                 })
             };
-            let proprio: Vec<f32> = states.iter().flat_map(|traj| wm.proprio_of(traj)).collect();
-            let mut out = summary(train::trajectory_cosines(&wm, &frames, &proprio, trajectories, steps + 1, curv)?);
+            let mut out = summary(train::state_trajectory_cosines(&wm, sim.as_ref(), &states, curv)?);
             out["env"] = env.name().into();
             out["model"] = model.display().to_string().into();
             out["curv"] = curv.name().into();

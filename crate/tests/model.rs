@@ -89,27 +89,19 @@ fn shipped() -> (&'static str, weights::Manifest) {
 
 /// The claim at the scale where it holds: every shipped straightened model's latent
 /// trajectories are straighter than its twin's on the same held-out random trajectories (the
-/// `curvature` command's statistic, on fresh trajectories from a seed no training used).
+/// `curvature` command's statistic and trajectories: the first 12 of `curvature --seed 1`).
 #[cfg(not(target_arch = "wasm32"))]
 #[test]
 fn shipped_straightened_models_are_straighter_than_their_twins_on_held_out_trajectories() {
-    use straightedge::env::{make, render::rgba_to_rgb, rng};
     let (dir, manifest) = shipped();
-    let (n, steps) = (12, 50);
     for env in EnvKind::ALL {
-        let mut sim = make(env);
-        let trajectories: Vec<_> =
-            (0..n).map(|i| sim.random_trajectory(rng::derive_seed(0x7465_7374_2d68_656c, i as u64), steps).unwrap()).collect();
-        // Rendered once per env: every shipped model sees 64 × 64 frames (checked below).
-        let frames: Vec<u8> =
-            trajectories.iter().flat_map(|t| t.states.iter().flat_map(|s| rgba_to_rgb(&sim.render_state(s, 64)))).collect();
+        let mut sim = straightedge::env::make(env);
+        let trajectories = straightedge::train::held_out_trajectories(sim.as_mut(), 1, 12, 50).unwrap();
         let mut means = HashMap::new();
         for entry in manifest.models.iter().filter(|m| m.env == env && m.latent == "global") {
             let model = weights::load_listed(&std::fs::read(format!("{dir}/{}", entry.file)).unwrap(), entry).unwrap();
-            assert_eq!(model.cfg.image_size, 64, "{}", entry.file);
-            let proprio: Vec<f32> = trajectories.iter().flat_map(|t| model.proprio_of(&t.states)).collect();
-            let c = straightedge::train::trajectory_cosines(&model, &frames, &proprio, n, steps + 1, model.cfg.curv).unwrap();
-            assert!(c.len() > n, "{}: only {} cosines", entry.file, c.len());
+            let c = straightedge::train::state_trajectory_cosines(&model, sim.as_ref(), &trajectories, model.cfg.curv).unwrap();
+            assert!(c.len() > trajectories.len(), "{}: only {} cosines", entry.file, c.len());
             means.insert(entry.variant.clone(), c.iter().sum::<f32>() / c.len() as f32);
         }
         let (straight, plain) = (means["straight"], means["plain"]);

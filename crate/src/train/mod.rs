@@ -37,7 +37,8 @@ use serde::{Deserialize, Serialize};
 use web_time::Instant;
 
 use crate::env::dataset::Dataset;
-use crate::env::EnvKind;
+use crate::env::render::rgba_to_rgb;
+use crate::env::{EnvKind, Environment};
 use crate::env::rng::{self as erng};
 use crate::model::{weights, Config, CurvKind, Observation, WorldModel, GROUPS, PROPRIO_GROUP};
 use crate::{Error, Result};
@@ -1075,6 +1076,30 @@ pub fn pose_cosines(kind: EnvKind, trajectories: &[Vec<Vec<f32>>], frameskip: us
         out.extend(sequence_cosines(&poses)?);
     }
     Ok(out)
+}
+
+/// Salt that keeps held-out trajectories apart from any `gen-data` seed.
+pub const HELD_OUT_SALT: u64 = 0x6865_6c64_6f75_7421;
+
+/// The held-out set of the `curvature` command: `n` fresh random trajectories of `steps` env
+/// steps of the data's policy, the i-th drawn from `derive_seed(seed ^ HELD_OUT_SALT, i)`, so no
+/// training set (whose seeds are unsalted) contains them and the first `m` of a larger set are
+/// the set of `m`.
+pub fn held_out_trajectories(sim: &mut dyn Environment, seed: u64, n: usize, steps: usize) -> Result<Vec<Vec<Vec<f32>>>> {
+    (0..n).map(|i| Ok(sim.random_trajectory(erng::derive_seed(seed ^ HELD_OUT_SALT, i as u64), steps)?.states)).collect()
+}
+
+/// The cosines of [`trajectory_cosines`] for trajectories of states (each of the same length),
+/// rendered at the model's image size with their proprio: the `curvature` command's statistic.
+pub fn state_trajectory_cosines(model: &WorldModel, sim: &dyn Environment, trajectories: &[Vec<Vec<f32>>], kind: CurvKind) -> Result<Vec<f32>> {
+    let t = trajectories.first().map_or(0, Vec::len);
+    if trajectories.iter().any(|s| s.len() != t) {
+        return Err(Error::InvalidArgument("held-out trajectories must all have the same length".into()));
+    }
+    let size = model.cfg.image_size;
+    let frames: Vec<u8> = trajectories.iter().flatten().flat_map(|s| rgba_to_rgb(&sim.render_state(s, size))).collect();
+    let proprio: Vec<f32> = trajectories.iter().flat_map(|states| model.proprio_of(states)).collect();
+    trajectory_cosines(model, &frames, &proprio, trajectories.len(), t, kind)
 }
 
 /// Cosine similarity of successive latent velocities along trajectories (the paper's Fig. 5),
