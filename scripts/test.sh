@@ -1,18 +1,30 @@
 #!/usr/bin/env bash
 # Every test: native cargo test (core and CLI), the same core tests in wasm under Node
 # (wasm-pack test --node), and the end-to-end tests in tests/ (Node over the nodejs package,
-# headless Chromium over the served page). Installs whatever is missing first.
+# headless Chromium over the served page). Installs whatever is missing first. Each stage
+# reports its time, so a CI log shows where the 90 minutes go.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/setup.sh"
+start=$(date +%s)
+mark=$start
+stage_done() {
+  local now; now=$(date +%s)
+  say "$1 took $(( now - mark )) s"
+  mark=$now
+}
 setup_wasm
 setup_browser
+stage_done "set-up"
 cd "$ROOT"
-start=$(date +%s)
 say "native tests (cargo test)"
 cargo test --workspace --features cli
+stage_done "native tests"
 say "wasm tests (wasm-pack test --node)"
 wasm-pack test --node crate
+stage_done "wasm tests"
 build_packages
+stage_done "package builds"
 say "end-to-end tests (node --test tests/)"
 node --test --test-concurrency=1 tests/
+stage_done "end-to-end tests"
 say "all tests passed in $(( $(date +%s) - start )) s"
