@@ -502,7 +502,7 @@ fn run(cli: Cli) -> Result<()> {
                     "pairs": c.len(),
                 })
             };
-            let mut out = summary(train::state_trajectory_cosines(&wm, sim.as_ref(), &states, curv)?);
+            let mut out = summary(train::trajectory_cosines(&wm, sim.as_ref(), &states, curv)?);
             out["env"] = env.name().into();
             out["model"] = model.display().to_string().into();
             out["curv"] = curv.name().into();

@@ -100,7 +100,7 @@ fn shipped_straightened_models_are_straighter_than_their_twins_on_held_out_traje
         let mut means = HashMap::new();
         for entry in manifest.models.iter().filter(|m| m.env == env && m.latent == "global") {
             let model = weights::load_listed(&std::fs::read(format!("{dir}/{}", entry.file)).unwrap(), entry).unwrap();
-            let c = straightedge::train::state_trajectory_cosines(&model, sim.as_ref(), &trajectories, model.cfg.curv).unwrap();
+            let c = straightedge::train::trajectory_cosines(&model, sim.as_ref(), &trajectories, model.cfg.curv).unwrap();
             assert!(c.len() > trajectories.len(), "{}: only {} cosines", entry.file, c.len());
             means.insert(entry.variant.clone(), c.iter().sum::<f32>() / c.len() as f32);
         }

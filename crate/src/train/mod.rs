@@ -1089,41 +1089,21 @@ pub fn held_out_trajectories(sim: &mut dyn Environment, seed: u64, n: usize, ste
     (0..n).map(|i| Ok(sim.random_trajectory(erng::derive_seed(seed ^ HELD_OUT_SALT, i as u64), steps)?.states)).collect()
 }
 
-/// The cosines of [`trajectory_cosines`] for trajectories of states (each of the same length),
-/// rendered at the model's image size with their proprio: the `curvature` command's statistic.
-pub fn state_trajectory_cosines(model: &WorldModel, sim: &dyn Environment, trajectories: &[Vec<Vec<f32>>], kind: CurvKind) -> Result<Vec<f32>> {
-    let t = trajectories.first().map_or(0, Vec::len);
-    if trajectories.iter().any(|s| s.len() != t) {
-        return Err(Error::InvalidArgument("held-out trajectories must all have the same length".into()));
-    }
-    let size = model.cfg.image_size;
-    let frames: Vec<u8> = trajectories.iter().flatten().flat_map(|s| rgba_to_rgb(&sim.render_state(s, size))).collect();
-    let proprio: Vec<f32> = trajectories.iter().flat_map(|states| model.proprio_of(states)).collect();
-    trajectory_cosines(model, &frames, &proprio, trajectories.len(), t, kind)
-}
-
-/// Cosine similarity of successive latent velocities along trajectories (the paper's Fig. 5),
-/// under the curvature variant `kind`: every frameskip-th frame of each trajectory is encoded,
-/// and each consecutive velocity pair (per token, for `patch`) with both norms above 1e-6
-/// contributes one cosine. `frames` holds `n` trajectories of `t` frames each (RGB bytes), and
-/// `proprio` their frames' proprio inputs (`n · t · proprio_dim` values; empty for a frames-only
-/// model).
-pub fn trajectory_cosines(model: &WorldModel, frames: &[u8], proprio: &[f32], n: usize, t: usize, kind: CurvKind) -> Result<Vec<f32>> {
+/// Cosine similarity of successive latent velocities along trajectories of states (the paper's
+/// Fig. 5), under the curvature variant `kind`: every frameskip-th state of each trajectory is
+/// rendered at the model's image size and encoded with its proprio (only those frames are
+/// drawn), and each consecutive velocity pair (per token, for `patch`) with both norms above
+/// 1e-6 contributes one cosine. Trajectories with fewer than 3 encoded frames add none.
+pub fn trajectory_cosines(model: &WorldModel, sim: &dyn Environment, trajectories: &[Vec<Vec<f32>>], kind: CurvKind) -> Result<Vec<f32>> {
+    let (size, fs) = (model.cfg.image_size, model.cfg.frameskip.max(1));
     let mut out = Vec::new();
-    let (s, p) = (model.cfg.image_size, model.cfg.proprio_dim);
-    let per = s * s * 3;
-    if frames.len() != n * t * per || proprio.len() != n * t * p {
-        return Err(Error::InvalidArgument(format!("expected {n} trajectories of {t} frames and {} proprio values each", t * p)));
-    }
-    for i in 0..n {
-        let traj = &frames[i * t * per..][..t * per];
-        let picked: Vec<u8> = (0..t).step_by(model.cfg.frameskip).flat_map(|k| traj[k * per..][..per].iter().copied()).collect();
-        let picked_p: Vec<f32> = (0..t).step_by(model.cfg.frameskip).flat_map(|k| proprio[(i * t + k) * p..][..p].iter().copied()).collect();
-        let m = picked.len() / per;
-        if m < 3 {
+    for states in trajectories {
+        let picked: Vec<&Vec<f32>> = states.iter().step_by(fs).collect();
+        if picked.len() < 3 {
             continue;
         }
-        let z = model.encode_rgb(&picked, &picked_p, m)?.unsqueeze(0)?;
+        let rgb: Vec<u8> = picked.iter().flat_map(|st| rgba_to_rgb(&sim.render_state(st, size))).collect();
+        let z = model.encode_rgb(&rgb, &model.proprio_of(&picked), picked.len())?.unsqueeze(0)?;
         let (cos, mask) = model.curvature_cosines(&z, kind)?;
         let (cos, mask): (Vec<f32>, Vec<f32>) = (cos.flatten_all()?.to_vec1()?, mask.flatten_all()?.to_vec1()?);
         out.extend(cos.iter().zip(&mask).filter(|(_, &k)| k > 0.0).map(|(c, _)| *c));
