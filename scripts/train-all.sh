@@ -27,8 +27,11 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 cargo build --release --features cli
 BIN="$ROOT/target/release/straightedge"
-# One candle thread per training: two trainings side by side then run ≈ 25 % faster than with
-# candle's default (a thread per physical core, and a read of /proc/cpuinfo on every matmul).
+# One candle thread per training (the CLI passes CANDLE_NUM_THREADS on to candle as
+# RAYON_NUM_THREADS, the variable candle 0.11.1 reads; until session 16 it did not, and candle
+# split every matmul over a thread per physical core). Session 16: two 3-epoch UMaze trainings
+# side by side took 11.2–11.3 s each on one thread, 14.0–14.7 s on candle's default, with
+# identical losses.
 export CANDLE_NUM_THREADS="${CANDLE_NUM_THREADS:-1}"
 mkdir -p data runs weights
 

@@ -561,8 +561,29 @@ fn run(cli: Cli) -> Result<()> {
     Ok(())
 }
 
+/// Sizes candle's CPU thread pool. candle 0.11.1 splits its matmuls over `RAYON_NUM_THREADS`
+/// threads, or else one per physical core; `CANDLE_NUM_THREADS` sizes only the pool of its
+/// quantized ARM kernels. `CANDLE_NUM_THREADS`, which our scripts and README set, is passed on as
+/// `RAYON_NUM_THREADS` unless that is set; `bench` measures on one thread unless either is set
+/// (its targets are one-thread figures). With `CANDLE_NUM_THREADS=1` alone, perf showed gemm
+/// still running on two pool threads beside the main one, and a PushT grid encode took 1.4–1.8 s against 1.1 s on one.
+fn set_threads(cli: &Cli) {
+    if std::env::var_os("RAYON_NUM_THREADS").is_some() {
+        return;
+    }
+    let n = match std::env::var("CANDLE_NUM_THREADS") {
+        Ok(n) => n,
+        Err(_) if matches!(cli.command, Command::Bench(_)) => "1".into(),
+        Err(_) => return,
+    };
+    // Before any thread exists: nothing else reads the environment concurrently.
+    std::env::set_var("RAYON_NUM_THREADS", n);
+}
+
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    set_threads(&cli);
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

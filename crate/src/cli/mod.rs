@@ -492,7 +492,8 @@ pub fn run_bench(a: BenchArgs) -> Result<()> {
             push("heatmap_new_goal", median_ms(a.reps, || Ok(heatmap::heatmap(&m.model, sim.as_ref(), &emb, &goal).map(|_| ())?))?);
         }
     }
-    let out = serde_json::json!({"target": "native", "cases": cases});
+    // The thread count candle's matmuls use (main.rs's `set_threads`).
+    let out = serde_json::json!({"target": "native", "threads": candle_core::utils::get_num_threads(), "cases": cases});
     if a.json {
         println!("{out}");
     }
