@@ -105,6 +105,32 @@ impl Im2Col {
     }
 }
 
+/// `x`'s rows of `w` values, each regrouped by column phase modulo `s`: x[0], x[s], x[2s], …,
+/// then x[1], x[1 + s], …, and so on (the same length, row starts unchanged).
+fn by_phase(x: &[f32], w: usize, s: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(x.len());
+    if w == 0 {
+        return out;
+    }
+    for row in x.chunks_exact(w) {
+        for r in 0..s.min(w) {
+            out.extend(row[r..].iter().step_by(s));
+        }
+    }
+    out
+}
+
+/// Where each phase begins within a row regrouped by [`by_phase`].
+fn phase_starts(w: usize, s: usize) -> Vec<usize> {
+    let mut starts = Vec::with_capacity(s);
+    let mut at = 0;
+    for r in 0..s {
+        starts.push(at);
+        at += w.saturating_sub(r).div_ceil(s);
+    }
+    starts
+}
+
 fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32]> {
     match (s, l.contiguous_offsets()) {
         (CpuStorage::F32(v), Some((a, b))) => Ok(&v[a..b]),
@@ -127,25 +153,28 @@ impl CustomOp1 for Im2Col {
         let rows = c * self.k * self.k;
         let mut out = Vec::with_capacity(rows * n);
         let kk = self.k * self.k;
+        // With stride s > 1, every input row is first regrouped by column phase (x[r], x[r + s],
+        // … for r < s, phase after phase), so each tap's run is contiguous in one phase and every
+        // copy below is a `copy_from_slice`: strided element loops were 28 % of a wasm grid
+        // encode (node --cpu-prof, before stride 1 copied runs) and the gather was 24 % of a
+        // native one (perf, session 16).
+        let s = self.stride;
+        let (phased, starts) = if s == 1 { (None, vec![0]) } else { (Some(by_phase(x, w, s)), phase_starts(w, s)) };
+        let src_buf = phased.as_deref().unwrap_or(x);
         // Patch-row-major, written in order: each frame's block of a patch row is zero-filled
         // while it is in cache and then overwritten where its input is inside, so the matrix is
         // never zeroed as a whole first (that memset was ≈ 10 % of a native grid encode, perf).
-        // Stride 1 copies whole runs (`copy_from_slice`): a strided element loop was 28 % of a
-        // wasm grid encode (node --cpu-prof).
         for row in 0..rows {
             let (ci, kh, kw) = (row / kk, row / self.k % self.k, row % self.k);
+            // Output column ox reads input column s · ox + d: phase d mod s, index ox + ⌊d / s⌋.
+            let d = kw as isize - self.padding as isize;
+            let shift = starts[d.rem_euclid(s as isize) as usize] as isize + d.div_euclid(s as isize);
             for bi in 0..b {
                 out.resize(row * n + (bi + 1) * oh * ow, 0.0);
                 let dst = &mut out[row * n..];
                 self.for_rows(&geom, bi, ci, kh, kw, |col, src, lo, hi| {
-                    let (d, from) = (&mut dst[col + lo..col + hi], &x[src + self.src_col(lo, kw)..]);
-                    if self.stride == 1 {
-                        d.copy_from_slice(&from[..hi - lo]);
-                    } else {
-                        for (o, v) in d.iter_mut().zip(from.iter().step_by(self.stride)) {
-                            *o = *v;
-                        }
-                    }
+                    let from = (src as isize + lo as isize + shift) as usize;
+                    dst[col + lo..col + hi].copy_from_slice(&src_buf[from..from + hi - lo]);
                 });
             }
         }
@@ -212,12 +241,13 @@ mod tests {
 
     /// The gemm path equals candle's conv2d in value and in every gradient (input, weight, bias),
     /// for the encoder's stride-2 4×4 (even and odd sides), the residual/decoder 3×3 and the
-    /// spatial tokens' 1×1 shapes.
+    /// spatial tokens' 1×1 shapes, and a stride-3 kernel on a side that is not a multiple of 3
+    /// (uneven column phases).
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
     #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn gemm_path_matches_candle_conv2d_and_its_gradients() -> Result<()> {
         let dev = Device::Cpu;
-        for (c_in, c_out, k, stride, padding, side) in [(3, 5, 4, 2, 1, 12), (3, 4, 4, 2, 1, 9), (4, 6, 3, 1, 1, 7), (2, 3, 3, 1, 0, 6), (5, 2, 1, 1, 0, 4)] {
+        for (c_in, c_out, k, stride, padding, side) in [(3, 5, 4, 2, 1, 12), (3, 4, 4, 2, 1, 9), (4, 6, 3, 1, 1, 7), (2, 3, 3, 1, 0, 6), (5, 2, 1, 1, 0, 4), (2, 3, 3, 3, 1, 10)] {
             let map = VarMap::new();
             let conv = Conv::new(c_in, c_out, k, stride, padding, VarBuilder::from_varmap(&map, DType::F32, &dev))?;
             let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (2, c_in, side, side), &dev)?)?;
