@@ -76,3 +76,27 @@ fn geodesic_prints_the_documented_json() {
     assert!(seeded.status.success());
     assert_eq!(seeded.stdout, run(&["geodesic", "--env", "medium", "--goal-seed", "9", "--json"]).stdout);
 }
+
+/// `bench` runs candle on one thread unless told otherwise; `CANDLE_NUM_THREADS` reaches candle's
+/// matrix products (as `RAYON_NUM_THREADS`, the variable candle 0.11.1 reads for them), and an
+/// explicit `RAYON_NUM_THREADS` wins. The JSON reports the count candle uses.
+#[test]
+fn bench_reports_the_thread_count_candle_uses() {
+    let empty = tmp("no-weights");
+    std::fs::create_dir_all(&empty).unwrap();
+    let threads = |vars: &[(&str, &str)]| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_straightedge"));
+        cmd.args(["bench", "--weights", &empty, "--json"]).env_remove("RAYON_NUM_THREADS").env_remove("CANDLE_NUM_THREADS");
+        for (k, v) in vars {
+            cmd.env(k, v);
+        }
+        let out = cmd.output().expect("run straightedge");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("bench prints JSON");
+        assert_eq!(json["cases"].as_array().map(Vec::len), Some(0), "no weights, no cases: {json}");
+        json["threads"].as_u64().expect("a thread count")
+    };
+    assert_eq!(threads(&[]), 1);
+    assert_eq!(threads(&[("CANDLE_NUM_THREADS", "3")]), 3);
+    assert_eq!(threads(&[("CANDLE_NUM_THREADS", "3"), ("RAYON_NUM_THREADS", "2")]), 2);
+}

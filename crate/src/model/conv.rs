@@ -157,7 +157,8 @@ impl CustomOp1 for Im2Col {
         // … for r < s, phase after phase), so each tap's run is contiguous in one phase and every
         // copy below is a `copy_from_slice`: strided element loops were 28 % of a wasm grid
         // encode (node --cpu-prof, before stride 1 copied runs) and the gather was 24 % of a
-        // native one (perf, session 16).
+        // native one (perf, session 16). Natively on one thread this took PushT's grid encode
+        // from 1.11–1.31 to 0.91–0.93 s; in wasm it made no difference we could measure.
         let s = self.stride;
         let (phased, starts) = if s == 1 { (None, vec![0]) } else { (Some(by_phase(x, w, s)), phase_starts(w, s)) };
         let src_buf = phased.as_deref().unwrap_or(x);
