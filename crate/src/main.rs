@@ -566,8 +566,8 @@ fn run(cli: Cli) -> Result<()> {
 /// quantized ARM kernels. `CANDLE_NUM_THREADS`, which our scripts and README set, is passed on as
 /// `RAYON_NUM_THREADS` unless that is set; `bench` measures on one thread unless either is set
 /// (its targets are one-thread figures). With `CANDLE_NUM_THREADS=1` alone, perf showed gemm
-/// still running on two pool threads beside the main one, and a PushT grid encode took 1.4–1.8 s
-/// against 1.1 s on one thread.
+/// still running on two pool threads beside the main one, and encoding PushT's grid took
+/// 1.4–1.8 s against 1.1 s on one thread.
 fn set_threads(cli: &Cli) {
     if std::env::var_os("RAYON_NUM_THREADS").is_some() {
         return;

@@ -155,13 +155,20 @@ impl CustomOp1 for Im2Col {
         let kk = self.k * self.k;
         // With stride s > 1, every input row is first regrouped by column phase (x[r], x[r + s],
         // … for r < s, phase after phase), so each tap's run is contiguous in one phase and every
-        // copy below is a `copy_from_slice`: strided element loops were 28 % of a wasm grid
-        // encode (node --cpu-prof, before stride 1 copied runs) and the gather was 24 % of a
-        // native one (perf, session 16). Natively on one thread this took PushT's grid encode
-        // from 1.11–1.31 to 0.91–0.93 s; in wasm it made no difference we could measure.
+        // copy below is a `copy_from_slice`. Strided element loops were 28 % of a wasm grid
+        // encode (node --cpu-prof, session 9) and this gather 28 % of a native one-thread PushT
+        // grid encode (perf, session 16; after: 11 % here, 10 % in memmove, 4 % regrouping).
+        // Native, one thread, PushT's grid took 1.11–1.31 s to encode before and 0.91–0.93 s
+        // after; in wasm it made no difference we could measure.
         let s = self.stride;
-        let (phased, starts) = if s == 1 { (None, vec![0]) } else { (Some(by_phase(x, w, s)), phase_starts(w, s)) };
-        let src_buf = phased.as_deref().unwrap_or(x);
+        let phased;
+        let src_buf = if s == 1 {
+            x
+        } else {
+            phased = by_phase(x, w, s);
+            &phased
+        };
+        let starts = phase_starts(w, s);
         // Patch-row-major, written in order: each frame's block of a patch row is zero-filled
         // while it is in cache and then overwritten where its input is inside, so the matrix is
         // never zeroed as a whole first (that memset was ≈ 10 % of a native grid encode, perf).
