@@ -186,10 +186,13 @@ impl Canvas {
 
     /// The finished frame as RGBA bytes, row-major, opaque.
     pub fn into_rgba(self) -> Vec<u8> {
-        let mut out = Vec::with_capacity(self.size * self.size * 4);
-        for p in self.rgb.chunks_exact(3) {
-            out.extend(p.iter().map(|&v| (v + 0.5).clamp(0.0, 255.0) as u8));
-            out.push(255);
+        let mut out = vec![255u8; self.size * self.size * 4];
+        for (o, p) in out.chunks_exact_mut(4).zip(self.rgb.chunks_exact(3)) {
+            // `as` saturates (NaN → 0): the same bytes as clamping to [0, 255] first, without
+            // the two libm calls per value that wasm compiles a float clamp to.
+            for k in 0..3 {
+                o[k] = (p[k] + 0.5) as u8;
+            }
         }
         out
     }

@@ -105,30 +105,30 @@ impl Im2Col {
     }
 }
 
-/// `x`'s rows of `w` values, each regrouped by column phase modulo `s`: x[0], x[s], x[2s], …,
-/// then x[1], x[1 + s], …, and so on (the same length, row starts unchanged).
-fn by_phase(x: &[f32], w: usize, s: usize) -> Vec<f32> {
-    let mut out = Vec::with_capacity(x.len());
-    if w == 0 {
+/// Space-to-depth: every `h × w` plane of `x` as `s × s` phase planes of `⌈h/s⌉ × ⌈w/s⌉`, in
+/// `(row phase, column phase)` order, where phase plane `(ry, rx)` holds `x[i·s + ry, j·s + rx]`
+/// at `(i, j)` and zero where that lies outside the plane (sides that `s` does not divide).
+fn space_to_depth(x: &[f32], h: usize, w: usize, s: usize) -> Vec<f32> {
+    let (ph, pw) = (h.div_ceil(s), w.div_ceil(s));
+    let mut out = Vec::with_capacity(x.len() / (h * w).max(1) * s * s * ph * pw);
+    if h * w == 0 {
         return out;
     }
-    for row in x.chunks_exact(w) {
-        for r in 0..s.min(w) {
-            out.extend(row[r..].iter().step_by(s));
+    for plane in x.chunks_exact(h * w) {
+        for ry in 0..s {
+            for rx in 0..s {
+                for i in 0..ph {
+                    let y = i * s + ry;
+                    let at = out.len();
+                    if y < h && rx < w {
+                        out.extend(plane[y * w + rx..(y + 1) * w].iter().step_by(s));
+                    }
+                    out.resize(at + pw, 0.0);
+                }
+            }
         }
     }
     out
-}
-
-/// Where each phase begins within a row regrouped by [`by_phase`].
-fn phase_starts(w: usize, s: usize) -> Vec<usize> {
-    let mut starts = Vec::with_capacity(s);
-    let mut at = 0;
-    for r in 0..s {
-        starts.push(at);
-        at += w.saturating_sub(r).div_ceil(s);
-    }
-    starts
 }
 
 fn f32_slice<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32]> {
@@ -147,43 +147,70 @@ impl CustomOp1 for Im2Col {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
         let (b, c, h, w) = l.shape().dims4()?;
         let (oh, ow) = self.out_side(h, w)?;
-        let geom = Geometry { c, h, w, oh, ow };
         let x = f32_slice(s, l)?;
         let n = b * oh * ow;
         let rows = c * self.k * self.k;
-        let mut out = Vec::with_capacity(rows * n);
-        let kk = self.k * self.k;
-        // With stride s > 1, every input row is first regrouped by column phase (x[r], x[r + s],
-        // … for r < s, phase after phase), so each tap's run is contiguous in one phase and every
-        // copy below is a `copy_from_slice`. Strided element loops were 28 % of a wasm grid
-        // encode (node --cpu-prof, session 9) and this gather 28 % of a native one-thread PushT
-        // grid encode (perf, session 16; after: 11 % here, 10 % in memmove, 4 % regrouping).
-        // Native, one thread, PushT's grid took 1.11–1.31 s to encode before and 0.91–0.93 s
-        // after; in wasm it made no difference we could measure.
-        let s = self.stride;
+        let (s, p, k) = (self.stride, self.padding, self.k);
+        // Each input plane is split into its s × s phase planes (space-to-depth; at stride 1 the
+        // input itself), so that a tap (kh, kw) reads one phase plane at a fixed shift: output
+        // (oy, ox) reads phase ((kh − p) mod s, (kw − p) mod s) at (oy + qy, ox + qx), with
+        // (qy, qx) = (⌊(kh − p) / s⌋, ⌊(kw − p) / s⌋). When the phase planes are as wide as the
+        // output (every layer of our encoder), a frame's block of a patch row is one copy at a
+        // flat shift, then the |qx| columns that wrapped onto the neighbouring row are zeroed.
+        // Session 16 copied output row by output row (4–32 values each, ≈ 200,000 copies per 16
+        // frames): this gather was 25 % of a wasm PushT grid encode (node --cpu-prof, session 17)
+        // and, with its memmove, 21 % of a native one (perf, session 16).
+        let (ph, pw) = (h.div_ceil(s), w.div_ceil(s));
         let phased;
         let src_buf = if s == 1 {
             x
         } else {
-            phased = by_phase(x, w, s);
+            phased = space_to_depth(x, h, w, s);
             &phased
         };
-        let starts = phase_starts(w, s);
-        // Patch-row-major, written in order: each frame's block of a patch row is zero-filled
-        // while it is in cache and then overwritten where its input is inside, so the matrix is
-        // never zeroed as a whole first (that memset was ≈ 10 % of a native grid encode, perf).
+        let (sub, plane) = (ph * pw, s * s * ph * pw);
+        let (block, whole) = (oh * ow, pw == ow);
+        let mut out = Vec::with_capacity(rows * n);
         for row in 0..rows {
-            let (ci, kh, kw) = (row / kk, row / self.k % self.k, row % self.k);
-            // Output column ox reads input column s · ox + d: phase d mod s, index ox + ⌊d / s⌋.
-            let d = kw as isize - self.padding as isize;
-            let shift = starts[d.rem_euclid(s as isize) as usize] as isize + d.div_euclid(s as isize);
+            let (ci, kh, kw) = (row / (k * k), row / k % k, row % k);
+            let (dy, dx) = (kh as isize - p as isize, kw as isize - p as isize);
+            let (ry, qy) = (dy.rem_euclid(s as isize) as usize, dy.div_euclid(s as isize));
+            let (rx, qx) = (dx.rem_euclid(s as isize) as usize, dx.div_euclid(s as isize));
             for bi in 0..b {
-                out.resize(row * n + (bi + 1) * oh * ow, 0.0);
-                let dst = &mut out[row * n..];
-                self.for_rows(&geom, bi, ci, kh, kw, |col, src, lo, hi| {
-                    let from = (src as isize + lo as isize + shift) as usize;
-                    dst[col + lo..col + hi].copy_from_slice(&src_buf[from..from + hi - lo]);
-                });
+                let src = &src_buf[(bi * c + ci) * plane + (ry * s + rx) * sub..][..sub];
+                let at = out.len();
+                if whole {
+                    // Flat output j reads src[j + shift] wherever that is inside the phase plane.
+                    let shift = qy * pw as isize + qx;
+                    let lo = (-shift).clamp(0, block as isize) as usize;
+                    let hi = (sub as isize - shift).clamp(lo as isize, block as isize) as usize;
+                    out.resize(at + lo, 0.0);
+                    out.extend_from_slice(&src[(lo as isize + shift) as usize..(hi as isize + shift) as usize]);
+                    out.resize(at + block, 0.0);
+                    // Column by column (a strided store): a `fill` per output row would be a
+                    // `memory.fill` call per 1–2 values in wasm.
+                    let wrap = qx.unsigned_abs().min(ow);
+                    let edge = if qx > 0 { ow - wrap } else { 0 };
+                    for col in edge..edge + wrap {
+                        for v in out[at + col..].iter_mut().step_by(ow) {
+                            *v = 0.0;
+                        }
+                    }
+                } else {
+                    // Output row by output row: columns ox with ox + qx inside [0, pw).
+                    let lo = (-qx).clamp(0, ow as isize) as usize;
+                    let hi = (pw as isize - qx).clamp(lo as isize, ow as isize) as usize;
+                    for oy in 0..oh {
+                        let r = oy as isize + qy;
+                        let row_at = out.len();
+                        if (0..ph as isize).contains(&r) && lo < hi {
+                            let from = (r as usize * pw) as isize + qx;
+                            out.resize(row_at + lo, 0.0);
+                            out.extend_from_slice(&src[(from + lo as isize) as usize..(from + hi as isize) as usize]);
+                        }
+                        out.resize(row_at + ow, 0.0);
+                    }
+                }
             }
         }
         Ok((CpuStorage::F32(out), Shape::from((rows, n))))
@@ -249,13 +276,15 @@ mod tests {
 
     /// The gemm path equals candle's conv2d in value and in every gradient (input, weight, bias),
     /// for the encoder's stride-2 4×4 (even and odd sides), the residual/decoder 3×3 and the
-    /// spatial tokens' 1×1 shapes, and a stride-3 kernel on a side that is not a multiple of 3
-    /// (uneven column phases).
+    /// spatial tokens' 1×1 shapes, a stride-3 kernel on a side that is not a multiple of 3
+    /// (uneven phases) and a 5×5 kernel padded by 2 (taps shifted by two columns). The odd-sided
+    /// stride-2 and the unpadded 3×3 shapes, whose phase planes are wider than the output, take the
+    /// gather's row-by-row path; the others its one copy per frame.
     #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test::wasm_bindgen_test)]
     #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn gemm_path_matches_candle_conv2d_and_its_gradients() -> Result<()> {
         let dev = Device::Cpu;
-        for (c_in, c_out, k, stride, padding, side) in [(3, 5, 4, 2, 1, 12), (3, 4, 4, 2, 1, 9), (4, 6, 3, 1, 1, 7), (2, 3, 3, 1, 0, 6), (5, 2, 1, 1, 0, 4), (2, 3, 3, 3, 1, 10)] {
+        for (c_in, c_out, k, stride, padding, side) in [(3, 5, 4, 2, 1, 12), (3, 4, 4, 2, 1, 9), (4, 6, 3, 1, 1, 7), (2, 3, 3, 1, 0, 6), (5, 2, 1, 1, 0, 4), (2, 3, 3, 3, 1, 10), (2, 3, 5, 1, 2, 7)] {
             let map = VarMap::new();
             let conv = Conv::new(c_in, c_out, k, stride, padding, VarBuilder::from_varmap(&map, DType::F32, &dev))?;
             let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (2, c_in, side, side), &dev)?)?;

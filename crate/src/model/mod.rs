@@ -22,10 +22,16 @@ use norm::{layer_norm, LayerNorm};
 
 use crate::Result;
 
-/// Frames per batch when encoding for inference ([`WorldModel::encode_rgb`]): at 16 a batch's
-/// convolution patch matrices stay in cache between the gather and the product (PushT's heatmap
-/// grid in wasm: 1.91–1.94 s, against 2.08–2.21 s at 128 and 1.99–2.04 s at 4), and the memory a
-/// call needs no longer grows with the number of frames beyond their bytes and latents.
+/// Frames per batch when encoding for inference ([`WorldModel::encode_rgb`]): small enough that a
+/// batch's convolution patch matrices stay in cache between the gather and the product, and the
+/// memory a call needs does not grow with the number of frames beyond their bytes and latents.
+/// PushT's heatmap grid in wasm, session 9: 1.91–1.94 s at 16, 2.08–2.21 s at 128, 1.99–2.04 s
+/// at 4; session 17, with the one-copy patch gather: 1.76–1.80 s at 8 against 1.84–1.96 s at 16
+/// and 1.86–1.89 s at 4 (fresh models, interleaved runs). It stays 16: gemm's tiling over a
+/// batch's columns changes a latent's last bits with its place in the batch, and a Wall frame
+/// resting against a wall then no longer encodes bit for bit like its neighbour, so at 8 the
+/// held-out curvature (velocities of norm ≤ 1e-6 masked) counted 1,070 pairs, not 1,014, and
+/// read 0.481, not 0.507 (`curvature --env wall --seed 1 --trajectories 200`).
 pub const ENCODE_BATCH: usize = 16;
 
 /// The parameter groups, each with its own learning rate in training and its own prefix in
@@ -131,12 +137,13 @@ impl WorldModel {
                 rgb.len()
             )));
         }
+        // v / 255 for every byte, looked up: the same floats without a division per value.
+        let scaled: [f32; 256] = std::array::from_fn(|v| v as f32 / 255.0);
         let mut chw = vec![0f32; rgb.len()];
-        for f in 0..n {
-            let (src, dst) = (&rgb[f * s * s * 3..][..s * s * 3], &mut chw[f * s * s * 3..][..s * s * 3]);
-            for p in 0..s * s {
-                for c in 0..3 {
-                    dst[c * s * s + p] = f32::from(src[p * 3 + c]) / 255.0;
+        for (src, dst) in rgb.chunks_exact(s * s * 3).zip(chw.chunks_exact_mut(s * s * 3)) {
+            for (c, plane) in dst.chunks_exact_mut(s * s).enumerate() {
+                for (d, px) in plane.iter_mut().zip(src.chunks_exact(3)) {
+                    *d = scaled[usize::from(px[c])];
                 }
             }
         }
