@@ -376,6 +376,11 @@ fn bad_weight_bytes_are_refused_with_a_message() {
     let mismatched = weights::to_safetensors(&tensors, &wrong, DType::F32, &[]).unwrap();
     let m = msg(&mismatched, None);
     assert!(m.contains("do not match their config"), "{m}");
+    // A tensor the config has no place for.
+    let mut extra = tensors.clone();
+    extra.insert("encoder.stray".into(), Tensor::zeros(3, DType::F32, &Device::Cpu).unwrap());
+    let m = msg(&weights::to_safetensors(&extra, &weights::read_config(&bytes, None).unwrap(), DType::F32, &[]).unwrap(), None);
+    assert!(m.contains("unexpected tensor encoder.stray"), "{m}");
     // Not a model file at all.
     assert!(msg(b"hello world, not safetensors", None).contains("not a safetensors file"));
     // A sha256 that does not match names the file.
