@@ -1,5 +1,5 @@
 // Benchmark of the wasm package in Node (one thread): the same cases as `straightedge bench`,
-// medians after warm-up (at least `reps` runs, cheap cases for 1 s), printed as {"target": "wasm", "cases": [{name, median_ms}]}.
+// medians after warm-up (at least `reps` runs, cheap cases for 1 s), printed as {"target": "wasm", "threads": 1, "cases": [{name, median_ms}]}.
 // Usage: node scripts/bench-wasm.mjs [reps]   (needs pkg-node/, built by scripts/test.sh)
 import { readFileSync, existsSync } from "node:fs";
 import { createRequire } from "node:module";
@@ -73,4 +73,5 @@ for (const entry of manifest.models) {
   model.free();
   env.free();
 }
-console.log(JSON.stringify({ target: "wasm", cases }));
+// The wasm package is built without threads (wasm32-unknown-unknown, no atomics): always one.
+console.log(JSON.stringify({ target: "wasm", threads: 1, cases }));

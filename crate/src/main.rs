@@ -568,23 +568,32 @@ fn run(cli: Cli) -> Result<()> {
 /// (its targets are one-thread figures). With `CANDLE_NUM_THREADS=1` alone, perf showed gemm
 /// still running on two pool threads beside the main one, and encoding PushT's grid took
 /// 1.4–1.8 s against 1.1 s on one thread.
-fn set_threads(cli: &Cli) {
+///
+/// A value that is not a whole number of threads ≥ 1 is an error: rayon and candle would ignore
+/// it and silently use a thread per core.
+fn set_threads(cli: &Cli) -> anyhow::Result<()> {
+    for var in ["RAYON_NUM_THREADS", "CANDLE_NUM_THREADS"] {
+        if let Some(v) = std::env::var_os(var) {
+            let ok = v.to_str().and_then(|s| s.trim().parse::<usize>().ok()).is_some_and(|n| n >= 1);
+            anyhow::ensure!(ok, "{var} must be a whole number of threads, at least 1 (got {v:?})");
+        }
+    }
     if std::env::var_os("RAYON_NUM_THREADS").is_some() {
-        return;
+        return Ok(());
     }
     let n = match std::env::var("CANDLE_NUM_THREADS") {
-        Ok(n) => n,
+        Ok(n) => n.trim().to_string(),
         Err(_) if matches!(cli.command, Command::Bench(_)) => "1".into(),
-        Err(_) => return,
+        Err(_) => return Ok(()),
     };
     // Before any thread exists: nothing else reads the environment concurrently.
     std::env::set_var("RAYON_NUM_THREADS", n);
+    Ok(())
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    set_threads(&cli);
-    match run(cli) {
+    match set_threads(&cli).and_then(|()| run(cli)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

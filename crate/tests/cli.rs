@@ -84,13 +84,16 @@ fn geodesic_prints_the_documented_json() {
 fn bench_reports_the_thread_count_candle_uses() {
     let empty = tmp("no-weights");
     std::fs::create_dir_all(&empty).unwrap();
-    let threads = |vars: &[(&str, &str)]| {
+    let run = |vars: &[(&str, &str)]| {
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_straightedge"));
         cmd.args(["bench", "--weights", &empty, "--json"]).env_remove("RAYON_NUM_THREADS").env_remove("CANDLE_NUM_THREADS");
         for (k, v) in vars {
             cmd.env(k, v);
         }
-        let out = cmd.output().expect("run straightedge");
+        cmd.output().expect("run straightedge")
+    };
+    let threads = |vars: &[(&str, &str)]| {
+        let out = run(vars);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         let json: serde_json::Value = serde_json::from_slice(&out.stdout).expect("bench prints JSON");
         assert_eq!(json["cases"].as_array().map(Vec::len), Some(0), "no weights, no cases: {json}");
@@ -99,4 +102,10 @@ fn bench_reports_the_thread_count_candle_uses() {
     assert_eq!(threads(&[]), 1);
     assert_eq!(threads(&[("CANDLE_NUM_THREADS", "3")]), 3);
     assert_eq!(threads(&[("CANDLE_NUM_THREADS", "3"), ("RAYON_NUM_THREADS", "2")]), 2);
+    // Not a thread count: an error naming the variable, not a silent thread per core.
+    for (var, value) in [("CANDLE_NUM_THREADS", "one"), ("RAYON_NUM_THREADS", "0"), ("CANDLE_NUM_THREADS", "-2")] {
+        let out = run(&[(var, value)]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(var) && err.contains("whole number"), "{var}={value}: {err}");
+    }
 }
