@@ -9,11 +9,12 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use straightedge::eval::curvature;
 use straightedge::env::geodesic::{distance_map, Neighbors};
 use straightedge::env::{dataset, make, rng, state_from_json, EnvKind};
 use straightedge::model::{CurvKind, LatentKind};
 use straightedge::model::weights::{self, DatasetInfo, Manifest, ManifestEntry};
-use straightedge::train::{self, LearningRates, TrainOptions, Trainer};
+use straightedge::train::{LearningRates, TrainOptions, Trainer};
 
 #[derive(Parser)]
 #[command(name = "straightedge", version, about = "Temporal straightening for latent planning: environments, world models, planners")]
@@ -486,7 +487,7 @@ fn run(cli: Cli) -> Result<()> {
             let bytes = std::fs::read(&model).with_context(|| format!("cannot read {}", model.display()))?;
             let wm = weights::load(&bytes, Some(env))?;
             let mut sim = make(env);
-            let states = train::held_out_trajectories(sim.as_mut(), seed, trajectories, steps)?;
+            let states = curvature::held_out_trajectories(sim.as_mut(), seed, trajectories, steps)?;
             let curv = curv.unwrap_or(wm.cfg.curv);
             if curv == CurvKind::Agg && wm.cfg.agg_dim == 0 {
                 bail!("--curv agg: {} has global latents and no aggregation head", model.display());
@@ -502,14 +503,14 @@ fn run(cli: Cli) -> Result<()> {
                     "pairs": c.len(),
                 })
             };
-            let mut out = summary(train::trajectory_cosines(&wm, sim.as_ref(), &states, curv)?);
+            let mut out = summary(curvature::trajectory_cosines(&wm, sim.as_ref(), &states, curv)?);
             out["env"] = env.name().into();
             out["model"] = model.display().to_string().into();
             out["curv"] = curv.name().into();
             out["trajectories"] = trajectories.into();
             // The same statistic on the true pose of the same frames (EnvKind::pose): what an
             // isometric linear map of the pose would score.
-            out["pose"] = summary(train::pose_cosines(env, &states, wm.cfg.frameskip)?);
+            out["pose"] = summary(curvature::pose_cosines(env, &states, wm.cfg.frameskip)?);
             println!("{out}");
         }
         Command::Eval(a) => cli::run_eval(a)?,

@@ -96,11 +96,11 @@ fn shipped_straightened_models_are_straighter_than_their_twins_on_held_out_traje
     let (dir, manifest) = shipped();
     for env in EnvKind::ALL {
         let mut sim = straightedge::env::make(env);
-        let trajectories = straightedge::train::held_out_trajectories(sim.as_mut(), 1, 12, 50).unwrap();
+        let trajectories = straightedge::eval::curvature::held_out_trajectories(sim.as_mut(), 1, 12, 50).unwrap();
         let mut means = HashMap::new();
         for entry in manifest.models.iter().filter(|m| m.env == env && m.latent == "global") {
             let model = weights::load_listed(&std::fs::read(format!("{dir}/{}", entry.file)).unwrap(), entry).unwrap();
-            let c = straightedge::train::trajectory_cosines(&model, sim.as_ref(), &trajectories, model.cfg.curv).unwrap();
+            let c = straightedge::eval::curvature::trajectory_cosines(&model, sim.as_ref(), &trajectories, model.cfg.curv).unwrap();
             assert!(c.len() > trajectories.len(), "{}: only {} cosines", entry.file, c.len());
             means.insert(entry.variant.clone(), c.iter().sum::<f32>() / c.len() as f32);
         }
@@ -460,7 +460,7 @@ fn shipped_weights_match_the_manifest_and_load() {
 #[test]
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
 fn pose_cosines_follow_their_definition() {
-    use straightedge::train::{pose_cosines, sequence_cosines};
+    use straightedge::eval::curvature::{pose_cosines, sequence_cosines};
     let p = |v: &[f32]| v.to_vec();
     // Straight on, a right angle, a reversal; a pause is masked (both pairs it touches).
     let c = sequence_cosines(&[p(&[0., 0.]), p(&[1., 0.]), p(&[2., 0.]), p(&[2., 3.]), p(&[2., 1.])]).unwrap();

@@ -58,7 +58,7 @@ impl EnvKind {
     /// the visible motion: the agent's x, y (Wall and the mazes; velocities are not visible in
     /// one frame, Wall's door does not move along a trajectory); PushT adds the block's centre
     /// and a point 60 px along its axis, so a rotation moves that point by its arc (no wrap at
-    /// ±π). The reference for the latent curvature (`train::pose_cosines`).
+    /// ±π). The reference for the latent curvature (`eval::curvature::pose_cosines`).
     pub fn pose(self, state: &[f32]) -> Vec<f32> {
         match self {
             EnvKind::Pusht => {

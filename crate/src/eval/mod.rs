@@ -1,7 +1,8 @@
-//! Evaluation: planning success judged by the true simulator on held-out start/goal pairs, and
-//! latent-distance heatmaps against geodesic distance, and the world model's open-loop rollout
-//! error.
+//! Evaluation: planning success judged by the true simulator on held-out start/goal pairs,
+//! latent-distance heatmaps against geodesic distance, the world model's open-loop rollout error,
+//! and the latent curvature of held-out trajectories.
 
+pub mod curvature;
 pub mod figure;
 pub mod heatmap;
 pub mod rollout;
