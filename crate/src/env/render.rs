@@ -7,6 +7,29 @@
 /// An RGB colour.
 pub type Rgb = [u8; 3];
 
+/// The larger of two finite values. `f32::max` ignores NaN, which wasm's `f32.max` does not, so
+/// wasm compiles it to a call to libm's `fmaxf` (1.2–1.5 % of a wasm PushT grid encode on its
+/// own, node --cpu-prof, session 17); a comparison is one select. Only ±0 may come out
+/// differently, which no pixel can tell.
+#[inline]
+fn max(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// The smaller of two finite values (see [`max`]).
+#[inline]
+fn min(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
 /// A square canvas showing the world rectangle `[x0, x0 + extent] × [y0, y0 + extent]`, with x to
 /// the right and y downwards, composited in f32 and quantised once at the end.
 pub struct Canvas {
@@ -41,8 +64,8 @@ impl OrientedBox {
         let (dx, dy) = (x - self.cx, y - self.cy);
         let lx = (self.cos * dx + self.sin * dy).abs() - self.hx;
         let ly = (-self.sin * dx + self.cos * dy).abs() - self.hy;
-        let (ox, oy) = (lx.max(0.0), ly.max(0.0));
-        (ox * ox + oy * oy).sqrt() + lx.max(ly).min(0.0)
+        let (ox, oy) = (max(lx, 0.0), max(ly, 0.0));
+        (ox * ox + oy * oy).sqrt() + min(max(lx, ly), 0.0)
     }
 
     /// Bounding radius around the centre.
@@ -71,7 +94,7 @@ impl Canvas {
         if alpha <= 0.0 {
             return;
         }
-        let a = alpha.min(1.0);
+        let a = min(alpha, 1.0);
         let p = &mut self.rgb[(j * self.size + i) * 3..][..3];
         for k in 0..3 {
             p[k] += (f32::from(color[k]) - p[k]) * a;
@@ -100,9 +123,9 @@ impl Canvas {
             let (i0, i1) = self.span(x0, x1, self.x0);
             let (j0, j1) = self.span(y0, y1, self.y0);
             for j in j0..j1 {
-                let cy = (py1.min(j as f32 + 1.0) - py0.max(j as f32)).clamp(0.0, 1.0);
+                let cy = (min(py1, j as f32 + 1.0) - max(py0, j as f32)).clamp(0.0, 1.0);
                 for i in i0..i1 {
-                    let cx = (px1.min(i as f32 + 1.0) - px0.max(i as f32)).clamp(0.0, 1.0);
+                    let cx = (min(px1, i as f32 + 1.0) - max(px0, i as f32)).clamp(0.0, 1.0);
                     cover[j * self.size + i] += cx * cy;
                 }
             }
@@ -177,7 +200,7 @@ impl Canvas {
                     if boxes[..n].iter().any(|o| cover(o) > 0.0) {
                         continue;
                     }
-                    let a = boxes.iter().map(cover).fold(0.0, f32::max);
+                    let a = boxes.iter().map(cover).fold(0.0, max);
                     self.blend(i, j, color, a);
                 }
             }
