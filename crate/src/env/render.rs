@@ -8,7 +8,7 @@
 pub type Rgb = [u8; 3];
 
 /// The larger of two finite values. `f32::max` ignores NaN, which wasm's `f32.max` does not, so
-/// wasm compiles it to a call to libm's `fmaxf` (1.2–1.5 % of a wasm PushT grid encode on its
+/// wasm compiles it to a call to libm's `fmaxf` (1.1–1.5 % of a wasm PushT grid encode on its
 /// own, node --cpu-prof, session 17); a comparison is one select. Only ±0 may come out
 /// differently, which no pixel can tell.
 #[inline]
@@ -211,8 +211,7 @@ impl Canvas {
     pub fn into_rgba(self) -> Vec<u8> {
         let mut out = vec![255u8; self.size * self.size * 4];
         for (o, p) in out.chunks_exact_mut(4).zip(self.rgb.chunks_exact(3)) {
-            // `as` saturates (NaN → 0): the same bytes as clamping to [0, 255] first, without
-            // the two libm calls per value that wasm compiles a float clamp to.
+            // `as` saturates (NaN → 0): the same bytes as clamping to [0, 255] first.
             for k in 0..3 {
                 o[k] = (p[k] + 0.5) as u8;
             }

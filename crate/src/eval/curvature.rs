@@ -20,6 +20,11 @@ pub fn sequence_cosines(points: &[Vec<f32>]) -> Result<Vec<f32>> {
     }
     let z = Tensor::from_vec(points.concat(), (1, t, d), &Device::Cpu)?;
     let (cos, mask) = crate::model::velocity_cosines(&z)?;
+    kept(&cos, &mask)
+}
+
+/// The cosines whose mask is set, flattened.
+fn kept(cos: &Tensor, mask: &Tensor) -> Result<Vec<f32>> {
     let (cos, mask): (Vec<f32>, Vec<f32>) = (cos.flatten_all()?.to_vec1()?, mask.flatten_all()?.to_vec1()?);
     Ok(cos.into_iter().zip(mask).filter(|&(_, k)| k > 0.0).map(|(c, _)| c).collect())
 }
@@ -64,8 +69,7 @@ pub fn trajectory_cosines(model: &WorldModel, sim: &dyn Environment, trajectorie
         let rgb: Vec<u8> = picked.iter().flat_map(|st| rgba_to_rgb(&sim.render_state(st, size))).collect();
         let z = model.encode_rgb(&rgb, &model.proprio_of(&picked), picked.len())?.unsqueeze(0)?;
         let (cos, mask) = model.curvature_cosines(&z, kind)?;
-        let (cos, mask): (Vec<f32>, Vec<f32>) = (cos.flatten_all()?.to_vec1()?, mask.flatten_all()?.to_vec1()?);
-        out.extend(cos.iter().zip(&mask).filter(|(_, &k)| k > 0.0).map(|(c, _)| *c));
+        out.extend(kept(&cos, &mask)?);
     }
     Ok(out)
 }

@@ -173,7 +173,7 @@ pub fn load_listed(bytes: &[u8], entry: &ManifestEntry) -> Result<WorldModel> {
 }
 
 /// The tensor names a config's model has (built once on zeros). Until session 17 a `VarMap`
-/// drew every weight's random initialisation first (ChaCha was 1.6 % of a wasm profile that
+/// drew every weight's random initialisation first (ChaCha was 1.2–2.1 % of wasm profiles that
 /// loaded five PushT models and encoded their grids): a model took 21–23 ms to load in wasm,
 /// and now takes 7.1–7.5 ms (`Model.fromManifest`, PushT and UMaze, median of 15).
 fn expected_names(cfg: &Config) -> Result<Vec<String>> {
