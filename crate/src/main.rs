@@ -592,7 +592,33 @@ fn set_threads(cli: &Cli) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Keeps freed memory in the process (glibc only). candle allocates a fresh buffer for every
+/// op's output; glibc hands blocks above its mmap threshold back to the kernel when they are
+/// freed and trims the heap's top, so the next step faults the same pages in and zeroes them
+/// again. perf on a Wall training (session 18) put a fifth of the samples in the kernel, mostly
+/// page faults, page clearing and unmapping; one epoch alone took 36–40 s, 10.9–11.8 s of it
+/// system time. With the thresholds set through `GLIBC_TUNABLES` instead (top pad 256 MiB) it took
+/// 28–30 s (2.4–2.7 s system), and with this call 32.7 s (3.4 s system, one run), with the same
+/// losses and the same peak memory (2.36 GB). A `GLIBC_TUNABLES` that sets malloc tunables is
+/// left to decide.
+fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        if std::env::var("GLIBC_TUNABLES").is_ok_and(|t| t.contains("glibc.malloc.")) {
+            return;
+        }
+        // SAFETY: mallopt only sets allocator parameters; it is called before any other thread
+        // exists. Blocks above 32 MiB still come from mmap.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+            libc::mallopt(libc::M_TRIM_THRESHOLD, libc::c_int::MAX);
+            libc::mallopt(libc::M_TOP_PAD, 64 << 20);
+        }
+    }
+}
+
 fn main() -> ExitCode {
+    keep_freed_memory();
     let cli = Cli::parse();
     match set_threads(&cli).and_then(|()| run(cli)) {
         Ok(()) => ExitCode::SUCCESS,
