@@ -13,7 +13,7 @@
 # phase (SPEC).
 # UMaze and Teleport train 16 epochs (19.3–20.5 minutes each with the straight and plain runs side
 # by side, session 4), Medium 14 (18 fit the budget with one candle thread each, but did not plan
-# better on the validation pairs: see README); Wall 30 (session 10) and PushT 36 (session 12: its
+# better on the validation pairs: see README); Wall 20 (session 18; 30 in sessions 10–17) and PushT 36 (session 12: its
 # models see the pusher's proprio beside the frame, `Config::global`; 16.5 minutes side by side,
 # then one predictor-only epoch of 15 windows per episode: 19.0–19.5 minutes in all). VARIANTS=straight (or plain)
 # trains one variant only, so the two can run at once on the two cores. LATENT=spatial trains the
@@ -50,9 +50,12 @@ mkdir -p data runs weights
 # trajectories steered through Wall's door (`gen-data --cross-rate`; in the data file's name when
 # not 0). Random walks of 50 steps cross in about 1 of 10; the shipped Wall pair (session 13) trains
 # on 0.6, PLDM's Two-Rooms rate: on validation pairs cut from walks through the door it planned
-# better than the pair trained on 0 (README).
+# better than the pair trained on 0 (README). Session 18: Wall trains 20 joint epochs instead of 30
+# and 8 predictor-only epochs instead of 2 (the joint phase's validation loss is flat after about
+# 14 epochs; the predictor's was still falling): on 200 validation pairs the straightened model's
+# open-loop GD rose from 18.0 to 26.5 % in about the same time (README).
 declare -A SPEC=(
-  [wall]="1920 50 0 30 2 1.0 constant 0 1 2 0 10 0.6"
+  [wall]="1920 50 0 20 2 1.0 constant 0 1 8 0 10 0.6"
   [umaze]="2000 100 0 16 2 1.0 constant 0 1 0 0 0 0"
   [medium]="4000 100 0 14 1 1.0 cosine 0.5 0.5 2 0 0 0"
   [teleport]="2000 100 0 16 2 1.0 constant 0 0.5 1 30 0 0"
