@@ -102,6 +102,10 @@ test("the planner, MPC, heatmap, decoder, conditioning and landscape work from J
   const mpc = model.mpc(env, start, goal, { budget: 3 });
   assert.ok(mpc.replans >= 1 && mpc.replans <= 3);
   assert.equal(mpc.states.length, (mpc.actions.length / 2 + 1) * 4);
+  // Warm-started MPC: each replan begins from the previous plan, shifted.
+  const warm = model.mpc(env, start, goal, { budget: 3, warmStart: true });
+  assert.ok(warm.replans >= 1 && warm.replans <= 3 && typeof warm.success === "boolean");
+  assert.throws(() => model.mpc(env, start, goal, { warmStart: "yes" }), /warmStart|boolean/);
 
   const frames = model.decodeRgba(Float32Array.from(plan.predicted), plan.horizon + 1);
   assert.equal(frames.length, (plan.horizon + 1) * 64 * 64 * 4);

@@ -231,6 +231,7 @@ struct PlanOptions {
     restart_std: Option<f32>,
     seed: Option<u64>,
     budget: Option<usize>,
+    warm_start: bool,
     agg_weight: Option<f32>,
 }
 
@@ -500,7 +501,8 @@ impl Model {
     /// every model step and executes the first chunk until the simulator judges the goal reached
     /// or `budget` replans (default 10) are spent. Returns `{ states (flat), actions (flat),
     /// success, replans, budget, ms }`. Options as for `plan` (the cost defaults to "weighted",
-    /// "terminal" on PushT), plus `budget`.
+    /// "terminal" on PushT), plus `budget` and `warmStart` (start each replan from the previous plan
+    /// shifted by the chunk executed, not from the zero action).
     pub fn mpc(&self, env: &Env, start: Vec<f32>, goal: Vec<f32>, options: JsValue) -> Result<JsValue, JsError> {
         self.check_env(env)?;
         let opts = PlanOptions::parse(options)?;
@@ -513,7 +515,7 @@ impl Model {
         check_state_shape(env.0.state_names(), &goal).map_err(err)?;
         let t = Instant::now();
         let mut sims = vec![env::make(kind)];
-        let ep = plan::mpc(&self.model, &mut sims, &[start], &[goal], &planner, budget).map_err(err)?;
+        let ep = plan::mpc(&self.model, &mut sims, &[start], &[goal], &planner, budget, opts.warm_start).map_err(err)?;
         let ep = ep.into_iter().next().ok_or_else(|| JsError::new("no episode"))?;
         js(&MpcOut {
             states: ep.states.concat(),

@@ -151,6 +151,38 @@ fn nan_goals_and_bad_shapes_are_errors() {
     assert!(plan::cem(&m, &z0, &z0, &b, &CemOptions { elites: 500, ..CemOptions::default() }).is_err());
 }
 
+/// A warm start is where the optimisation begins: from a converged plan GD and CEM stay at its
+/// cost (the zero plan starts far), the start is clipped to the bounds, and a start of the wrong
+/// size or with a NaN is an error naming the problem.
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn a_warm_start_begins_where_it_is_given_and_bad_starts_are_errors() {
+    let m = linear(false);
+    let z0 = [0.1, 0.2, 0.3];
+    let goal = reachable(&m, &z0, 0.6);
+    let (z0, goal) = (t(&z0, 1), t(&goal, 1));
+    let b = Bounds::unbounded(C);
+    let opts = GdOptions::default();
+    let cold = &plan::gd(&m, &z0, &goal, &b, &opts).unwrap().plans[0];
+    let warm = &plan::gd_from(&m, &z0, &goal, &b, &opts, Some(&cold.chunks)).unwrap().plans[0];
+    assert!(cold.losses[0] > 100.0 * cold.final_loss, "the zero plan should be far: {} → {}", cold.losses[0], cold.final_loss);
+    assert!((warm.losses[0] - cold.final_loss).abs() < 1e-6, "a warm start costs {} where its plan cost {}", warm.losses[0], cold.final_loss);
+    assert!(warm.final_loss <= 10.0 * cold.final_loss + 1e-6, "{} from {}", warm.final_loss, cold.final_loss);
+    let planner = Planner::Cem(CemOptions { init_std: 1e-3, iterations: 2, ..CemOptions::default() });
+    let c = &planner.plan_from(&m, &z0, &goal, &b, Some(&cold.chunks)).unwrap().plans[0];
+    assert!(c.final_loss < 1e-2 * cold.losses[0], "CEM around a converged plan: {} (zero plan {})", c.final_loss, cold.losses[0]);
+    let boxed = Bounds { low: vec![-0.25; C], high: vec![0.25; C], zero: vec![0.0; C] };
+    let far = vec![3.0; 5 * C];
+    let p = &plan::gd_from(&m, &z0, &goal, &boxed, &GdOptions { steps: 0, ..opts.clone() }, Some(&far)).unwrap().plans[0];
+    assert!(p.chunks.iter().all(|&v| v == 0.25), "{:?}", p.chunks);
+    let e = plan::gd_from(&m, &z0, &goal, &b, &opts, Some(&far[1..])).unwrap_err().to_string();
+    assert!(e.contains("initial plan") && e.contains("got 9"), "{e}");
+    let mut nan = far.clone();
+    nan[3] = f32::NAN;
+    let e = plan::cem_from(&m, &z0, &goal, &b, &CemOptions::default(), Some(&nan)).unwrap_err().to_string();
+    assert!(e.contains("initial plan") && e.contains("NaN"), "{e}");
+}
+
 #[cfg(not(target_arch = "wasm32"))]
 #[test]
 fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
@@ -185,8 +217,10 @@ fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
     let by_hand: f32 = plan::cost(&z, &zg.narrow(0, 2, 1).unwrap(), Cost::Terminal).unwrap().to_vec1::<f32>().unwrap()[0];
     assert!((run.reference_cost[2] - by_hand).abs() < 1e-4 * by_hand.max(1.0), "{} vs {by_hand}", run.reference_cost[2]);
     // MPC makes many plans per episode, so it has neither.
-    let mpc = straightedge::eval::run_pairs(&model, EnvKind::Umaze, &pairs[..2], &planner, straightedge::eval::Mode::Mpc, 7).unwrap();
-    assert!(mpc.reference_cost.is_empty() && mpc.plan_cost.is_empty());
+    for mode in [straightedge::eval::Mode::Mpc, straightedge::eval::Mode::MpcWarm] {
+        let mpc = straightedge::eval::run_pairs(&model, EnvKind::Umaze, &pairs[..2], &planner, mode, 7).unwrap();
+        assert!(mpc.reference_cost.is_empty() && mpc.plan_cost.is_empty());
+    }
 }
 
 /// Determinism across targets: the same shipped model, pair and options give the same plan

@@ -49,7 +49,7 @@ pub struct EvalArgs {
     /// gd or cem.
     #[arg(long, default_value = "gd")]
     planner: String,
-    /// open-loop or mpc.
+    /// open-loop, mpc, or mpc-warm (MPC with each replan started from the previous plan, shifted).
     #[arg(long, default_value = "open-loop")]
     mode: String,
     /// Episodes per seed.
@@ -102,7 +102,8 @@ fn mode_named(name: &str) -> Result<Mode> {
     Ok(match name {
         "open-loop" => Mode::OpenLoop,
         "mpc" => Mode::Mpc,
-        other => bail!("--mode must be open-loop or mpc, got '{other}'"),
+        "mpc-warm" => Mode::MpcWarm,
+        other => bail!("--mode must be open-loop, mpc or mpc-warm, got '{other}'"),
     })
 }
 

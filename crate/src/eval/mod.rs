@@ -30,6 +30,9 @@ pub enum Mode {
     /// Replan every model step and execute the first chunk; stop when the simulator judges the
     /// goal reached; at most [`MPC_BUDGET`] replans.
     Mpc,
+    /// [`Mode::Mpc`] with every replan warm-started from the previous plan, shifted by the chunk
+    /// executed (not the paper's: it starts each plan from the zero action).
+    MpcWarm,
 }
 
 impl Mode {
@@ -38,6 +41,7 @@ impl Mode {
         match self {
             Mode::OpenLoop => "open-loop",
             Mode::Mpc => "mpc",
+            Mode::MpcWarm => "mpc-warm",
         }
     }
 }
@@ -144,9 +148,9 @@ pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner
             let plan_cost = plans.plans.iter().map(|p| p.final_loss).collect();
             (finals, success, plans.ms / pairs.len().max(1) as f64, plan_cost)
         }
-        Mode::Mpc => {
+        Mode::Mpc | Mode::MpcWarm => {
             let cost = if kind == EnvKind::Pusht { Cost::Terminal } else { Cost::Weighted };
-            let eps = plan::mpc(model, &mut envs, &starts, &goals, &planner.with_cost(cost), MPC_BUDGET)?;
+            let eps = plan::mpc(model, &mut envs, &starts, &goals, &planner.with_cost(cost), MPC_BUDGET, mode == Mode::MpcWarm)?;
             let replans: usize = eps.iter().map(|e| e.replans).sum();
             let ms: f64 = eps.iter().map(|e| e.plan_ms).sum();
             let finals = eps.iter().map(|e| e.states.last().cloned().unwrap_or_default()).collect();

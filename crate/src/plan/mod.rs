@@ -317,6 +317,21 @@ fn finish(
     Ok(Plans { plans, ms: start.elapsed().as_secs_f64() * 1e3 })
 }
 
+/// The plans' starting chunks, flat (`B × horizon × chunk_dim`): `init` clipped to the bounds,
+/// or the normalised zero action.
+fn base_plans(init: Option<&[f32]>, b: usize, horizon: usize, bounds: &Bounds) -> Result<Vec<f32>> {
+    let c = bounds.zero.len();
+    match init {
+        None => Ok((0..b * horizon * c).map(|i| bounds.zero[i % c]).collect()),
+        Some(v) if v.len() != b * horizon * c => Err(Error::InvalidArgument(format!(
+            "an initial plan needs {b} × {horizon} × {c} values, got {}",
+            v.len()
+        ))),
+        Some(v) if v.iter().any(|x| !x.is_finite()) => Err(Error::InvalidArgument("the initial plan has a NaN or infinite value".into())),
+        Some(v) => Ok(v.iter().enumerate().map(|(i, x)| x.clamp(bounds.low[i % c], bounds.high[i % c])).collect()),
+    }
+}
+
 /// Plans by gradient descent: the action chunks `[B, H, C]` are the only variable, Adam with a
 /// cosine-annealed learning rate from the normalised zero action, clipped to `bounds` after each
 /// step. The plans are independent (the summed cost separates, and Adam is element-wise), so
@@ -324,12 +339,20 @@ fn finish(
 /// the same batch (see [`GdOptions::restarts`]) and keeps the cheapest result, its losses and
 /// its iterates.
 pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, opts: &GdOptions) -> Result<Plans> {
+    gd_from(dynamics, z0, goal, bounds, opts, None)
+}
+
+/// [`gd`] from a given initialisation instead of the zero action: `init` holds every plan's
+/// chunks, normalised (`B × horizon × chunk_dim` values, clipped to `bounds`); restarts add
+/// their noise around it. MPC warm-starts this way from the previous plan, shifted.
+pub fn gd_from(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, opts: &GdOptions, init: Option<&[f32]>) -> Result<Plans> {
     let start = Instant::now();
     let b = check_pair(dynamics, z0, goal, opts.horizon)?;
     let c = dynamics.chunk_dim();
     if bounds.zero.len() != c {
         return Err(Error::InvalidArgument(format!("bounds are for chunks of {}, the model's are {c}", bounds.zero.len())));
     }
+    let base = base_plans(init, b, opts.horizon, bounds)?;
     if opts.steps > 10_000 || !(opts.lr.is_finite() && opts.lr > 0.0) {
         return Err(Error::InvalidArgument(format!("steps must be ≤ 10000 and lr a positive number (got {}, {})", opts.steps, opts.lr)));
     }
@@ -343,7 +366,7 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
     let (lo, hi) = bounds.tensors()?;
     let (z0, goal) = (z0.detach(), goal.detach());
     let d = z0.dim(1)?;
-    // Row p·R + k is plan p's k-th start; k = 0 is the zero plan.
+    // Row p·R + k is plan p's k-th start; k = 0 is the zero plan (or the given initialisation).
     let repeat = |t: &Tensor| -> Result<Tensor> { Ok(t.unsqueeze(1)?.broadcast_as((b, r, d))?.reshape((b * r, d))?) };
     let (z0_rep, goal_rep) = if r == 1 { (z0.clone(), goal.clone()) } else { (repeat(&z0)?, repeat(&goal)?) };
     let objective = Objective::new(dynamics, &goal_rep, opts.cost, opts.agg_weight)?;
@@ -355,11 +378,11 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
     let init: Vec<f32> = (0..b * r)
         .flat_map(|row| (0..len).map(move |i| (row, i)))
         .map(|(row, i)| {
-            let zero = bounds.zero[i % c];
+            let centre = base[(row / r) * len + i];
             if row % r == 0 {
-                zero
+                centre
             } else {
-                (zero + opts.restart_std * rng::normal(&mut noise) as f32).clamp(bounds.low[i % c], bounds.high[i % c])
+                (centre + opts.restart_std * rng::normal(&mut noise) as f32).clamp(bounds.low[i % c], bounds.high[i % c])
             }
         })
         .collect();
@@ -410,6 +433,12 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
 /// `elites` of `samples` sequences for `iterations` rounds; all plans' samples are rolled out in
 /// one batch. The result is the final mean.
 pub fn cem(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, opts: &CemOptions) -> Result<Plans> {
+    cem_from(dynamics, z0, goal, bounds, opts, None)
+}
+
+/// [`cem`] with the Gaussian's starting mean given (`B × horizon × chunk_dim` normalised
+/// values, clipped to `bounds`) instead of the zero action.
+pub fn cem_from(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, opts: &CemOptions, init: Option<&[f32]>) -> Result<Plans> {
     let start = Instant::now();
     let b = check_pair(dynamics, z0, goal, opts.horizon)?;
     let (c, h, n, k) = (dynamics.chunk_dim(), opts.horizon, opts.samples, opts.elites);
@@ -425,7 +454,7 @@ pub fn cem(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds,
     let objective = Objective::new(dynamics, &goal.detach(), opts.cost, opts.agg_weight)?;
     let d = dynamics.latent_dim();
     let len = h * c;
-    let mut mean: Vec<Vec<f32>> = vec![(0..len).map(|i| bounds.zero[i % c]).collect(); b];
+    let mut mean: Vec<Vec<f32>> = base_plans(init, b, h, bounds)?.chunks(len).map(<[f32]>::to_vec).collect();
     let mut std: Vec<Vec<f32>> = vec![vec![opts.init_std; len]; b];
     let mut r = rng::rng(opts.seed);
     let z0_rep = z0.detach().unsqueeze(1)?.broadcast_as((b, n, d))?.reshape((b * n, d))?;
@@ -482,9 +511,14 @@ pub enum Planner {
 impl Planner {
     /// Runs this planner.
     pub fn plan(&self, dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds) -> Result<Plans> {
+        self.plan_from(dynamics, z0, goal, bounds, None)
+    }
+
+    /// Runs this planner from given initial chunks (see [`gd_from`], [`cem_from`]).
+    pub fn plan_from(&self, dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, init: Option<&[f32]>) -> Result<Plans> {
         match self {
-            Planner::Gd(o) => gd(dynamics, z0, goal, bounds, o),
-            Planner::Cem(o) => cem(dynamics, z0, goal, bounds, o),
+            Planner::Gd(o) => gd_from(dynamics, z0, goal, bounds, o, init),
+            Planner::Cem(o) => cem_from(dynamics, z0, goal, bounds, o, init),
         }
     }
 
@@ -573,6 +607,10 @@ pub struct MpcEpisode {
 /// Receding-horizon control, batched over episodes: every model step, each unfinished episode
 /// replans from its current observation, executes the first chunk, and stops as soon as the
 /// simulator judges its goal reached; at most `budget` replans (`budget · frameskip` env steps).
+/// Every plan starts from the zero action (the paper's), or with `warm_start` from the episode's
+/// previous plan shifted by the chunk just executed, the zero action appended (the usual
+/// receding-horizon warm start: the route found so far is kept unless the new observation
+/// argues against it).
 pub fn mpc(
     model: &WorldModel,
     envs: &mut [Box<dyn Environment>],
@@ -580,6 +618,7 @@ pub fn mpc(
     goals: &[Vec<f32>],
     planner: &Planner,
     budget: usize,
+    warm_start: bool,
 ) -> Result<Vec<MpcEpisode>> {
     if envs.len() != starts.len() || starts.len() != goals.len() || envs.is_empty() {
         return Err(Error::InvalidArgument("need one env, start and goal per episode".into()));
@@ -597,6 +636,9 @@ pub fn mpc(
         e.success = envs[i].is_success(&e.states[0], &goals[i]);
     }
     let fs = model.cfg.frameskip;
+    let c = bounds.zero.len();
+    // Each episode's next initial plan (warm start only): the last plan without its first chunk.
+    let mut next: Vec<Option<Vec<f32>>> = vec![None; eps.len()];
     for _ in 0..budget {
         let live: Vec<usize> = (0..eps.len()).filter(|&i| !eps[i].success).collect();
         if live.is_empty() {
@@ -606,9 +648,17 @@ pub fn mpc(
         let z0 = observe(model, envs[0].as_ref(), &cur)?;
         let idx = Tensor::from_vec(live.iter().map(|&i| i as u32).collect::<Vec<_>>(), live.len(), &Device::Cpu)?;
         let zg = zg_all.index_select(&idx, 0)?;
-        let plans = planner.plan(&dynamics, &z0, &zg, &bounds)?;
+        let init: Option<Vec<f32>> = if live.iter().all(|&i| next[i].is_some()) {
+            Some(live.iter().flat_map(|&i| next[i].iter().flatten().copied()).collect())
+        } else {
+            None
+        };
+        let plans = planner.plan_from(&dynamics, &z0, &zg, &bounds, init.as_deref())?;
         let share = plans.ms / live.len() as f64;
         for (p, &i) in plans.plans.iter().zip(&live) {
+            if warm_start {
+                next[i] = Some(p.chunks[c.min(p.chunks.len())..].iter().copied().chain(bounds.zero.iter().copied()).collect());
+            }
             let e = &mut eps[i];
             e.replans += 1;
             e.plan_ms += share;
