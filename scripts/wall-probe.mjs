@@ -1,4 +1,4 @@
-// Where do Wall models fail? GD (the paper's settings) and MPC (budget 10 replans) on three kinds
+// Where do Wall models fail? GD (the paper's settings) and MPC (the API's defaults: warm start, 20 replans) on three kinds
 // of hand-drawn Wall pairs, 30 each, judged by the simulator: "same" (start and goal in the left
 // room, at least 10 px apart: no wall in the way), "door" (start just left of the door, goal just
 // right of it: a straight line through it), "cross" (anywhere in the left room to anywhere in the
@@ -101,7 +101,7 @@ for (const file of files) {
         console.log(`  planned ${steps.map((k) => xy(near(plan.predicted, k * model.latentDim))).join(" ")}`);
         console.log(`  went    ${steps.map((k) => xy(states.slice(k * 5 * 3))).join(" ")}`);
       }
-      if (model.mpc(env, p.start, p.goal, { budget: 10 }).success) mpc++;
+      if (model.mpc(env, p.start, p.goal, {}).success) mpc++;
     }
     row.push(`${kind}: open loop ${ol}/${PAIRS}, MPC ${mpc}/${PAIRS}`);
   }

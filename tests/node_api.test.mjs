@@ -102,9 +102,9 @@ test("the planner, MPC, heatmap, decoder, conditioning and landscape work from J
   const mpc = model.mpc(env, start, goal, { budget: 3 });
   assert.ok(mpc.replans >= 1 && mpc.replans <= 3);
   assert.equal(mpc.states.length, (mpc.actions.length / 2 + 1) * 4);
-  // Warm-started MPC: each replan begins from the previous plan, shifted.
-  const warm = model.mpc(env, start, goal, { budget: 3, warmStart: true });
-  assert.ok(warm.replans >= 1 && warm.replans <= 3 && typeof warm.success === "boolean");
+  // MPC from the zero action at every replan (the default warm-starts from the previous plan).
+  const cold = model.mpc(env, start, goal, { budget: 3, warmStart: false });
+  assert.ok(cold.replans >= 1 && cold.replans <= 3 && typeof cold.success === "boolean");
   assert.throws(() => model.mpc(env, start, goal, { warmStart: "yes" }), /warmStart|boolean/);
 
   const frames = model.decodeRgba(Float32Array.from(plan.predicted), plan.horizon + 1);

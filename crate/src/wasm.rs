@@ -231,7 +231,7 @@ struct PlanOptions {
     restart_std: Option<f32>,
     seed: Option<u64>,
     budget: Option<usize>,
-    warm_start: bool,
+    warm_start: Option<bool>,
     agg_weight: Option<f32>,
 }
 
@@ -499,10 +499,11 @@ impl Model {
 
     /// Receding-horizon control from `start` to `goal` in a copy of `env`'s simulator: replans
     /// every model step and executes the first chunk until the simulator judges the goal reached
-    /// or `budget` replans (default 10) are spent. Returns `{ states (flat), actions (flat),
+    /// or `budget` replans (default 20, the paper's) are spent. Returns `{ states (flat), actions (flat),
     /// success, replans, budget, ms }`. Options as for `plan` (the cost defaults to "weighted",
-    /// "terminal" on PushT), plus `budget` and `warmStart` (start each replan from the previous plan
-    /// shifted by the chunk executed, not from the zero action).
+    /// "terminal" on PushT), plus `budget` and `warmStart` (default true: each replan starts from the
+    /// previous plan without the chunk executed, as the paper's code does; false: from the zero
+    /// action).
     pub fn mpc(&self, env: &Env, start: Vec<f32>, goal: Vec<f32>, options: JsValue) -> Result<JsValue, JsError> {
         self.check_env(env)?;
         let opts = PlanOptions::parse(options)?;
@@ -515,7 +516,7 @@ impl Model {
         check_state_shape(env.0.state_names(), &goal).map_err(err)?;
         let t = Instant::now();
         let mut sims = vec![env::make(kind)];
-        let ep = plan::mpc(&self.model, &mut sims, &[start], &[goal], &planner, budget, opts.warm_start).map_err(err)?;
+        let ep = plan::mpc(&self.model, &mut sims, &[start], &[goal], &planner, budget, opts.warm_start.unwrap_or(true)).map_err(err)?;
         let ep = ep.into_iter().next().ok_or_else(|| JsError::new("no episode"))?;
         js(&MpcOut {
             states: ep.states.concat(),

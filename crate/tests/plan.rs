@@ -209,7 +209,7 @@ fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
     }
     // Evaluation prices the actions that made each pair with the planner's objective.
     let planner = Planner::Gd(GdOptions { steps: 5, ..GdOptions::default() });
-    let run = straightedge::eval::run_pairs(&model, EnvKind::Umaze, &pairs, &planner, straightedge::eval::Mode::OpenLoop, 7).unwrap();
+    let run = straightedge::eval::run_pairs(&model, EnvKind::Umaze, &pairs, &planner, straightedge::eval::Mode::OpenLoop, 0, 7).unwrap();
     assert_eq!((run.reference_cost.len(), run.plan_cost.len()), (8, 8));
     let raw: Vec<f32> = pairs[2].actions.iter().flatten().copied().collect();
     let chunks = Tensor::from_vec(model.normalize_actions(&raw), (1, 5, 10), &Device::Cpu).unwrap();
@@ -217,8 +217,8 @@ fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
     let by_hand: f32 = plan::cost(&z, &zg.narrow(0, 2, 1).unwrap(), Cost::Terminal).unwrap().to_vec1::<f32>().unwrap()[0];
     assert!((run.reference_cost[2] - by_hand).abs() < 1e-4 * by_hand.max(1.0), "{} vs {by_hand}", run.reference_cost[2]);
     // MPC makes many plans per episode, so it has neither.
-    for mode in [straightedge::eval::Mode::Mpc, straightedge::eval::Mode::MpcWarm] {
-        let mpc = straightedge::eval::run_pairs(&model, EnvKind::Umaze, &pairs[..2], &planner, mode, 7).unwrap();
+    for mode in [straightedge::eval::Mode::Mpc, straightedge::eval::Mode::MpcCold] {
+        let mpc = straightedge::eval::run_pairs(&model, EnvKind::Umaze, &pairs[..2], &planner, mode, 2, 7).unwrap();
         assert!(mpc.reference_cost.is_empty() && mpc.plan_cost.is_empty());
     }
 }

@@ -49,7 +49,8 @@ pub struct EvalArgs {
     /// gd or cem.
     #[arg(long, default_value = "gd")]
     planner: String,
-    /// open-loop, mpc, or mpc-warm (MPC with each replan started from the previous plan, shifted).
+    /// open-loop, mpc (each replan starts from the previous plan, shifted, as the paper's code
+    /// does), or mpc-cold (each replan starts from the zero action).
     #[arg(long, default_value = "open-loop")]
     mode: String,
     /// Episodes per seed.
@@ -75,6 +76,9 @@ pub struct EvalArgs {
     /// L_spatial + 0.1·L_agg is --agg-weight 0.1); 0 = the latent cost alone.
     #[arg(long, default_value_t = 0.0)]
     agg_weight: f32,
+    /// Replans an MPC episode may make (model steps of 5 env steps each).
+    #[arg(long, default_value_t = eval::MPC_BUDGET)]
+    budget: usize,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -102,8 +106,8 @@ fn mode_named(name: &str) -> Result<Mode> {
     Ok(match name {
         "open-loop" => Mode::OpenLoop,
         "mpc" => Mode::Mpc,
-        "mpc-warm" => Mode::MpcWarm,
-        other => bail!("--mode must be open-loop, mpc or mpc-warm, got '{other}'"),
+        "mpc-cold" => Mode::MpcCold,
+        other => bail!("--mode must be open-loop, mpc or mpc-cold, got '{other}'"),
     })
 }
 
@@ -130,7 +134,15 @@ fn model_paths(models: Option<&str>, dir: &Path, env: EnvKind) -> Result<Vec<Pat
 
 /// Evaluates models on one env; returns the JSON of the shape, and each model's runs
 /// (one per seed).
-fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, episodes: usize, seeds: &[u64], salt: u64) -> Result<(serde_json::Value, Vec<Vec<eval::SeedRun>>)> {
+/// An evaluation's pairs: how many per seed, the seeds, and their salt (evaluation or validation).
+struct PairSet<'a> {
+    episodes: usize,
+    seeds: &'a [u64],
+    salt: u64,
+}
+
+fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, budget: usize, set: &PairSet) -> Result<(serde_json::Value, Vec<Vec<eval::SeedRun>>)> {
+    let PairSet { episodes, seeds, salt } = *set;
     let mut runs = Vec::new();
     let mut results = Vec::new();
     let pairs: Vec<_> = seeds.iter().map(|&s| eval::pairs(env, s, episodes, salt)).collect::<straightedge::Result<_>>()?;
@@ -139,7 +151,7 @@ fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, epis
         let mut ms = Vec::new();
         let mut per_seed = Vec::new();
         for (seed, p) in seeds.iter().zip(&pairs) {
-            let run = eval::run_pairs(&m.model, env, p, planner, mode, *seed)?;
+            let run = eval::run_pairs(&m.model, env, p, planner, mode, budget, *seed)?;
             eprintln!("  {} {} {} seed {seed}: {:.1}% ({:.1} ms/plan)", m.name, planner.name(), mode.name(), 100.0 * run.rate(), run.plan_ms_mean);
             if let Some((failed, model, optimiser)) = run.failures_by_cause() {
                 let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len().max(1) as f32;
@@ -162,7 +174,7 @@ fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, epis
     }
     let out = serde_json::json!({
         "env": env.name(), "planner": planner.name(), "mode": mode.name(), "episodes": episodes, "seeds": seeds,
-        "pairs_salt": format!("{salt:#x}"), "mpc_budget_replans": eval::MPC_BUDGET,
+        "pairs_salt": format!("{salt:#x}"), "mpc_budget_replans": budget,
         "pairs": pairs, "results": results,
     });
     Ok((out, runs))
@@ -181,7 +193,8 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
     let env = a.env.context("--env is required")?;
     let paths = model_paths(a.models.as_deref(), &a.weights, env)?;
     let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
-    let (out, _) = evaluate(env, &models, &planner_named(&a.planner, a.keep_best, a.lr, a.restarts, a.agg_weight)?, mode_named(&a.mode)?, a.episodes, &seeds, salt)?;
+    let set = PairSet { episodes: a.episodes, seeds: &seeds, salt };
+    let (out, _) = evaluate(env, &models, &planner_named(&a.planner, a.keep_best, a.lr, a.restarts, a.agg_weight)?, mode_named(&a.mode)?, a.budget, &set)?;
     if a.json {
         println!("{out}");
     } else {
@@ -281,10 +294,12 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
         }
         let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
         eprintln!("{env}:");
-        let (ol, ol_runs) = evaluate(env, &models, &gd, Mode::OpenLoop, a.episodes, seeds, salt)?;
-        let (mpc, _) = evaluate(env, &models, &gd, Mode::Mpc, a.episodes, seeds, salt)?;
-        let (cem_ol, _) = evaluate(env, &models, &cem, Mode::OpenLoop, a.episodes, seeds, salt)?;
-        let (restart_ol, _) = evaluate(env, &models, &gd_restarts, Mode::OpenLoop, a.episodes, seeds, salt)?;
+        let set = PairSet { episodes: a.episodes, seeds, salt };
+        let (ol, ol_runs) = evaluate(env, &models, &gd, Mode::OpenLoop, a.budget, &set)?;
+        let (mpc, _) = evaluate(env, &models, &gd, Mode::Mpc, a.budget, &set)?;
+        let (mpc_cold, _) = evaluate(env, &models, &gd, Mode::MpcCold, a.budget, &set)?;
+        let (cem_ol, _) = evaluate(env, &models, &cem, Mode::OpenLoop, a.budget, &set)?;
+        let (restart_ol, _) = evaluate(env, &models, &gd_restarts, Mode::OpenLoop, a.budget, &set)?;
         let heat = heatmaps(env, &models, &goal_seeds)?;
         for (i, m) in models.iter().enumerate() {
             let of = |key: &str| heat.iter().filter_map(|h| h["models"][i][key].as_f64()).collect::<Vec<_>>();
@@ -296,13 +311,13 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
         json.extend(heat);
         for (i, m) in models.iter().enumerate() {
             let (o, p, c, r) = (&ol["results"][i], &mpc["results"][i], &cem_ol["results"][i], &restart_ol["results"][i]);
-            writeln!(md, "| {env} | {} | {} | {} | {} | {:.1} | {:.1} |", m.name, pct(o), pct(p), paper_row(env, &m.variant, m.model.cfg.latent == straightedge::model::LatentKind::Spatial), o["plan_ms_mean"].as_f64().unwrap_or(0.0), p["plan_ms_mean"].as_f64().unwrap_or(0.0))?;
+            writeln!(md, "| {env} | {} | {} | {} | {} | {} | {:.1} | {:.1} |", m.name, pct(o), pct(p), pct(&mpc_cold["results"][i]), paper_row(env, &m.variant, m.model.cfg.latent == straightedge::model::LatentKind::Spatial), o["plan_ms_mean"].as_f64().unwrap_or(0.0), p["plan_ms_mean"].as_f64().unwrap_or(0.0))?;
             let ms = |v: &serde_json::Value| v["plan_ms_mean"].as_f64().unwrap_or(0.0);
             writeln!(cem_md, "| {env} | {} | {} | {:.1} | {} | {:.1} | {} | {:.1} |", m.name, pct(o), ms(o), pct(r), ms(r), pct(c), ms(c))?;
             writeln!(cause_md, "| {env} | {} | {} |", m.name, causes(&ol_runs[i]))?;
         }
         // The pairs are reproducible from the seeds (`eval --json` prints them); keep the file small.
-        let mut blocks = [ol, mpc, cem_ol, restart_ol];
+        let mut blocks = [ol, mpc, mpc_cold, cem_ol, restart_ol];
         for b in &mut blocks {
             if let Some(o) = b.as_object_mut() {
                 o.remove("pairs");
@@ -314,9 +329,9 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     let seeds_s = seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
     let mut text = String::new();
     writeln!(text, "# Results\n")?;
-    writeln!(text, "Generated by `straightedge eval --all --out RESULTS.md` ({} episodes × seeds {seeds_s} of the {which} pairs; {:.0} s on this machine). Success is the simulator's `is_success`: open loop on the state after all 25 env steps; MPC replans every model step (5 env steps), stops when the goal is reached, and has a budget of {} replans ({} env steps). Success is mean ± std over seeds, in %. Plan time is per plan, with the episodes of a seed batched into one optimisation (native, release build). Paper numbers: Table 1, ResNet from scratch, GD, global (1 × 384) or spatial (14 × 14 × 8) latents as the model's (their environments at 224 px; a reference, not an identity).\n", a.episodes, started.elapsed().as_secs_f64(), eval::MPC_BUDGET, eval::MPC_BUDGET * 5)?;
+    writeln!(text, "Generated by `straightedge eval --all --out RESULTS.md` ({} episodes × seeds {seeds_s} of the {which} pairs; {:.0} s on this machine). Success is the simulator's `is_success`: open loop on the state after all 25 env steps; MPC replans every model step (5 env steps), each plan starting from the previous one without the chunk executed (the zero action appended, as the paper's code does; *MPC, cold*: every plan from the zero action), stops when the goal is reached, and has a budget of {} replans ({} env steps). Success is mean ± std over seeds, in %. Plan time is per plan, with the episodes of a seed batched into one optimisation (native, release build). Paper numbers: Table 1, ResNet from scratch, GD, global (1 × 384) or spatial (14 × 14 × 8) latents as the model's (their environments at 224 px; a reference, not an identity).\n", a.episodes, started.elapsed().as_secs_f64(), a.budget, a.budget * 5)?;
     writeln!(text, "## Planning success (GD: Adam, lr 0.1, 100 steps, cosine decay, zero init, H = 5)\n")?;
-    writeln!(text, "| env | model | open loop % | MPC % | paper OL / MPC % | OL ms/plan | MPC ms/plan |\n|---|---|---|---|---|---|---|\n{md}")?;
+    writeln!(text, "| env | model | open loop % | MPC % | MPC, cold % | paper OL / MPC % | OL ms/plan | MPC ms/plan |\n|---|---|---|---|---|---|---|---|\n{md}")?;
     writeln!(text, "## GD versus CEM (open loop; CEM 200 samples, top 30, 10 iterations)\n")?;
     writeln!(text, "GD × {ALL_RESTARTS}: the same GD run from {ALL_RESTARTS} starts per plan in one batch (the zero plan and {} noisy ones, std 1 in normalised units), keeping the result the model predicts cheapest (`eval --restarts {ALL_RESTARTS}`; not the paper's planner).\n", ALL_RESTARTS - 1)?;
     writeln!(text, "| env | model | GD % | GD ms/plan | GD × {ALL_RESTARTS} % | GD × {ALL_RESTARTS} ms/plan | CEM % | CEM ms/plan |\n|---|---|---|---|---|---|---|---|\n{cem_md}")?;

@@ -28,11 +28,13 @@ pub enum Mode {
     /// Plan once, execute all `horizon · frameskip` env steps, judge the final state.
     OpenLoop,
     /// Replan every model step and execute the first chunk; stop when the simulator judges the
-    /// goal reached; at most [`MPC_BUDGET`] replans.
+    /// goal reached; at most [`MPC_BUDGET`] replans. Each replan starts from the previous plan
+    /// without the chunk executed, the zero action appended (the paper's code does this: its
+    /// MPC hands the unexecuted actions to the next GD plan as its initialisation).
     Mpc,
-    /// [`Mode::Mpc`] with every replan warm-started from the previous plan, shifted by the chunk
-    /// executed (not the paper's: it starts each plan from the zero action).
-    MpcWarm,
+    /// [`Mode::Mpc`] with every replan started from the zero action (Straightedge's MPC until
+    /// session 19; kept to show what the warm start is worth).
+    MpcCold,
 }
 
 impl Mode {
@@ -41,13 +43,14 @@ impl Mode {
         match self {
             Mode::OpenLoop => "open-loop",
             Mode::Mpc => "mpc",
-            Mode::MpcWarm => "mpc-warm",
+            Mode::MpcCold => "mpc-cold",
         }
     }
 }
 
-/// Replans an MPC episode may make: 10 model steps = 50 env steps, twice the open-loop horizon.
-pub const MPC_BUDGET: usize = 10;
+/// Replans an MPC episode may make: 20 model steps = 100 env steps, the paper's code's
+/// `max_iter` (`conf/plan_gd_mpc.yaml`; Straightedge used 10 until session 19).
+pub const MPC_BUDGET: usize = 20;
 
 /// The evaluation start/goal pairs of one seed (reproducible; the goal is reachable within 25
 /// env steps, from the env's held-out sampler). Pairs whose start already counts as reaching the
@@ -120,10 +123,14 @@ impl SeedRun {
     }
 }
 
-/// Runs one model on `pairs` with a planner and mode, all episodes batched.
-pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner: &Planner, mode: Mode, seed: u64) -> Result<SeedRun> {
+/// Runs one model on `pairs` with a planner and mode, all episodes batched; an MPC episode
+/// makes at most `budget` replans ([`MPC_BUDGET`] in reported results).
+pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner: &Planner, mode: Mode, budget: usize, seed: u64) -> Result<SeedRun> {
     if model.cfg.env != kind {
         return Err(Error::InvalidArgument(format!("the model was trained on {}, not {kind}", model.cfg.env)));
+    }
+    if mode != Mode::OpenLoop && !(1..=200).contains(&budget) {
+        return Err(Error::InvalidArgument(format!("the MPC budget must be 1..=200 replans, got {budget}")));
     }
     let mut envs: Vec<Box<dyn env::Environment>> = pairs.iter().map(|_| env::make(kind)).collect();
     let starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
@@ -148,9 +155,9 @@ pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner
             let plan_cost = plans.plans.iter().map(|p| p.final_loss).collect();
             (finals, success, plans.ms / pairs.len().max(1) as f64, plan_cost)
         }
-        Mode::Mpc | Mode::MpcWarm => {
+        Mode::Mpc | Mode::MpcCold => {
             let cost = if kind == EnvKind::Pusht { Cost::Terminal } else { Cost::Weighted };
-            let eps = plan::mpc(model, &mut envs, &starts, &goals, &planner.with_cost(cost), MPC_BUDGET, mode == Mode::MpcWarm)?;
+            let eps = plan::mpc(model, &mut envs, &starts, &goals, &planner.with_cost(cost), budget, mode == Mode::Mpc)?;
             let replans: usize = eps.iter().map(|e| e.replans).sum();
             let ms: f64 = eps.iter().map(|e| e.plan_ms).sum();
             let finals = eps.iter().map(|e| e.states.last().cloned().unwrap_or_default()).collect();
