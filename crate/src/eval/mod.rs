@@ -91,6 +91,10 @@ pub struct SeedRun {
     /// A plan cheaper than this that misses the goal is the model's error, not the optimiser's.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub reference_cost: Vec<f32>,
+    /// Per-episode replans made (MPC only; an episode that reached its goal counts the replan
+    /// whose chunk got it there, one that did not the whole budget).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub replans: Vec<usize>,
     /// Mean planning time per plan (ms; plans are batched over the episodes, so this is the
     /// batch's time divided by its plans).
     pub plan_ms_mean: f64,
@@ -100,6 +104,16 @@ impl SeedRun {
     /// Fraction of episodes that succeeded.
     pub fn rate(&self) -> f64 {
         self.success.iter().filter(|&&s| s).count() as f64 / self.success.len().max(1) as f64
+    }
+
+    /// Fraction of episodes that reached the goal within `k` replans (MPC; the paper's success
+    /// over MPC steps). None without per-episode replans.
+    pub fn success_within(&self, k: usize) -> Option<f64> {
+        if self.replans.len() != self.success.len() || self.replans.is_empty() {
+            return None;
+        }
+        let n = self.success.iter().zip(&self.replans).filter(|&(&ok, &r)| ok && r <= k).count();
+        Some(n as f64 / self.success.len() as f64)
     }
 
     /// Whose fault the failed episodes are (open loop, with reference costs): `(failures, the
@@ -136,6 +150,7 @@ pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner
     let starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
     let goals: Vec<Vec<f32>> = pairs.iter().map(|p| p.goal.clone()).collect();
     let mut reference_cost = Vec::new();
+    let mut replans = Vec::new();
     let (finals, success, plan_ms, plan_cost) = match mode {
         Mode::OpenLoop => {
             let z0 = plan::observe(model, envs[0].as_ref(), &refs(&starts))?;
@@ -158,14 +173,14 @@ pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner
         Mode::Mpc | Mode::MpcCold => {
             let cost = if kind == EnvKind::Pusht { Cost::Terminal } else { Cost::Weighted };
             let eps = plan::mpc(model, &mut envs, &starts, &goals, &planner.with_cost(cost), budget, mode == Mode::Mpc)?;
-            let replans: usize = eps.iter().map(|e| e.replans).sum();
+            replans = eps.iter().map(|e| e.replans).collect();
             let ms: f64 = eps.iter().map(|e| e.plan_ms).sum();
             let finals = eps.iter().map(|e| e.states.last().cloned().unwrap_or_default()).collect();
-            (finals, eps.iter().map(|e| e.success).collect(), ms / replans.max(1) as f64, Vec::new())
+            (finals, eps.iter().map(|e| e.success).collect(), ms / replans.iter().sum::<usize>().max(1) as f64, Vec::new())
         }
     };
     let final_distance = finals.iter().zip(&goals).map(|(s, g)| ((s[0] - g[0]).powi(2) + (s[1] - g[1]).powi(2)).sqrt()).collect();
-    Ok(SeedRun { seed, success, final_distance, plan_cost, reference_cost, plan_ms_mean: plan_ms })
+    Ok(SeedRun { seed, success, final_distance, plan_cost, reference_cost, replans, plan_ms_mean: plan_ms })
 }
 
 /// The model's cost, under `planner`'s objective, of the actions that made each pair (empty
@@ -257,6 +272,7 @@ mod tests {
             final_distance: vec![0.0; 4],
             plan_cost,
             reference_cost,
+            replans: vec![],
             plan_ms_mean: 1.0,
         };
         // Episode 0 succeeded (not counted); 1 planned below its reference (the model's error);
@@ -264,6 +280,23 @@ mod tests {
         assert_eq!(run(vec![0.5, 0.1, 0.4, 0.2], vec![0.1, 0.3, 0.2, 0.2]).failures_by_cause(), Some((3, 1, 2)));
         assert_eq!(run(vec![0.5, 0.1, 0.4, 0.2], vec![]).failures_by_cause(), None);
         assert_eq!(run(vec![], vec![]).failures_by_cause(), None);
+    }
+
+    #[test]
+    fn success_within_k_replans_counts_the_episodes_that_got_there_by_then() {
+        let run = SeedRun {
+            seed: 0,
+            success: vec![true, true, false, true],
+            final_distance: vec![0.0; 4],
+            plan_cost: vec![],
+            reference_cost: vec![],
+            replans: vec![1, 3, 20, 20],
+            plan_ms_mean: 1.0,
+        };
+        let within: Vec<Option<f64>> = [0, 1, 2, 3, 19, 20].iter().map(|&k| run.success_within(k)).collect();
+        assert_eq!(within, [Some(0.0), Some(0.25), Some(0.25), Some(0.5), Some(0.5), Some(0.75)]);
+        assert_eq!(run.success_within(20), Some(run.rate()));
+        assert_eq!(SeedRun { replans: vec![], ..run }.success_within(5), None);
     }
 
     #[test]
