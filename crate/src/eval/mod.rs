@@ -143,9 +143,6 @@ pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner
     if model.cfg.env != kind {
         return Err(Error::InvalidArgument(format!("the model was trained on {}, not {kind}", model.cfg.env)));
     }
-    if mode != Mode::OpenLoop && !(1..=200).contains(&budget) {
-        return Err(Error::InvalidArgument(format!("the MPC budget must be 1..=200 replans, got {budget}")));
-    }
     let mut envs: Vec<Box<dyn env::Environment>> = pairs.iter().map(|_| env::make(kind)).collect();
     let starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
     let goals: Vec<Vec<f32>> = pairs.iter().map(|p| p.goal.clone()).collect();

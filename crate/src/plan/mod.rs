@@ -607,10 +607,9 @@ pub struct MpcEpisode {
 /// Receding-horizon control, batched over episodes: every model step, each unfinished episode
 /// replans from its current observation, executes the first chunk, and stops as soon as the
 /// simulator judges its goal reached; at most `budget` replans (`budget · frameskip` env steps).
-/// Every plan starts from the zero action (the paper's), or with `warm_start` from the episode's
-/// previous plan shifted by the chunk just executed, the zero action appended (the usual
-/// receding-horizon warm start: the route found so far is kept unless the new observation
-/// argues against it).
+/// With `warm_start` (the paper's code's MPC) every replan starts from the episode's previous
+/// plan without the chunk just executed, the zero action appended; without it, from the zero
+/// action. A budget outside 1..=200 is an error.
 pub fn mpc(
     model: &WorldModel,
     envs: &mut [Box<dyn Environment>],
@@ -622,6 +621,9 @@ pub fn mpc(
 ) -> Result<Vec<MpcEpisode>> {
     if envs.len() != starts.len() || starts.len() != goals.len() || envs.is_empty() {
         return Err(Error::InvalidArgument("need one env, start and goal per episode".into()));
+    }
+    if !(1..=200).contains(&budget) {
+        return Err(Error::InvalidArgument(format!("the MPC budget must be 1..=200 replans, got {budget}")));
     }
     let bounds = Bounds::for_model(model, &envs[0].action_space());
     let dynamics = fast::FastRollout::new(model)?;
@@ -635,11 +637,11 @@ pub fn mpc(
     for (i, e) in eps.iter_mut().enumerate() {
         e.success = envs[i].is_success(&e.states[0], &goals[i]);
     }
-    let fs = model.cfg.frameskip;
-    let c = bounds.zero.len();
-    // Each episode's next initial plan (warm start only): the last plan without its first chunk.
-    let mut next: Vec<Option<Vec<f32>>> = vec![None; eps.len()];
-    for _ in 0..budget {
+    let (fs, c) = (model.cfg.frameskip, bounds.zero.len());
+    // With `warm_start`, each episode's next initial plan (an episode still live at a replan was
+    // live at the one before, so after the first replan every live episode has one).
+    let mut next: Vec<Vec<f32>> = vec![Vec::new(); eps.len()];
+    for replan in 0..budget {
         let live: Vec<usize> = (0..eps.len()).filter(|&i| !eps[i].success).collect();
         if live.is_empty() {
             break;
@@ -648,16 +650,12 @@ pub fn mpc(
         let z0 = observe(model, envs[0].as_ref(), &cur)?;
         let idx = Tensor::from_vec(live.iter().map(|&i| i as u32).collect::<Vec<_>>(), live.len(), &Device::Cpu)?;
         let zg = zg_all.index_select(&idx, 0)?;
-        let init: Option<Vec<f32>> = if live.iter().all(|&i| next[i].is_some()) {
-            Some(live.iter().flat_map(|&i| next[i].iter().flatten().copied()).collect())
-        } else {
-            None
-        };
+        let init: Option<Vec<f32>> = (warm_start && replan > 0).then(|| live.iter().flat_map(|&i| next[i].iter().copied()).collect());
         let plans = planner.plan_from(&dynamics, &z0, &zg, &bounds, init.as_deref())?;
         let share = plans.ms / live.len() as f64;
         for (p, &i) in plans.plans.iter().zip(&live) {
             if warm_start {
-                next[i] = Some(p.chunks[c.min(p.chunks.len())..].iter().copied().chain(bounds.zero.iter().copied()).collect());
+                next[i] = p.chunks[c..].iter().chain(&bounds.zero).copied().collect();
             }
             let e = &mut eps[i];
             e.replans += 1;
