@@ -244,6 +244,12 @@ test("click a start and a goal, plan with GD: the straightened model reaches the
   await page.waitForFunction((prev) => document.querySelector("straightedge-demo").dataset.heatmaps !== prev, drawn, { timeout: TIMEOUT });
   console.log(`# heatmap after moving the goal: ${await data(page, "heatmapMs")} ms per model in wasm (first for this goal: ${heatMs} ms)`);
   await page.screenshot({ path: join(ARTIFACTS, "3-heatmaps.png"), fullPage: true });
+  // MPC with cold starts (every replan from the zero action) plans and says so.
+  await setSelect(page, "models", "straight");
+  await setSelect(page, "loop", "mpc-cold");
+  const cold = await plan(page);
+  assert.equal(cold.results.length, 1);
+  assert.match(await shadowText(page, ".run.straight"), /\d+ replans \(cold starts\)/);
   assert.deepEqual(errors, []);
   await page.close();
 });

@@ -106,6 +106,9 @@ test("the planner, MPC, heatmap, decoder, conditioning and landscape work from J
   const cold = model.mpc(env, start, goal, { budget: 3, warmStart: false });
   assert.ok(cold.replans >= 1 && cold.replans <= 3 && typeof cold.success === "boolean");
   assert.throws(() => model.mpc(env, start, goal, { warmStart: "yes" }), /warmStart|boolean/);
+  // A single plan has no replans: MPC's options are refused, not ignored.
+  assert.throws(() => model.plan(env, start, goal, { budget: 3 }), /plan: option budget applies to mpc only/);
+  assert.throws(() => model.planBatch(env, start, goal, 1, { warmStart: false }), /planBatch: option warmStart applies to mpc only/);
 
   const frames = model.decodeRgba(Float32Array.from(plan.predicted), plan.horizon + 1);
   assert.equal(frames.length, (plan.horizon + 1) * 64 * 64 * 4);

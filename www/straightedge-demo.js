@@ -72,7 +72,7 @@ const TEMPLATE = `
       <option value="both">Both, side by side</option>
     </select></label>
     <label>Planner <select name="planner"><option value="gd">Gradient descent</option><option value="cem">CEM</option></select></label>
-    <label>Mode <select name="loop"><option value="open">Open loop</option><option value="mpc">MPC</option></select></label>
+    <label>Mode <select name="loop"><option value="open">Open loop</option><option value="mpc" title="Each replan starts from the previous plan without its executed chunk (the paper's code)">MPC</option><option value="mpc-cold" title="Each replan starts from the zero action">MPC, cold starts</option></select></label>
     <button type="button" name="plan" class="primary" title="Plan (key P)">Plan <kbd>P</kbd></button>
   </div>
   <details class="adv">
@@ -760,7 +760,7 @@ class StraightedgeDemo extends HTMLElement {
     const opts = this.options();
     this.setBusy(true, "Planning…");
     this.dataset.state = "planning";
-    this.message(`Planning with ${variants.map((v) => LABELS[v]).join(" and ")} (${opts.planner.toUpperCase()}, ${mode === "mpc" ? "MPC" : "open loop"})…`);
+    this.message(`Planning with ${variants.map((v) => LABELS[v]).join(" and ")} (${opts.planner.toUpperCase()}, ${{ mpc: "MPC", "mpc-cold": "MPC, cold starts" }[mode] ?? "open loop"})…`);
     const t0 = performance.now();
     try {
       // One model at a time, each shown as soon as it is done (side by side, the second joins).
@@ -838,7 +838,7 @@ class StraightedgeDemo extends HTMLElement {
         </div>
         <canvas class="strip" width="${r.imaginedCount * 48}" height="48" aria-hidden="true"></canvas>
         <p class="verdict ${r.success ? "ok" : "bad"}">${r.success ? "✔ Reached the goal" : "✘ Missed the goal"}
-          <small>final distance ${fmt(r.finalDistance)}${r.mode === "mpc" ? `, ${r.replans} replans` : ""}, ${r.stateLen ? (r.path.length / 2 - 1) : 0} steps</small></p>`;
+          <small>final distance ${fmt(r.finalDistance)}${r.mode === "mpc" ? `, ${r.replans} replans${r.cold ? " (cold starts)" : ""}` : ""}, ${r.stateLen ? (r.path.length / 2 - 1) : 0} steps</small></p>`;
       box.append(card);
       const strip = card.querySelector(".strip").getContext("2d");
       r.imaginedBitmaps.forEach((b, k) => strip.drawImage(b, k * 48, 0, 48, 48));

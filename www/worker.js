@@ -239,8 +239,9 @@ function planOne(envName, variant, start, goal, options, mode) {
   let replans = 0;
   let mpcMs = null;
   let mpcSuccess = false;
-  if (mode === "mpc") {
-    const run = m.mpc(e, s0, g0, opts);
+  if (mode === "mpc" || mode === "mpc-cold") {
+    // "mpc-cold": every replan starts from the zero action instead of the previous plan shifted.
+    const run = m.mpc(e, s0, g0, { ...opts, warmStart: mode === "mpc" });
     states = Float32Array.from(run.states);
     actions = run.actions;
     replans = run.replans;
@@ -260,7 +261,8 @@ function planOne(envName, variant, start, goal, options, mode) {
   lastPlans.set(`${envName}/${variant}`, { start: s0, states, n, stride, iterates: plan.iterates ?? [], horizon: opts.horizon });
   return {
     variant,
-    mode,
+    mode: mode === "mpc-cold" ? "mpc" : mode,
+    cold: mode === "mpc-cold",
     planner: opts.planner,
     stateLen: stride,
     path: xyPath(states, stride, n),

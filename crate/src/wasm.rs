@@ -247,6 +247,17 @@ impl PlanOptions {
         serde_json::from_value(json).map_err(|e| JsError::new(&format!("plan options: {e}")))
     }
 
+    /// `budget` and `warmStart` steer MPC's replanning; a single plan has neither, so `plan` and
+    /// `planBatch` refuse them rather than ignore them.
+    fn refuse_mpc_options(&self, method: &str) -> Result<(), JsError> {
+        for (name, given) in [("budget", self.budget.is_some()), ("warmStart", self.warm_start.is_some())] {
+            if given {
+                return Err(JsError::new(&format!("{method}: option {name} applies to mpc only")));
+            }
+        }
+        Ok(())
+    }
+
     fn planner(&self, default_cost: Cost) -> Result<Planner, JsError> {
         let cost = self.cost.unwrap_or(default_cost);
         Ok(match self.planner.as_deref().unwrap_or("gd") {
@@ -436,6 +447,7 @@ impl Model {
     /// `keepBest`, `samples`, `elites`, `iterations`, `initStd`, `seed`.
     pub fn plan(&self, env: &Env, start: Vec<f32>, goal: Vec<f32>, options: JsValue) -> Result<JsValue, JsError> {
         let opts = PlanOptions::parse(options)?;
+        opts.refuse_mpc_options("plan")?;
         let planner = opts.planner(Cost::Terminal)?;
         let z = self.latents(env, &[&start, &goal])?;
         let (z0, zg) = (z.narrow(0, 0, 1).map_err(|e| JsError::new(&e.to_string()))?, z.narrow(0, 1, 1).map_err(|e| JsError::new(&e.to_string()))?);
@@ -469,6 +481,7 @@ impl Model {
         if opts.record_iterates {
             return Err(JsError::new("planBatch does not record iterates; use plan for one"));
         }
+        opts.refuse_mpc_options("planBatch")?;
         let planner = opts.planner(Cost::Terminal)?;
         let refs: Vec<&[f32]> = starts.chunks_exact(len).chain(goals.chunks_exact(len)).collect();
         let z = self.latents(env, &refs)?;
@@ -498,8 +511,9 @@ impl Model {
     }
 
     /// Receding-horizon control from `start` to `goal` in a copy of `env`'s simulator: replans
-    /// every model step and executes the first chunk until the simulator judges the goal reached
-    /// or `budget` replans (default 20, the paper's) are spent. Returns `{ states (flat), actions (flat),
+    /// every model step and executes the first chunk until the simulator judges the state at the
+    /// end of a chunk to be at the goal (as the paper's evaluator) or `budget` replans (default
+    /// 20, the paper's) are spent. Returns `{ states (flat), actions (flat),
     /// success, replans, budget, ms }`. Options as for `plan` (the cost defaults to "weighted",
     /// "terminal" on PushT), plus `budget` and `warmStart` (default true: each replan starts from the
     /// previous plan without the chunk executed, as the paper's code does; false: from the zero

@@ -229,6 +229,36 @@ fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
     }
 }
 
+/// MPC judges success as the paper's evaluator does: on the state at the end of each executed
+/// chunk. So an episode executes whole chunks, stops at the first chunk end at the goal, and
+/// never had an earlier chunk end there; a start already at the goal makes no plan.
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn mpc_judges_the_goal_at_the_end_of_each_executed_chunk() {
+    let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/umaze-global-straight.safetensors")).unwrap();
+    let model = weights::load(&bytes, Some(EnvKind::Umaze)).unwrap();
+    let pairs = straightedge::eval::pairs(EnvKind::Umaze, 3, 6, straightedge::eval::VALIDATION_SALT).unwrap();
+    let mut starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
+    let goals: Vec<Vec<f32>> = pairs.iter().map(|p| p.goal.clone()).collect();
+    starts[5] = goals[5].clone();
+    let mut envs: Vec<_> = (0..starts.len()).map(|_| env::make(EnvKind::Umaze)).collect();
+    let judge = env::make(EnvKind::Umaze);
+    let eps = plan::mpc(&model, &mut envs, &starts, &goals, &Planner::Gd(GdOptions::default()), 6, true).unwrap();
+    let fs = model.cfg.frameskip;
+    assert_eq!((eps[5].replans, eps[5].actions.len(), eps[5].success), (0, 0, true));
+    let mut reached = 0;
+    for (e, g) in eps.iter().zip(&goals) {
+        assert_eq!(e.actions.len(), e.replans * fs, "whole chunks only");
+        assert_eq!(e.states.len(), e.actions.len() + 1);
+        assert_eq!(e.success, judge.is_success(e.states.last().unwrap(), g));
+        let ends_at_goal = (1..e.replans).filter(|k| judge.is_success(&e.states[k * fs], g)).count();
+        assert_eq!(ends_at_goal, 0, "the episode should have stopped at an earlier chunk end");
+        assert!(e.success || e.replans == 6);
+        reached += usize::from(e.success && e.replans > 0);
+    }
+    assert!(reached >= 1, "no episode reached its goal: {:?}", eps.iter().map(|e| e.replans).collect::<Vec<_>>());
+}
+
 /// Determinism across targets: the same shipped model, pair and options give the same plan
 /// natively and in wasm (recorded natively; within 1e-5).
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]

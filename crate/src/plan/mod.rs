@@ -596,7 +596,8 @@ pub struct MpcEpisode {
     pub states: Vec<Vec<f32>>,
     /// Raw actions executed.
     pub actions: Vec<[f32; 2]>,
-    /// The simulator judged the goal reached (the episode stops there).
+    /// The simulator judged the goal reached at the end of an executed chunk (the episode stops
+    /// there), or at the start.
     pub success: bool,
     /// Plans made.
     pub replans: usize,
@@ -605,8 +606,10 @@ pub struct MpcEpisode {
 }
 
 /// Receding-horizon control, batched over episodes: every model step, each unfinished episode
-/// replans from its current observation, executes the first chunk, and stops as soon as the
-/// simulator judges its goal reached; at most `budget` replans (`budget · frameskip` env steps).
+/// replans from its current observation, executes the first chunk, and stops once the simulator
+/// judges the state at the end of that chunk to be at the goal (as the paper's evaluator does: a
+/// goal passed through mid-chunk does not count); at most `budget` replans (`budget · frameskip`
+/// env steps). An episode whose start already meets the goal makes no plan.
 /// With `warm_start` (the paper's code's MPC) every replan starts from the episode's previous
 /// plan without the chunk just executed, the zero action appended; without it, from the zero
 /// action. A budget outside 1..=200 is an error.
@@ -661,15 +664,10 @@ pub fn mpc(
             e.replans += 1;
             e.plan_ms += share;
             for a in raw_actions(model, &p.chunks).into_iter().take(fs) {
-                let st = envs[i].step(a)?.state;
+                e.states.push(envs[i].step(a)?.state);
                 e.actions.push(a);
-                let done = envs[i].is_success(&st, &goals[i]);
-                e.states.push(st);
-                if done {
-                    e.success = true;
-                    break;
-                }
             }
+            e.success = e.states.last().is_some_and(|st| envs[i].is_success(st, &goals[i]));
         }
     }
     Ok(eps)
