@@ -250,12 +250,8 @@ impl PlanOptions {
     /// `budget` and `warmStart` steer MPC's replanning; a single plan has neither, so `plan` and
     /// `planBatch` refuse them rather than ignore them.
     fn refuse_mpc_options(&self, method: &str) -> Result<(), JsError> {
-        for (name, given) in [("budget", self.budget.is_some()), ("warmStart", self.warm_start.is_some())] {
-            if given {
-                return Err(JsError::new(&format!("{method}: option {name} applies to mpc only")));
-            }
-        }
-        Ok(())
+        let name = if self.budget.is_some() { "budget" } else if self.warm_start.is_some() { "warmStart" } else { return Ok(()) };
+        Err(JsError::new(&format!("{method}: option {name} applies to mpc only")))
     }
 
     fn planner(&self, default_cost: Cost) -> Result<Planner, JsError> {
@@ -523,10 +519,7 @@ impl Model {
         let opts = PlanOptions::parse(options)?;
         let kind = env.0.kind();
         let planner = opts.planner(if kind == EnvKind::Pusht { Cost::Terminal } else { Cost::Weighted })?;
-        let budget = opts.budget.unwrap_or(crate::eval::MPC_BUDGET);
-        if budget == 0 || budget > 200 {
-            return Err(JsError::new(&format!("budget must be 1..=200 replans, got {budget}")));
-        }
+        let budget = opts.budget.unwrap_or(crate::eval::MPC_BUDGET); // plan::mpc checks its range
         check_state_shape(env.0.state_names(), &goal).map_err(err)?;
         let t = Instant::now();
         let mut sims = vec![env::make(kind)];

@@ -15,6 +15,11 @@ use wasm_bindgen_test::wasm_bindgen_test;
 const D: usize = 3;
 const C: usize = 2;
 
+/// The shipped straightened UMaze model (compiled in, so the same bytes natively and in wasm).
+fn shipped_umaze() -> straightedge::model::WorldModel {
+    weights::load(include_bytes!("../../weights/umaze-global-straight.safetensors"), Some(EnvKind::Umaze)).unwrap()
+}
+
 /// z_{t+1} = A z_t + B a_t with B fixed and A = I (straight: every step moves the latent the
 /// same way for the same action) or a rotation-and-shear (curved).
 fn linear(straight: bool) -> LinearDynamics {
@@ -186,8 +191,7 @@ fn a_warm_start_begins_where_it_is_given_and_bad_starts_are_errors() {
 #[cfg(not(target_arch = "wasm32"))]
 #[test]
 fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
-    let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/umaze-global-straight.safetensors")).unwrap();
-    let model = weights::load(&bytes, Some(EnvKind::Umaze)).unwrap();
+    let model = shipped_umaze();
     let mut sim = env::make(EnvKind::Umaze);
     let pairs = straightedge::eval::pairs(EnvKind::Umaze, 7, 8, straightedge::eval::VALIDATION_SALT).unwrap();
     let starts: Vec<&[f32]> = pairs.iter().map(|p| p.start.as_slice()).collect();
@@ -235,8 +239,7 @@ fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
 #[cfg(not(target_arch = "wasm32"))]
 #[test]
 fn mpc_judges_the_goal_at_the_end_of_each_executed_chunk() {
-    let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/umaze-global-straight.safetensors")).unwrap();
-    let model = weights::load(&bytes, Some(EnvKind::Umaze)).unwrap();
+    let model = shipped_umaze();
     let pairs = straightedge::eval::pairs(EnvKind::Umaze, 3, 6, straightedge::eval::VALIDATION_SALT).unwrap();
     let mut starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
     let goals: Vec<Vec<f32>> = pairs.iter().map(|p| p.goal.clone()).collect();
@@ -264,8 +267,7 @@ fn mpc_judges_the_goal_at_the_end_of_each_executed_chunk() {
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 fn plans_are_identical_natively_and_in_wasm() {
-    let bytes = include_bytes!("../../weights/umaze-global-straight.safetensors");
-    let model = weights::load(bytes, Some(EnvKind::Umaze)).unwrap();
+    let model = shipped_umaze();
     let fast = straightedge::plan::fast::FastRollout::new(&model).unwrap();
     let sim = env::make(EnvKind::Umaze);
     let (start, goal) = ([0.7f32, 2.7, 0.0, 0.0], [0.85f32, 0.8, 0.0, 0.0]);

@@ -640,7 +640,7 @@ pub fn mpc(
     for (i, e) in eps.iter_mut().enumerate() {
         e.success = envs[i].is_success(&e.states[0], &goals[i]);
     }
-    let (fs, c) = (model.cfg.frameskip, bounds.zero.len());
+    let c = bounds.zero.len(); // one chunk: frameskip actions
     // With `warm_start`, each episode's next initial plan (an episode still live at a replan was
     // live at the one before, so after the first replan every live episode has one).
     let mut next: Vec<Vec<f32>> = vec![Vec::new(); eps.len()];
@@ -663,7 +663,7 @@ pub fn mpc(
             let e = &mut eps[i];
             e.replans += 1;
             e.plan_ms += share;
-            for a in raw_actions(model, &p.chunks).into_iter().take(fs) {
+            for a in raw_actions(model, &p.chunks[..c]) {
                 e.states.push(envs[i].step(a)?.state);
                 e.actions.push(a);
             }
