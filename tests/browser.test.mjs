@@ -233,6 +233,7 @@ test("click a start and a goal, plan with GD: the straightened model reaches the
   await page.waitForFunction(() => document.querySelector("straightedge-demo").shadowRoot.querySelectorAll(".heat figure[data-drawn]").length === 3, null, { timeout: TIMEOUT });
   for (const kind of ["straight", "plain", "geodesic"]) assert.ok((await colours(page, `.heat figure[data-kind=${kind}] canvas`)) >= 5, `${kind} heatmap is blank`);
   for (const kind of ["straight", "plain"]) assert.match(await shadowText(page, `.heat figure[data-kind=${kind}] .rho`), /ρ = -?\d/);
+  assert.match(await shadowText(page, ".heat figure[data-kind=geodesic] .ref"), /straight line ρ = -?\d/);
   const heat = demo(page).locator(".heat figure[data-kind=geodesic] canvas");
   const hb = await heat.boundingBox();
   await page.mouse.move(hb.x + hb.width * 0.25, hb.y + hb.height * 0.5);

@@ -118,6 +118,9 @@ test("the planner, MPC, heatmap, decoder, conditioning and landscape work from J
   assert.equal(first.latent.length, first.width * first.height);
   assert.ok(first.latent.some(Number.isNaN) && first.latent.some(Number.isFinite));
   assert.ok(first.spearman > -1 && first.spearman <= 1);
+  // The straight-line reference: positive, and short of 1 because the maze's walls bend paths.
+  assert.ok(first.positionSpearman > 0 && first.positionSpearman < 1, `straight-line ρ ${first.positionSpearman}`);
+  assert.ok(Number.isFinite(first.positionPearson));
   const again = model.heatmap(env, start);
   assert.equal(again.cached, true, "a new goal in the same scene reuses the grid");
 

@@ -118,7 +118,7 @@ const TEMPLATE = `
     <div class="panels">
       <figure data-kind="straight"><canvas></canvas><figcaption><b>straightened</b> latent ‖z − z_goal‖² <span class="rho"></span></figcaption></figure>
       <figure data-kind="plain"><canvas></canvas><figcaption><b>unstraightened</b> latent ‖z − z_goal‖² <span class="rho"></span></figcaption></figure>
-      <figure data-kind="geodesic"><canvas></canvas><figcaption><b>geodesic</b> (shortest path) distance <span class="rho">ground truth</span></figcaption></figure>
+      <figure data-kind="geodesic"><canvas></canvas><figcaption><b>geodesic</b> (shortest path) distance <span class="rho">ground truth</span> <span class="ref" title="What a latent that is the agent's position (x, y) would score: squared straight-line distance to the goal against the geodesic. Walls keep it below 1; a latent above it has learned some of the maze's shortest paths."></span></figcaption></figure>
     </div>
     <div class="colorbar"><span>near</span><canvas width="256" height="12"></canvas><span>far</span>
       <small>one colour scale: each map is divided by its own maximum; grey = wall. ρ = Spearman rank correlation with the geodesic distance.</small></div>
@@ -958,6 +958,7 @@ class StraightedgeDemo extends HTMLElement {
         for (const h of heatmaps) {
           heat.maps[h.variant] = h.latent;
           heat.rho[h.variant] = h.spearman;
+          heat.rho.position = h.positionSpearman;
           heat.ms[h.variant] = h.ms;
           heat.maps.geodesic = h.geodesic;
           heat.width = h.width;
@@ -997,6 +998,7 @@ class StraightedgeDemo extends HTMLElement {
       if (label) ctx.fillText(label, 120 - ctx.measureText(label).width / 2, 124);
       delete fig.dataset.drawn;
       if (fig.dataset.kind !== "geodesic") fig.querySelector(".rho").textContent = "";
+      else fig.querySelector(".ref").textContent = "";
     }
     this.$(".hover").textContent = note;
   }
@@ -1029,6 +1031,7 @@ class StraightedgeDemo extends HTMLElement {
       const gy = ((this.s.goal[1] - g.y0) / (g.cell * h.height)) * 240;
       star(ctx, gx, gy, 9);
       if (kind !== "geodesic") rho.textContent = `ρ = ${fmt(h.rho[kind])}`;
+      else fig.querySelector(".ref").textContent = Number.isFinite(h.rho.position) ? `· straight line ρ = ${fmt(h.rho.position)}` : "";
       fig.dataset.drawn = "true";
     }
   }

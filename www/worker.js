@@ -366,6 +366,7 @@ function heatmapOne(envName, variant, goal) {
     geodesic: Float32Array.from(h.geodesic),
     spearman: h.spearman,
     pearson: h.pearson,
+    positionSpearman: h.positionSpearman,
     ms: h.ms,
   };
 }

@@ -329,6 +329,8 @@ struct HeatmapOut {
     geodesic: Vec<f32>,
     spearman: f64,
     pearson: f64,
+    position_spearman: f64,
+    position_pearson: f64,
     ms: f64,
     grid_ms: f64,
     cached: bool,
@@ -537,8 +539,9 @@ impl Model {
 
     /// The heatmap of `goal` (a state of `env`; its agent position is the goal, the rest — door,
     /// block — the scene): `{ width, height, latent (squared latent distance per cell, row-major,
-    /// NaN where blocked), geodesic (NaN where blocked or unreachable), spearman, pearson, ms,
-    /// gridMs, cached }`. The grid's embeddings are kept for the scene, so a new goal in the same
+    /// NaN where blocked), geodesic (NaN where blocked or unreachable), spearman, pearson,
+    /// positionSpearman, positionPearson (what a latent that is the agent's position would score:
+    /// the squared straight-line distance to the goal against the geodesic), ms, gridMs, cached }`. The grid's embeddings are kept for the scene, so a new goal in the same
     /// scene costs one encode and a Dijkstra.
     pub fn heatmap(&mut self, env: &Env, goal: Vec<f32>) -> Result<JsValue, JsError> {
         self.check_env(env)?;
@@ -566,6 +569,8 @@ impl Model {
             geodesic: h.geodesic.distances.iter().map(|v| v.unwrap_or(f32::NAN)).collect(),
             spearman: h.spearman,
             pearson: h.pearson,
+            position_spearman: h.position_spearman,
+            position_pearson: h.position_pearson,
             ms: t.elapsed().as_secs_f64() * 1e3,
             grid_ms,
             cached,

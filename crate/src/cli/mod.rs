@@ -262,14 +262,21 @@ fn heatmaps(env: EnvKind, models: &[Loaded], goal_seeds: &[u64]) -> Result<Vec<s
         }
     }
     let mut per_goal = vec![Vec::new(); goals.len()];
+    let mut position = vec![serde_json::Value::Null; goals.len()];
     for m in models {
         let emb = heatmap::GridEmbedding::new(&m.model, sim.as_ref(), &context)?;
-        for ((_, goal), out) in goals.iter().zip(&mut per_goal) {
+        for (((_, goal), out), pos) in goals.iter().zip(&mut per_goal).zip(&mut position) {
             let h = heatmap::heatmap(&m.model, sim.as_ref(), &emb, goal)?;
             out.push(serde_json::json!({"model": m.name, "variant": m.variant, "spearman": h.spearman, "pearson": h.pearson}));
+            *pos = serde_json::json!({"spearman": h.position_spearman, "pearson": h.position_pearson});
         }
     }
-    Ok(goals.iter().zip(per_goal).map(|((s, g), models)| serde_json::json!({"env": env.name(), "goal": [g[0], g[1]], "goal_seed": s, "models": models})).collect())
+    Ok(goals
+        .iter()
+        .zip(per_goal)
+        .zip(position)
+        .map(|(((s, g), models), position)| serde_json::json!({"env": env.name(), "goal": [g[0], g[1]], "goal_seed": s, "models": models, "position": position}))
+        .collect())
 }
 
 /// GD starts per plan in `eval --all`'s restarts column.
@@ -305,12 +312,13 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
         let (cem_ol, _) = evaluate(env, &models, &cem, Mode::OpenLoop, a.budget, &set)?;
         let (restart_ol, _) = evaluate(env, &models, &gd_restarts, Mode::OpenLoop, a.budget, &set)?;
         let heat = heatmaps(env, &models, &goal_seeds)?;
-        for (i, m) in models.iter().enumerate() {
-            let of = |key: &str| heat.iter().filter_map(|h| h["models"][i][key].as_f64()).collect::<Vec<_>>();
+        let rows = models.iter().enumerate().map(|(i, m)| (m.name.clone(), format!("/models/{i}"))).chain([("straight-line distance (reference)".to_string(), "/position".to_string())]);
+        for (name, at) in rows {
+            let of = |key: &str| heat.iter().filter_map(|h| h.pointer(&format!("{at}/{key}")).and_then(serde_json::Value::as_f64)).collect::<Vec<_>>();
             let (rho, r) = (of("spearman"), of("pearson"));
             let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
             let (lo, hi) = rho.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x)));
-            writeln!(heat_md, "| {env} | {} | {:.2} | {lo:.2} – {hi:.2} | {:.2} | {} |", m.name, mean(&rho), mean(&r), rho.len())?;
+            writeln!(heat_md, "| {env} | {name} | {:.2} | {lo:.2} – {hi:.2} | {:.2} | {} |", mean(&rho), mean(&r), rho.len())?;
         }
         json.extend(heat);
         for (i, m) in models.iter().enumerate() {
@@ -356,7 +364,7 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     writeln!(text, "Every env's pairs are cut from random trajectories (Wall's from walks that pass the door), so the actions that really took the simulator from start to goal are known. The model prices them with the planner's own cost (`reference_cost` in `eval --json`). A failed episode is the model's error when GD returned a plan the model rates cheaper than those actions (it found what the model asked for, and the model was wrong), and the optimiser's when it did not (a plan at least as good by the model's reckoning existed). Summed over the seeds of the GD open-loop runs above.\n")?;
     writeln!(text, "| env | model | failures | the model's | the optimiser's | mean cost: plan / the pair's actions |\n|---|---|---|---|---|---|\n{cause_md}")?;
     writeln!(text, "## Heatmaps (latent vs geodesic distance; scene of reset seed 0, goal seeds {goals_s})\n")?;
-    writeln!(text, "Per model: Spearman ρ of the squared latent distance from the goal's embedding to every free cell's (agent at rest there) against the 8-connected A* geodesic distance, as `straightedge heatmap --env ENV --goal-seed S`; mean and range over the goals, and the mean Pearson r. Goals inside the scene's walls are skipped (the `goals` column counts the rest).\n")?;
+    writeln!(text, "Per model: Spearman ρ of the squared latent distance from the goal's embedding to every free cell's (agent at rest there) against the 8-connected A* geodesic distance, as `straightedge heatmap --env ENV --goal-seed S`; mean and range over the goals, and the mean Pearson r. Goals inside the scene's walls are skipped (the `goals` column counts the rest). *Straight-line distance*: what a latent that is the agent's position would score (the squared straight-line distance from each cell's centre to the goal, against the same geodesic); the walls keep it below 1, and a latent above it has learned some of the maze's shortest paths, not only where the agent is.\n")?;
     writeln!(text, "| env | model | Spearman ρ mean | ρ range | Pearson r mean | goals |\n|---|---|---|---|---|---|\n{heat_md}")?;
     std::fs::write(&a.out, text).with_context(|| format!("cannot write {}", a.out.display()))?;
     let json_path = a.out.with_extension("json");
@@ -427,6 +435,7 @@ pub fn run_heatmap(a: HeatmapArgs, goal_xy: impl Fn(&str) -> Result<[f32; 2]>) -
     let mut panels = Vec::new();
     let mut models = Vec::new();
     let mut geo = None;
+    let mut position = serde_json::Value::Null;
     for p in &paths {
         let m = load(p, a.env)?;
         let t = Instant::now();
@@ -434,6 +443,7 @@ pub fn run_heatmap(a: HeatmapArgs, goal_xy: impl Fn(&str) -> Result<[f32; 2]>) -
         let encode_ms = t.elapsed().as_secs_f64() * 1e3;
         let h = heatmap::heatmap(&m.model, sim.as_ref(), &emb, &goal)?;
         models.push(serde_json::json!({"model": m.name, "variant": m.variant, "spearman": h.spearman, "pearson": h.pearson, "grid_encode_ms": encode_ms}));
+        position = serde_json::json!({"spearman": h.position_spearman, "pearson": h.position_pearson});
         panels.push(h.latent);
         geo = Some(h.geodesic);
     }
@@ -443,12 +453,13 @@ pub fn run_heatmap(a: HeatmapArgs, goal_xy: impl Fn(&str) -> Result<[f32; 2]>) -
         std::fs::write(out, figure::heatmap_panels(&geo.grid, &panels, [gx, gy])?).with_context(|| format!("cannot write {}", out.display()))?;
         eprintln!("wrote {} (panels: {}, geodesic)", out.display(), paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
     }
-    let out = serde_json::json!({"env": a.env.name(), "goal": [gx, gy], "models": models});
+    let out = serde_json::json!({"env": a.env.name(), "goal": [gx, gy], "models": models, "position": position});
     if a.json {
         println!("{out}");
     } else {
-        for m in &models {
-            println!("{}: Spearman ρ {:.3}, Pearson r {:.3}", m["model"], m["spearman"].as_f64().unwrap_or(f64::NAN), m["pearson"].as_f64().unwrap_or(f64::NAN));
+        for m in models.iter().chain([&out["position"]]) {
+            let name = m["model"].as_str().unwrap_or("straight-line distance (reference)");
+            println!("{name}: Spearman ρ {:.3}, Pearson r {:.3}", m["spearman"].as_f64().unwrap_or(f64::NAN), m["pearson"].as_f64().unwrap_or(f64::NAN));
         }
     }
     Ok(())

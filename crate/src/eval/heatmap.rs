@@ -74,6 +74,13 @@ pub struct Heatmap {
     pub spearman: f64,
     /// Pearson r over the same cells.
     pub pearson: f64,
+    /// The reference a latent that is the agent's position would score: Spearman ρ of the squared
+    /// straight-line distance from each cell's centre to the goal against the geodesic, over the
+    /// same cells. Walls are what keeps it below 1; a latent above it has learned some of the
+    /// maze's shortest paths, not only where the agent is.
+    pub position_spearman: f64,
+    /// Pearson r of the same.
+    pub position_pearson: f64,
 }
 
 /// The heatmap of `goal` (a full state; its agent position is the geodesic target) against a
@@ -83,12 +90,21 @@ pub fn heatmap(model: &WorldModel, env: &dyn Environment, emb: &GridEmbedding, g
     let geo = geodesic::distance_map_on(env, &emb.context, emb.grid, [goal[0], goal[1]], Neighbors::Eight)?;
     let zg = plan::observe(model, env, &[goal])?.flatten_all()?.to_vec1::<f32>()?;
     let latent = emb.distances(&zg)?;
-    let (mut a, mut b) = (Vec::new(), Vec::new());
-    for (l, g) in latent.iter().zip(&geo.distances) {
+    let (mut a, mut b, mut p) = (Vec::new(), Vec::new(), Vec::new());
+    for (k, (l, g)) in latent.iter().zip(&geo.distances).enumerate() {
         if let (Some(l), Some(g)) = (l, g) {
+            let [x, y] = emb.grid.center(k % emb.grid.width, k / emb.grid.width);
             a.push(f64::from(*l));
             b.push(f64::from(*g));
+            p.push(f64::from((x - goal[0]).powi(2) + (y - goal[1]).powi(2)));
         }
     }
-    Ok(Heatmap { spearman: super::spearman(&a, &b), pearson: super::pearson(&a, &b), latent, geodesic: geo })
+    Ok(Heatmap {
+        spearman: super::spearman(&a, &b),
+        pearson: super::pearson(&a, &b),
+        position_spearman: super::spearman(&p, &b),
+        position_pearson: super::pearson(&p, &b),
+        latent,
+        geodesic: geo,
+    })
 }
