@@ -118,7 +118,7 @@ const TEMPLATE = `
     <div class="panels">
       <figure data-kind="straight"><canvas></canvas><figcaption><b>straightened</b> latent ‖z − z_goal‖² <span class="rho"></span></figcaption></figure>
       <figure data-kind="plain"><canvas></canvas><figcaption><b>unstraightened</b> latent ‖z − z_goal‖² <span class="rho"></span></figcaption></figure>
-      <figure data-kind="geodesic"><canvas></canvas><figcaption><b>geodesic</b> (shortest path) distance <span class="rho">ground truth</span> <span class="ref" title="What a latent that is the agent's position (x, y) would score: squared straight-line distance to the goal against the geodesic. Walls keep it below 1; a latent above it has learned some of the maze's shortest paths."></span></figcaption></figure>
+      <figure data-kind="geodesic"><canvas></canvas><figcaption><b>geodesic</b> (shortest path) distance <span class="rho">ground truth</span> <span class="ref" title="What a latent that is the agent's position (x, y) would score: squared straight-line distance to the goal against the geodesic. Walls, obstacles and Teleport's jump keep it below 1; a latent above it has learned some of the scene's shortest paths."></span></figcaption></figure>
     </div>
     <div class="colorbar"><span>near</span><canvas width="256" height="12"></canvas><span>far</span>
       <small>one colour scale: each map is divided by its own maximum; grey = wall. ρ = Spearman rank correlation with the geodesic distance.</small></div>

@@ -76,8 +76,8 @@ pub struct Heatmap {
     pub pearson: f64,
     /// The reference a latent that is the agent's position would score: Spearman ρ of the squared
     /// straight-line distance from each cell's centre to the goal against the geodesic, over the
-    /// same cells. Walls are what keeps it below 1; a latent above it has learned some of the
-    /// maze's shortest paths, not only where the agent is.
+    /// same cells. Walls, obstacles and Teleport's jump keep it below 1; a latent above it has
+    /// learned some of the scene's shortest paths, not only where the agent is.
     pub position_spearman: f64,
     /// Pearson r of the same.
     pub position_pearson: f64,
