@@ -541,8 +541,9 @@ impl Model {
     /// block — the scene): `{ width, height, latent (squared latent distance per cell, row-major,
     /// NaN where blocked), geodesic (NaN where blocked or unreachable), spearman, pearson,
     /// positionSpearman, positionPearson (what a latent that is the agent's position would score:
-    /// the squared straight-line distance to the goal against the geodesic), ms, gridMs, cached }`. The grid's embeddings are kept for the scene, so a new goal in the same
-    /// scene costs one encode and a Dijkstra.
+    /// the squared straight-line distance to the goal against the geodesic), ms, gridMs, cached }`.
+    /// The grid's embeddings are kept for the scene, so a new goal in the same scene costs one
+    /// encode and a Dijkstra.
     pub fn heatmap(&mut self, env: &Env, goal: Vec<f32>) -> Result<JsValue, JsError> {
         self.check_env(env)?;
         check_state_shape(env.0.state_names(), &goal).map_err(err)?;
