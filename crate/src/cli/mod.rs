@@ -453,14 +453,15 @@ pub fn run_heatmap(a: HeatmapArgs, goal_xy: impl Fn(&str) -> Result<[f32; 2]>) -
         std::fs::write(out, figure::heatmap_panels(&geo.grid, &panels, [gx, gy])?).with_context(|| format!("cannot write {}", out.display()))?;
         eprintln!("wrote {} (panels: {}, geodesic)", out.display(), paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
     }
-    let out = serde_json::json!({"env": a.env.name(), "goal": [gx, gy], "models": models, "position": position});
     if a.json {
+        let out = serde_json::json!({"env": a.env.name(), "goal": [gx, gy], "models": models, "position": position});
         println!("{out}");
     } else {
-        for m in models.iter().chain([&out["position"]]) {
-            let name = m["model"].as_str().unwrap_or("straight-line distance (reference)");
-            println!("{name}: Spearman ρ {:.3}, Pearson r {:.3}", m["spearman"].as_f64().unwrap_or(f64::NAN), m["pearson"].as_f64().unwrap_or(f64::NAN));
+        let line = |name: &str, m: &serde_json::Value| println!("{name}: Spearman ρ {:.3}, Pearson r {:.3}", m["spearman"].as_f64().unwrap_or(f64::NAN), m["pearson"].as_f64().unwrap_or(f64::NAN));
+        for m in &models {
+            line(m["model"].as_str().unwrap_or_default(), m);
         }
+        line("straight-line distance (reference)", &position);
     }
     Ok(())
 }

@@ -99,10 +99,12 @@ pub fn heatmap(model: &WorldModel, env: &dyn Environment, emb: &GridEmbedding, g
             p.push(f64::from((x - goal[0]).powi(2) + (y - goal[1]).powi(2)));
         }
     }
+    // Both Spearman ρ rank the same geodesic distances: rank them once (this runs per new goal).
+    let geo_ranks = super::ranks(&b);
     Ok(Heatmap {
-        spearman: super::spearman(&a, &b),
+        spearman: super::pearson(&super::ranks(&a), &geo_ranks),
         pearson: super::pearson(&a, &b),
-        position_spearman: super::spearman(&p, &b),
+        position_spearman: super::pearson(&super::ranks(&p), &geo_ranks),
         position_pearson: super::pearson(&p, &b),
         latent,
         geodesic: geo,

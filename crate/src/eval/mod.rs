@@ -206,7 +206,7 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 }
 
 /// Ranks with ties averaged (1-based).
-fn ranks(v: &[f64]) -> Vec<f64> {
+pub(crate) fn ranks(v: &[f64]) -> Vec<f64> {
     let mut order: Vec<usize> = (0..v.len()).collect();
     order.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
     let mut r = vec![0.0; v.len()];
