@@ -3,17 +3,21 @@
 # trains the straightened model and its unstraightened twin (same data, seed, architecture and
 # budget; only λ differs), resuming from runs/*.ckpt after an interruption, then rebuilds
 # weights/manifest.json. Usage: scripts/train-all.sh [ENV ...]   (default: all five)
+# Why each recipe is what it is: docs/model-and-training.md, and the pages of docs/findings/.
 # λ = 1 for the straightened models: on the validation split of Wall it straightened within a few
-# hundred steps where the paper's 0.1 barely moved (see README). Residual predictors (ẑ_{t+1} =
-# z_t + f): at this budget an absolute predictor's error was as large as the latent's motion.
-# Medium (session 6) trains with a cosine learning-rate schedule and, for the straightened model, a
+# hundred steps where the paper's 0.1 barely moved. Residual predictors (ẑ_{t+1} =
+# z_t + f): at this budget an absolute predictor's error was as large as the latent's motion
+# (docs/findings/residual-predictor.md).
+# Medium trains with a cosine learning-rate schedule and, for the straightened model, a
 # curvature warm-up (λ = 0 for the first quarter, full λ from half-way): without it, straightening
-# reshaped the fresh encoder's barely-moving latent into one that jumps between frames (README).
-# Session 7 gave Medium and Teleport a variance-hinge target of 0.5 and a short predictor-only
+# reshaped the fresh encoder's barely-moving latent into one that jumps between frames
+# (docs/findings/curvature-warmup-and-cosine-lr.md).
+# Medium and Teleport use a variance-hinge target of 0.5 and a short predictor-only
 # phase (SPEC).
 # UMaze and Teleport train 16 epochs (19.3–20.5 minutes each with the straight and plain runs side
-# by side, session 4), Medium 14 (18 fit the budget with one candle thread each, but did not plan
-# better on the validation pairs: see README); Wall 20 (session 18; 30 in sessions 10–17) and PushT 36 (session 12: its
+# by side), Medium 14 (18 fit the budget with one candle thread each, but did not plan
+# better on the validation pairs: docs/findings/training-length.md); Wall 20 (then 8
+# predictor-only: docs/findings/wall-predictor-training.md) and PushT 36 (its
 # models see the pusher's proprio beside the frame, `Config::global`; 16.5 minutes side by side,
 # then one predictor-only epoch of 15 windows per episode: 19.0–19.5 minutes in all). VARIANTS=straight (or plain)
 # trains one variant only, so the two can run at once on the two cores. LATENT=spatial trains the
@@ -28,32 +32,36 @@ cd "$ROOT"
 cargo build --release --features cli
 BIN="$ROOT/target/release/straightedge"
 # One candle thread per training (the CLI passes CANDLE_NUM_THREADS on to candle as
-# RAYON_NUM_THREADS, the variable candle 0.11.1 reads; until session 16 it did not, and candle
-# split every matmul over a thread per physical core). Session 16: two 3-epoch UMaze trainings
+# RAYON_NUM_THREADS, the variable candle 0.11.1 reads; without that, candle splits every matmul
+# over a thread per physical core). Two 3-epoch UMaze trainings
 # side by side took 11.2–11.3 s each on one thread, 14.0–14.7 s on candle's default, with
-# identical losses.
+# identical losses (docs/performance.md).
 export CANDLE_NUM_THREADS="${CANDLE_NUM_THREADS:-1}"
 mkdir -p data runs weights
 
 # env: episodes steps data-seed epochs windows λ lr-schedule curv-warmup var-target pred-epochs
 # pred-windows (the warm-up only matters to the straightened model; its twin has λ = 0
-# throughout). var-target: the per-dimension std the variance hinge asks for. 1 (sessions 1–6)
+# throughout). var-target: the per-dimension std the variance hinge asks for. 1
 # makes a LayerNorm'd latent spread over the whole sphere, where random pairs of states are nearly
-# orthogonal and latent distance saturates; 0.5 (session 7) leaves it a cap of the sphere
-# (README). pred-epochs: 0, or a predictor-only phase after the joint one (session 7, README):
+# orthogonal and latent distance saturates; 0.5 leaves it a cap of the sphere
+# (docs/findings/variance-hinge-target.md). pred-epochs: 0, or a predictor-only phase after the
+# joint one (docs/findings/predictor-only-phase-and-rollout-loss.md):
 # that many epochs of pred-windows random windows per episode (0: every window) on the frozen
 # encoder's latents, with the rollout loss at weight 1, run as `train --from-weights` on the
-# joint phase's file (as the shipped models were made). Session 8: Medium's phase is two epochs of
-# every window, affordable since the training convolutions' patch gather became one op (README).
-# idm: weight of the inverse-dynamics loss (session 10, Wall only: without it the Wall latent
-# barely registers the agent; README), the same for both twins. cross: the fraction of
+# joint phase's file (as the shipped models were made). Medium's phase is two epochs of
+# every window, affordable since the training convolutions' patch gather became one op
+# (docs/performance.md).
+# idm: weight of the inverse-dynamics loss (Wall only: without it the Wall latent
+# barely registers the agent; docs/findings/inverse-dynamics-wall.md), the same for both twins.
+# cross: the fraction of
 # trajectories steered through Wall's door (`gen-data --cross-rate`; in the data file's name when
-# not 0). Random walks of 50 steps cross in about 1 of 10; the shipped Wall pair (session 13) trains
+# not 0). Random walks of 50 steps cross in about 1 of 10; the shipped Wall pair trains
 # on 0.6, PLDM's Two-Rooms rate: on validation pairs cut from walks through the door it planned
-# better than the pair trained on 0 (README). Session 18: Wall trains 20 joint epochs instead of 30
+# better than the pair trained on 0 (docs/findings/wall-crossing-pairs.md). Wall trains 20 joint
+# epochs instead of 30
 # and 8 predictor-only epochs instead of 2 (the joint phase's validation loss is flat after about
 # 14 epochs; the predictor's was still falling): on 200 validation pairs the straightened model's
-# open-loop GD rose from 18.0 to 26.5 % in about the same time (README).
+# open-loop GD rose from 18.0 to 26.5 % in about the same time (docs/findings/wall-predictor-training.md).
 declare -A SPEC=(
   [wall]="1920 50 0 20 2 1.0 constant 0 1 8 0 10 0.6"
   [umaze]="2000 100 0 16 2 1.0 constant 0 1 0 0 0 0"
