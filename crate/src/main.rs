@@ -23,6 +23,13 @@ struct Cli {
     command: Command,
 }
 
+/// Named training regimes (`train --recipe`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Recipe {
+    /// The paper's regime: `TrainOptions::paper`.
+    Paper,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Render one frame of an environment as PNG.
@@ -192,6 +199,12 @@ enum Command {
         /// Store the weights in f32 instead of f16.
         #[arg(long)]
         f32: bool,
+        /// A named training regime that sets the loss weights and learning rates (its values
+        /// replace --var-weight, --var-target, --lr-*, --lr-schedule, the warm-ups, the rollout,
+        /// inverse-dynamics and predictor-only options): `paper`, the paper's own (see
+        /// `TrainOptions::paper`). Without it, the flags apply.
+        #[arg(long)]
+        recipe: Option<Recipe>,
     },
     /// Cosine similarity of successive latent velocities on held-out trajectories (Fig. 5).
     Curvature {
@@ -366,6 +379,7 @@ fn run(cli: Cli) -> Result<()> {
             lr_predictor,
             lr_decoder,
             f32,
+            recipe,
         } => {
             let base = match latent {
                 LatentKind::Global => straightedge::model::Config::global(env),
@@ -402,6 +416,10 @@ fn run(cli: Cli) -> Result<()> {
                     let t = Trainer::resume(&b, &dataset)?;
                     eprintln!("resumed {} at epoch {} (step {})", path.display(), t.epoch, t.steps);
                     t
+                }
+                (None, None) if recipe == Some(Recipe::Paper) => {
+                    let cfg = straightedge::model::Config { residual, curv, ..base };
+                    Trainer::new(cfg, &dataset, TrainOptions::paper(lambda, epochs, windows, seed))?
                 }
                 (None, None) => {
                     let options = TrainOptions {

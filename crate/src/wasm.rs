@@ -399,9 +399,9 @@ impl Model {
     }
 
     /// Encodes `n` RGB frames (n × S × S × 3 bytes, S = the config's image size) to n latents
-    /// (row-major). A model with a proprio encoder (`proprioDim` > 0: PushT's) also needs each
-    /// frame's proprio inputs (`n × proprioDim` numbers: the pusher's x, y, vx, vy) in `proprio`;
-    /// `encodeStates` takes them from the states instead.
+    /// (row-major). A model with a proprio encoder (`proprioDim` > 0) also needs each frame's
+    /// proprio inputs (`n × proprioDim` numbers: Wall's x, y; the mazes' x, y, vx, vy; PushT's
+    /// pusher x, y, vx, vy) in `proprio`; `encodeStates` takes them from the states instead.
     pub fn encode(&self, rgb: Vec<u8>, n: usize, proprio: Option<Vec<f32>>) -> Result<Vec<f32>, JsError> {
         let z = self.model.encode_rgb(&rgb, proprio.as_deref().unwrap_or(&[]), n).map_err(err)?;
         z.flatten_all().and_then(|t| t.to_vec1()).map_err(|e| JsError::new(&e.to_string()))
@@ -636,10 +636,12 @@ impl Model {
 
     /// The planning problem's conditioning at the start of GD from `start` (the paper's
     /// Theorem): `{ condition (σ_max/σ_min⁺ of JᵀJ, J = ∂ẑ_H/∂actions at the zero plan),
-    /// singularValues (of J), rank }`. `horizon` defaults to 5.
+    /// singularValues (of J), rank, reachableCondition ((σ_1/σ_reach)² over the `reach` latent
+    /// directions the actions reach: the env's pose dimension), reach }`. `horizon` defaults to 5.
     pub fn conditioning(&self, env: &Env, start: Vec<f32>, horizon: Option<usize>) -> Result<JsValue, JsError> {
         let z0 = self.latents(env, &[&start])?;
         let bounds = Bounds::for_model(&self.model, &env.0.action_space());
-        js(&conditioning::at_start(&self.dynamics, &z0, &bounds.zero, horizon.unwrap_or(5)).map_err(err)?)
+        let reach = env.0.kind().pose(&start).len();
+        js(&conditioning::at_start(&self.dynamics, &z0, &bounds.zero, horizon.unwrap_or(5), reach).map_err(err)?)
     }
 }

@@ -721,7 +721,8 @@ fn pusht_models_encode_the_pushers_proprio_beside_each_frame() {
     let data = dataset::generate(EnvKind::Pusht, 12, 16, 2, 64, |_| {}).unwrap();
     let cfg = Config { latent_dim: 26, ..tiny(EnvKind::Pusht) };
     assert_eq!((cfg.proprio_dim, cfg.proprio_emb, cfg.visual_dim()), (4, 10, 16));
-    assert_eq!((Config::global(EnvKind::Pusht).latent_dim, Config::global(EnvKind::Umaze).proprio_dim), (74, 0));
+    assert_eq!((Config::global(EnvKind::Pusht).latent_dim, Config::global(EnvKind::Umaze).proprio_dim), (74, 4));
+    assert_eq!((Config::global(EnvKind::Wall).proprio_dim, Config::global(EnvKind::Wall).latent_dim), (2, 74));
     let mut t = Trainer::new(cfg, &data, TrainOptions { epochs: 2, ..options(0.1) }).unwrap();
     // The statistics are the training episodes' (the last one is held out).
     let xs: Vec<f32> = (0..11).flat_map(|e| (0..=16).map(move |k| (e, k))).map(|(e, k)| data.state(e, k)[0]).collect();
@@ -767,7 +768,7 @@ fn pusht_models_encode_the_pushers_proprio_beside_each_frame() {
     assert!(bad(Config { proprio_dim: 3, proprio_mean: vec![0.0; 3], proprio_std: vec![1.0; 3], ..pusht.clone() }).contains("has 4 proprio inputs"));
     assert!(bad(Config { proprio_emb: 0, ..pusht.clone() }).contains("both be 0 or both positive"));
     assert!(bad(Config { proprio_std: vec![1.0, 0.0, 1.0, 1.0], ..pusht.clone() }).contains("std > 0"));
-    assert!(bad(Config { env: EnvKind::Umaze, ..pusht.clone() }).contains("umaze has 0 proprio inputs"));
+    assert!(bad(Config { env: EnvKind::Wall, ..pusht.clone() }).contains("wall has 2 proprio inputs"));
     // Files from before the proprio encoder (no proprio fields) still load as frames-only models.
     let mut old = serde_json::to_value(Config { latent_dim: 64, proprio_dim: 0, proprio_emb: 0, proprio_mean: vec![], proprio_std: vec![], ..pusht }).unwrap();
     for k in ["proprio_dim", "proprio_emb", "proprio_mean", "proprio_std"] {

@@ -69,7 +69,7 @@ fn gd_reaches_a_reachable_goal_of_a_linear_model() {
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 fn a_straighter_linear_model_is_better_conditioned_and_converges_faster() {
     let z0 = t(&[0.2, -0.1, 0.4], 1);
-    let cond = |straight: bool| conditioning::at_start(&linear(straight), &z0, &[0.0; C], 5).unwrap();
+    let cond = |straight: bool| conditioning::at_start(&linear(straight), &z0, &[0.0; C], 5, usize::MAX).unwrap();
     let (s, c) = (cond(true), cond(false));
     let kb = conditioning::condition(&[1.0, 0.0, 0.0, 1.0, 0.5, -0.5], D, C).unwrap().condition;
     assert!((s.condition - kb).abs() < 1e-3 * kb, "A = I: κ_eff {} but κ(B)² = {kb}", s.condition);
@@ -332,6 +332,9 @@ struct Flat;
 impl Dynamics for Flat {
     fn latent_dim(&self) -> usize {
         1
+    }
+    fn cost_weights(&self) -> Option<Vec<f32>> {
+        None
     }
     fn chunk_dim(&self) -> usize {
         1

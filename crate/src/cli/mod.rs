@@ -62,6 +62,11 @@ pub struct EvalArgs {
     /// Use the validation pairs instead of the evaluation pairs (for choosing hyperparameters).
     #[arg(long)]
     validation: bool,
+    /// How pairs are drawn: paper (segments of held-out episodes, the paper's protocol) or
+    /// crossing (each env's own harder sampler: Wall's pairs pass the door; trivial pairs
+    /// redrawn).
+    #[arg(long, value_enum, default_value = "paper")]
+    pairs: Pairs,
     /// GD returns the lowest-cost iterate instead of the last one (the paper's rule).
     #[arg(long)]
     keep_best: bool,
@@ -132,20 +137,40 @@ fn model_paths(models: Option<&str>, dir: &Path, env: EnvKind) -> Result<Vec<Pat
     Ok(paths)
 }
 
-/// An evaluation's pairs: how many per seed, the seeds, and their salt (evaluation or validation).
+/// The CLI spelling of [`eval::PairProtocol`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Pairs {
+    /// [`eval::PairProtocol::Paper`].
+    Paper,
+    /// [`eval::PairProtocol::Crossing`].
+    Crossing,
+}
+
+impl From<Pairs> for eval::PairProtocol {
+    fn from(p: Pairs) -> Self {
+        match p {
+            Pairs::Paper => eval::PairProtocol::Paper,
+            Pairs::Crossing => eval::PairProtocol::Crossing,
+        }
+    }
+}
+
+/// An evaluation's pairs: how many per seed, the seeds, their salt (evaluation or validation)
+/// and how they are drawn.
 struct PairSet<'a> {
     episodes: usize,
     seeds: &'a [u64],
     salt: u64,
+    protocol: eval::PairProtocol,
 }
 
 /// Evaluates models on one env; returns the JSON of the shape, and each model's runs
 /// (one per seed).
 fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, budget: usize, set: &PairSet) -> Result<(serde_json::Value, Vec<Vec<eval::SeedRun>>)> {
-    let PairSet { episodes, seeds, salt } = *set;
+    let PairSet { episodes, seeds, salt, protocol } = *set;
     let mut runs = Vec::new();
     let mut results = Vec::new();
-    let pairs: Vec<_> = seeds.iter().map(|&s| eval::pairs(env, s, episodes, salt)).collect::<straightedge::Result<_>>()?;
+    let pairs: Vec<_> = seeds.iter().map(|&s| eval::pairs_of(protocol, env, s, episodes, salt)).collect::<straightedge::Result<_>>()?;
     for m in models {
         let mut rates = Vec::new();
         let mut ms = Vec::new();
@@ -174,7 +199,7 @@ fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, budg
     }
     let out = serde_json::json!({
         "env": env.name(), "planner": planner.name(), "mode": mode.name(), "episodes": episodes, "seeds": seeds,
-        "pairs_salt": format!("{salt:#x}"), "mpc_budget_replans": budget,
+        "pairs_salt": format!("{salt:#x}"), "pairs_protocol": protocol.name(), "mpc_budget_replans": budget,
         "pairs": pairs, "results": results,
     });
     Ok((out, runs))
@@ -193,7 +218,7 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
     let env = a.env.context("--env is required")?;
     let paths = model_paths(a.models.as_deref(), &a.weights, env)?;
     let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
-    let set = PairSet { episodes: a.episodes, seeds: &seeds, salt };
+    let set = PairSet { episodes: a.episodes, seeds: &seeds, salt, protocol: a.pairs.into() };
     let (out, _) = evaluate(env, &models, &planner_named(&a.planner, a.keep_best, a.lr, a.restarts, a.agg_weight)?, mode_named(&a.mode)?, a.budget, &set)?;
     if a.json {
         println!("{out}");
@@ -289,6 +314,7 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     let mut heat_md = String::new();
     let mut cause_md = String::new();
     let mut steps_md = String::new();
+    let mut cross_md = String::new();
     // The replans after which `eval --all` reports MPC's success so far.
     let mut steps: Vec<usize> = [1, 2, 3, 5, 10, a.budget].into_iter().filter(|&k| k <= a.budget).collect();
     steps.dedup();
@@ -305,8 +331,11 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
         }
         let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
         eprintln!("{env}:");
-        let set = PairSet { episodes: a.episodes, seeds, salt };
+        let set = PairSet { episodes: a.episodes, seeds, salt, protocol: eval::PairProtocol::Paper };
+        let crossing = PairSet { protocol: eval::PairProtocol::Crossing, ..set };
         let (ol, ol_runs) = evaluate(env, &models, &gd, Mode::OpenLoop, a.budget, &set)?;
+        let (x_ol, _) = evaluate(env, &models, &gd, Mode::OpenLoop, a.budget, &crossing)?;
+        let (x_mpc, _) = evaluate(env, &models, &gd, Mode::Mpc, a.budget, &crossing)?;
         let (mpc, mpc_runs) = evaluate(env, &models, &gd, Mode::Mpc, a.budget, &set)?;
         let (mpc_cold, _) = evaluate(env, &models, &gd, Mode::MpcCold, a.budget, &set)?;
         let (cem_ol, _) = evaluate(env, &models, &cem, Mode::OpenLoop, a.budget, &set)?;
@@ -327,6 +356,7 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
             let ms = |v: &serde_json::Value| v["plan_ms_mean"].as_f64().unwrap_or(0.0);
             writeln!(cem_md, "| {env} | {} | {} | {:.1} | {} | {:.1} | {} | {:.1} |", m.name, pct(o), ms(o), pct(r), ms(r), pct(c), ms(c))?;
             writeln!(cause_md, "| {env} | {} | {} |", m.name, causes(&ol_runs[i]))?;
+            writeln!(cross_md, "| {env} | {} | {} | {} | {} | {} |", m.name, pct(o), pct(p), pct(&x_ol["results"][i]), pct(&x_mpc["results"][i]))?;
             let within: Vec<String> = steps
                 .iter()
                 .map(|&k| {
@@ -337,7 +367,7 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
             writeln!(steps_md, "| {env} | {} | {} |", m.name, within.join(" | "))?;
         }
         // The pairs are reproducible from the seeds (`eval --json` prints them); keep the file small.
-        let mut blocks = [ol, mpc, mpc_cold, cem_ol, restart_ol];
+        let mut blocks = [ol, mpc, mpc_cold, cem_ol, restart_ol, x_ol, x_mpc];
         for b in &mut blocks {
             if let Some(o) = b.as_object_mut() {
                 o.remove("pairs");
@@ -352,6 +382,9 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     writeln!(text, "Generated by `straightedge eval --all --out RESULTS.md` ({} episodes × seeds {seeds_s} of the {which} pairs; {:.0} s on this machine). Success is the simulator's `is_success`: open loop on the state after all 25 env steps; MPC replans every model step (5 env steps), each plan starting from the previous one without the chunk executed (the zero action appended, as the paper's code does; *MPC, cold*: every plan from the zero action), stops when the state at the end of an executed chunk is at the goal (the paper's evaluator; a goal passed mid-chunk does not count), and has a budget of {} replans ({} env steps). Success is mean ± std over seeds, in %. Plan time is per plan, with the episodes of a seed batched into one optimisation (native, release build). Paper numbers: Table 1, ResNet from scratch, GD, global (1 × 384) or spatial (14 × 14 × 8) latents as the model's (their environments at 224 px; a reference, not an identity).\n", a.episodes, started.elapsed().as_secs_f64(), a.budget, a.budget * 5)?;
     writeln!(text, "## Planning success (GD: Adam, lr 0.1, 100 steps, cosine decay, zero init (MPC: warm-started), H = 5)\n")?;
     writeln!(text, "| env | model | open loop % | MPC % | MPC, cold % | paper OL / MPC % | OL ms/plan | MPC ms/plan |\n|---|---|---|---|---|---|---|---|\n{md}")?;
+    writeln!(text, "## Two pair protocols (GD)\n")?;
+    writeln!(text, "*Paper pairs* (every table but this one): a held-out episode of the data's random policy and length (Wall 50 steps, the others 100) at a uniform offset, its 25 actions replayed; start = the segment's first state, goal = its last; no filter, no redraw (the paper's `goal_source: dset`, `goal_H: 25`). *Crossing pairs* (`eval --pairs crossing`): each env's own harder sampler — Wall's are 25-step walks that pass through the door, the mazes' and PushT's 25-step walks from a fresh start — with pairs whose start already meets the goal redrawn.\n")?;
+    writeln!(text, "| env | model | paper OL % | paper MPC % | crossing OL % | crossing MPC % |\n|---|---|---|---|---|---|\n{cross_md}")?;
     writeln!(text, "## MPC: success within k replans (GD, the MPC column above)\n")?;
     writeln!(text, "The paper's success over MPC steps: the episodes that reached the goal within k replans (k model steps, 5k env steps), % (mean over seeds; `replans` per episode in the JSON).\n")?;
     let ks = steps.iter().map(|k| format!("k = {k}")).collect::<Vec<_>>().join(" | ");
@@ -361,7 +394,7 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     writeln!(text, "| env | model | GD % | GD ms/plan | GD × {ALL_RESTARTS} % | GD × {ALL_RESTARTS} ms/plan | CEM % | CEM ms/plan |\n|---|---|---|---|---|---|---|---|\n{cem_md}")?;
     let goals_s = goal_seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
     writeln!(text, "## Why open-loop GD fails: the model or the optimiser\n")?;
-    writeln!(text, "Every env's pairs are cut from random trajectories (Wall's from walks that pass the door), so the actions that really took the simulator from start to goal are known. The model prices them with the planner's own cost (`reference_cost` in `eval --json`). A failed episode is the model's error when GD returned a plan the model rates cheaper than those actions (it found what the model asked for, and the model was wrong), and the optimiser's when it did not (a plan at least as good by the model's reckoning existed). Summed over the seeds of the GD open-loop runs above.\n")?;
+    writeln!(text, "Every pair is cut from a random trajectory, so the actions that really took the simulator from start to goal are known. The model prices them with the planner's own cost (`reference_cost` in `eval --json`). A failed episode is the model's error when GD returned a plan the model rates cheaper than those actions (it found what the model asked for, and the model was wrong), and the optimiser's when it did not (a plan at least as good by the model's reckoning existed). Summed over the seeds of the GD open-loop runs above.\n")?;
     writeln!(text, "| env | model | failures | the model's | the optimiser's | mean cost: plan / the pair's actions |\n|---|---|---|---|---|---|\n{cause_md}")?;
     writeln!(text, "## Heatmaps (latent vs geodesic distance; scene of reset seed 0, goal seeds {goals_s})\n")?;
     writeln!(text, "Per model: Spearman ρ of the squared latent distance from the goal's embedding to every free cell's (agent at rest there) against the 8-connected A* geodesic distance, as `straightedge heatmap --env ENV --goal-seed S`; mean and range over the goals, and the mean Pearson r. Goals inside the scene's walls are skipped (the `goals` column counts the rest). *Straight-line distance*: what a latent that is the agent's position would score (the squared straight-line distance from each cell's centre to the goal, against the same geodesic); walls, obstacles and Teleport's jump from the right wall to the left keep it below 1, and a latent above it has learned some of the scene's shortest paths, not only where the agent is.\n")?;
@@ -578,19 +611,31 @@ pub fn run_conditioning(a: ConditioningArgs) -> Result<()> {
         let bounds = Bounds::for_model(&m.model, &sim.action_space());
         let mut logs = Vec::new();
         let mut ranks = Vec::new();
+        let mut reach_logs = Vec::new();
         for pair in &pairs {
             let z0 = plan::observe(&m.model, sim.as_ref(), &[&pair.start])?;
-            let c = plan::conditioning::at_start(&m.model, &z0, &bounds.zero, 5)?;
+            let reach = a.env.pose(&pair.start).len();
+            let c = plan::conditioning::at_start(&m.model, &z0, &bounds.zero, 5, reach)?;
             logs.push(c.condition.log10());
+            reach_logs.push(c.reachable_condition.log10());
             ranks.push(c.rank as f64);
         }
+        let (reach_mean, reach_std) = eval::mean_std(&reach_logs);
+        let mut sorted_reach = reach_logs.clone();
+        sorted_reach.sort_by(f64::total_cmp);
+        let reach_median = 10f64.powf(sorted_reach[sorted_reach.len() / 2]);
         let (mean_log, std_log) = eval::mean_std(&logs);
         let mut sorted = logs.clone();
         sorted.sort_by(f64::total_cmp);
         let median = 10f64.powf(sorted[sorted.len() / 2]);
-        eprintln!("{}: median κ_eff {median:.3e} (log10 mean {mean_log:.2} ± {std_log:.2}), mean rank {:.1}", m.name, eval::mean_std(&ranks).0);
+        eprintln!(
+            "{}: median κ over the reachable directions {reach_median:.3e} (log10 mean {reach_mean:.2} ± {reach_std:.2}); over every resolved direction {median:.3e} (log10 mean {mean_log:.2} ± {std_log:.2}), mean rank {:.1}",
+            m.name,
+            eval::mean_std(&ranks).0
+        );
         models.push(serde_json::json!({
             "model": m.name, "variant": m.variant, "condition_median": median,
+            "reachable_condition_median": reach_median, "log10_reachable_condition_mean": reach_mean, "log10_reachable_condition_std": reach_std,
             "log10_condition_mean": mean_log, "log10_condition_std": std_log, "rank_mean": eval::mean_std(&ranks).0,
         }));
     }

@@ -14,9 +14,12 @@
 //! | `x`, `y` | ball centre (maze units) | free space (≥ 0.1 from walls) |
 //! | `vx`, `vy` | velocity (units / s) | `[-5, 5]` each |
 //!
-//! Dynamics: radius 0.1, mass 4.19, zero gravity, linear damping 1, force = 100 · action,
-//! velocity clipped to ±5 per axis, physics dt 0.01, 5 physics steps per env step; frictionless,
-//! inelastic walls. Success: ‖Δxy‖ < 0.5.
+//! Dynamics, as the paper's MuJoCo point mass (`env/pointmaze/maze_model.py`): radius 0.1, mass
+//! 4.19, zero gravity, joint damping 1 (a force −1 · v, so velocity decays at 1 / 4.19 s⁻¹),
+//! force = 100 · action, velocity clipped to ±5 per axis, physics dt 0.01, 5 physics steps per
+//! env step; frictionless walls that return a fraction [`RESTITUTION`] of the normal speed (MuJoCo's
+//! soft contacts rebound 12–24 %). Data episodes start with a random velocity (uniform ±5.23 per
+//! axis, the wrapper's `STATE_RANGES`, clipped to ±5). Success: ‖Δxy‖ < 0.5.
 //!
 //! Teleported-PointMaze uses the UMaze layout. When a physics step leaves the ball's x beyond
 //! [`TELEPORT_X`] (i.e. the ball touches the right wall of the right arm), x is set to
@@ -47,6 +50,12 @@ pub const GEAR: f32 = 100.0;
 pub const MAX_SPEED: f32 = 5.0;
 /// Physics time step (s).
 pub const DT: f32 = 0.01;
+/// MuJoCo's joint damping: a force of −`DAMPING` · v.
+pub const DAMPING: f32 = 1.0;
+/// Fraction of the normal speed a wall returns.
+pub const RESTITUTION: f32 = 0.18;
+/// Half-range of the uniform start velocity of data episodes (per axis, before the ±5 clip).
+pub const START_SPEED: f32 = 5.23;
 /// Physics steps per env step.
 pub const SUBSTEPS: usize = 5;
 /// Success threshold on ‖Δxy‖.
@@ -221,20 +230,21 @@ fn build_world(layout: &[&str], pos: [f32; 2], vel: [f32; 2]) -> (PhysicsWorld, 
             let collider = ColliderBuilder::cuboid(0.5, half_len)
                 .translation(Vector::new(r as f32, centre_y))
                 .friction(0.0)
-                .restitution(0.0);
+                .restitution(RESTITUTION);
             world.colliders.insert_with_parent(collider, walls, &mut world.bodies);
         }
     }
     let body = RigidBodyBuilder::dynamic()
         .translation(Vector::new(pos[0], pos[1]))
         .linvel(Vector::new(vel[0], vel[1]))
-        .linear_damping(1.0)
+        // rapier's damping is a rate (dv/dt = −d · v); MuJoCo's is a force, so the rate is d / m.
+        .linear_damping(DAMPING / MASS)
         .ccd_enabled(true)
         .can_sleep(false);
     let collider = ColliderBuilder::ball(RADIUS)
         .mass(MASS)
         .friction(0.0)
-        .restitution(0.0)
+        .restitution(RESTITUTION)
         .friction_combine_rule(CoefficientCombineRule::Min)
         .restitution_combine_rule(CoefficientCombineRule::Min);
     let (ball, _) = world.insert(body, collider);
@@ -322,20 +332,24 @@ impl Environment for MazeEnv {
         (dx * dx + dy * dy).sqrt() < SUCCESS_RADIUS
     }
 
-    /// The start is a uniform free position at rest; the goal is where [`PAIR_STEPS`] steps of the
-    /// random data-collection policy take it (so it is reachable within that many steps).
+    /// The start is a uniform free position with a random velocity, as the data's episodes; the
+    /// goal is where [`PAIR_STEPS`] steps of the random data-collection policy take it (so it is
+    /// reachable within that many steps).
     fn sample_start_goal(&mut self, seed: u64) -> Result<StartGoal> {
         let t = self.random_trajectory(seed, PAIR_STEPS)?;
         let goal = t.states.last().cloned().unwrap_or_default();
         Ok(StartGoal { start: t.states[0].clone(), goal, actions: t.actions })
     }
 
-    /// Independent uniform actions in [-1, 1]² from a uniform free start at rest; inertia turns
-    /// them into a wandering random walk.
+    /// Independent uniform actions in [-1, 1]² from a uniform free start with a uniform velocity
+    /// (±[`START_SPEED`] per axis, clipped to ±[`MAX_SPEED`]); inertia turns them into a
+    /// wandering random walk.
     fn random_trajectory(&mut self, seed: u64, steps: usize) -> Result<Trajectory> {
         let mut r = rng::rng(seed);
         let p = self.random_free(&mut r);
-        self.put(p, [0.0, 0.0]);
+        let mut speed = || rng::uniform(&mut r, -START_SPEED, START_SPEED).clamp(-MAX_SPEED, MAX_SPEED);
+        let v = [speed(), speed()];
+        self.put(p, v);
         let mut states = vec![self.state()];
         let mut actions = Vec::with_capacity(steps);
         for _ in 0..steps {

@@ -70,12 +70,13 @@ impl EnvKind {
     }
 
     /// Where in the state the agent's own state lies, which a proprio encoder sees beside the
-    /// frame (PushT: the pusher's x, y, vx, vy, as the paper's; none for the other envs, whose
-    /// models see frames only).
+    /// frame, as the paper's code gives every env (`conf/train.yaml`: `proprio_encoder: proprio`):
+    /// Wall the dot's x, y; the mazes x, y, vx, vy; PushT the pusher's x, y, vx, vy.
     fn proprio_indices(self) -> &'static [usize] {
         match self {
+            EnvKind::Wall => &[0, 1],
+            EnvKind::Umaze | EnvKind::Medium | EnvKind::Teleport => &[0, 1, 2, 3],
             EnvKind::Pusht => &[0, 1, 5, 6],
-            _ => &[],
         }
     }
 
@@ -89,11 +90,32 @@ impl EnvKind {
         self.proprio_indices().len()
     }
 
-    /// Names of the proprio inputs, for messages ("pusher x, y, vx, vy"; "none").
+    /// Names of the proprio inputs, for messages.
     pub fn proprio_names(self) -> &'static str {
         match self {
+            EnvKind::Wall => "x, y",
+            EnvKind::Umaze | EnvKind::Medium | EnvKind::Teleport => "x, y, vx, vy",
             EnvKind::Pusht => "pusher x, y, vx, vy",
-            _ => "none",
+        }
+    }
+
+    /// Weight α of the proprio term in the planning cost (mean visual MSE + α · mean proprio
+    /// MSE, `planning/objectives.py` of the paper's code): 1 for PushT, 0 for Wall and the mazes,
+    /// whose goals are judged by position alone and whose proprio carries a velocity the goal
+    /// frame does not fix.
+    pub fn proprio_cost_weight(self) -> f32 {
+        match self {
+            EnvKind::Pusht => 1.0,
+            _ => 0.0,
+        }
+    }
+
+    /// Actions per episode of the training data (the paper's: Wall 50, the mazes 100, PushT 100
+    /// here): the paper's evaluation pairs are segments of held-out episodes of this length.
+    pub fn episode_steps(self) -> usize {
+        match self {
+            EnvKind::Wall => 50,
+            _ => 100,
         }
     }
 }

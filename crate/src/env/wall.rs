@@ -11,7 +11,7 @@
 //! | state | meaning | range |
 //! |---|---|---|
 //! | `x`, `y` | agent position (px) | free interior, never inside the wall |
-//! | `door_y` | door centre (px) | `[16.5, 48.5]` |
+//! | `door_y` | door centre (px) | `[16.5, 48.5]`; every reset puts it at [`DOOR_Y`] = 30 |
 //!
 //! Success: ‖Δxy‖ < 4.5 px. The agent is a point drawn as a red Gaussian dot (σ = 1.7 px); a
 //! move that would enter a wall stops at the last free sub-step (a small push-back).
@@ -33,8 +33,14 @@ pub const WALL_X0: f32 = 29.0;
 pub const WALL_X1: f32 = 36.0;
 /// Half the door's height.
 pub const DOOR_HALF: f32 = 4.5;
-/// Range of the door centre.
+/// How far from the door's centre the agent's centre may pass through it (DINO-WM's `env/wall`:
+/// ±4 px of the centre).
+pub const DOOR_PASSAGE: f32 = 4.0;
+/// Range of the door centre (a state may put it anywhere in it).
 pub const DOOR_RANGE: (f32, f32) = (16.5, 48.5);
+/// Where every reset puts the door: the paper's Wall has one layout (its code's `wall_single`
+/// data: `fix_door_location: 30`), so data episodes and evaluation pairs share it.
+pub const DOOR_Y: f32 = 30.0;
 /// How close the agent's centre may come to a wall face (it has a visible extent).
 pub const MARGIN: f32 = 1.0;
 /// Success threshold on ‖Δxy‖.
@@ -70,7 +76,7 @@ impl WallEnv {
     fn free(door_y: f32, x: f32, y: f32) -> bool {
         let inside = (LO + MARGIN..=HI - MARGIN).contains(&x) && (LO + MARGIN..=HI - MARGIN).contains(&y);
         let in_wall_band = (WALL_X0 - MARGIN..=WALL_X1 + MARGIN).contains(&x);
-        let in_door = (y - door_y).abs() <= DOOR_HALF - MARGIN;
+        let in_door = (y - door_y).abs() <= DOOR_PASSAGE;
         inside && (!in_wall_band || in_door)
     }
 
@@ -131,7 +137,7 @@ impl Environment for WallEnv {
 
     fn reset(&mut self, seed: u64) -> Vec<f32> {
         let mut r = rng::rng(seed);
-        self.door_y = rng::uniform(&mut r, DOOR_RANGE.0, DOOR_RANGE.1);
+        self.door_y = DOOR_Y;
         [self.x, self.y] = Self::random_free(&mut r, self.door_y, None);
         self.state()
     }
@@ -200,7 +206,7 @@ impl Environment for WallEnv {
     }
 
     /// Start and goal in different rooms, cut from a held-out random walk of the data's policy
-    /// (from a uniform free start and door) that passes the door within 25 steps, so the walk's
+    /// (from a uniform free start, the door at its reset place) that passes the door within 25 steps, so the walk's
     /// 25 actions take the start to the goal. Walks are drawn by seeds derived from `seed` until
     /// one crosses (about one in 38: 106 of the first 4,000).
     fn sample_start_goal(&mut self, seed: u64) -> Result<StartGoal> {
@@ -218,7 +224,7 @@ impl Environment for WallEnv {
     }
 
     /// Heading as a von Mises random walk (κ = 5), step length ~ N(1, 0.4) truncated to
-    /// [0.2, 1.8], from a uniform free start and a uniform door.
+    /// [0.2, 1.8], from a uniform free start (the door at [`DOOR_Y`]).
     fn random_trajectory(&mut self, seed: u64, steps: usize) -> Result<Trajectory> {
         let mut r = rng::rng(seed);
         self.reset(rng::derive_seed(seed, 1));
@@ -226,7 +232,7 @@ impl Environment for WallEnv {
         self.walk(&mut r, steps, heading, |_, h| h)
     }
 
-    /// The same walk, steered through the door: from a uniform free start and door, the heading
+    /// The same walk, steered through the door: from a uniform free start, the heading
     /// is drawn around the direction of the door's near mouth, then of its far mouth, then of a
     /// uniform point in the other room (von Mises, κ = 5, the same step lengths), after which it
     /// walks freely as above. PLDM's Two-Rooms data makes 60 % of its trajectories cross

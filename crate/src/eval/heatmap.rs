@@ -24,6 +24,11 @@ pub struct GridEmbedding {
     pub latents: Vec<f32>,
     /// Latent size.
     pub dim: usize,
+    /// Per-dimension weights of the distance: the planning cost's ([`Config::cost_weights`];
+    /// `None`: every dimension alike).
+    ///
+    /// [`Config::cost_weights`]: crate::model::Config::cost_weights
+    pub weights: Option<Vec<f32>>,
 }
 
 impl GridEmbedding {
@@ -47,10 +52,11 @@ impl GridEmbedding {
         let dim = model.cfg.latent_dim;
         let refs: Vec<&[f32]> = states.iter().map(Vec::as_slice).collect();
         let latents = plan::observe(model, env, &refs)?.flatten_all()?.to_vec1::<f32>()?;
-        Ok(GridEmbedding { grid, context: context.to_vec(), index, latents, dim })
+        Ok(GridEmbedding { grid, context: context.to_vec(), index, latents, dim, weights: model.cfg.cost_weights() })
     }
 
-    /// Squared latent distance from `goal` to every cell (`None` where blocked).
+    /// Squared latent distance from `goal` to every cell (`None` where blocked), weighted as the
+    /// planning cost weighs the latent's parts.
     pub fn distances(&self, goal: &[f32]) -> Result<Vec<Option<f32>>> {
         if goal.len() != self.dim || goal.iter().any(|v| !v.is_finite()) {
             return Err(Error::InvalidArgument(format!("the goal latent must be {} finite numbers", self.dim)));
@@ -58,7 +64,15 @@ impl GridEmbedding {
         Ok(self
             .index
             .iter()
-            .map(|k| k.map(|k| self.latents[k * self.dim..][..self.dim].iter().zip(goal).map(|(a, b)| (a - b) * (a - b)).sum()))
+            .map(|k| {
+                k.map(|k| {
+                    let z = &self.latents[k * self.dim..][..self.dim];
+                    match &self.weights {
+                        None => z.iter().zip(goal).map(|(a, b)| (a - b) * (a - b)).sum(),
+                        Some(w) => z.iter().zip(goal).zip(w).map(|((a, b), w)| w * (a - b) * (a - b)).sum(),
+                    }
+                })
+            })
             .collect())
     }
 }

@@ -52,21 +52,64 @@ impl Mode {
 /// `max_iter` (`conf/plan_gd_mpc.yaml`; Straightedge used 10 before session 19).
 pub const MPC_BUDGET: usize = 20;
 
-/// The evaluation start/goal pairs of one seed (reproducible; the goal is reachable within 25
-/// env steps, from the env's held-out sampler). Pairs whose start already counts as reaching the
-/// goal (about a fifth of the mazes' 25-step pairs) are redrawn: they would be solved by doing
-/// nothing.
+/// How evaluation start/goal pairs are drawn.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PairProtocol {
+    /// The paper's (`conf/plan_gd.yaml`: `goal_source: dset`, `goal_H: 25`;
+    /// `plan.py` `sample_traj_segment_from_dset`): a held-out episode of the data's policy and
+    /// length ([`EnvKind::episode_steps`]) at a uniform offset, its [`env::PAIR_STEPS`] actions
+    /// replayed; start = the segment's first state, goal = its last. No filter on where the pair
+    /// lies and no redraw of pairs whose start already meets the goal.
+    #[default]
+    Paper,
+    /// A harder set: each env's own sampler (Wall's pairs are 25-step walks that pass through
+    /// the door; the others' are 25-step walks from a fresh start), and pairs whose start already
+    /// meets the goal redrawn.
+    Crossing,
+}
+
+impl PairProtocol {
+    /// CLI spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            PairProtocol::Paper => "paper",
+            PairProtocol::Crossing => "crossing",
+        }
+    }
+}
+
+/// The evaluation start/goal pairs of one seed under the paper's protocol (see
+/// [`PairProtocol::Paper`]); `salt` keeps evaluation, validation and training episodes apart.
 pub fn pairs(kind: EnvKind, seed: u64, episodes: usize, salt: u64) -> Result<Vec<StartGoal>> {
+    pairs_of(PairProtocol::Paper, kind, seed, episodes, salt)
+}
+
+/// The evaluation start/goal pairs of one seed (reproducible; the goal is reachable within
+/// [`env::PAIR_STEPS`] env steps) under `protocol`.
+pub fn pairs_of(protocol: PairProtocol, kind: EnvKind, seed: u64, episodes: usize, salt: u64) -> Result<Vec<StartGoal>> {
     let mut sim = env::make(kind);
     let mut out = Vec::with_capacity(episodes);
     let mut k = 0u64;
     while out.len() < episodes {
-        let p = sim.sample_start_goal(rng::derive_seed(seed ^ salt, k))?;
+        let s = rng::derive_seed(seed ^ salt, k);
         k += 1;
-        if !sim.is_success(&p.start, &p.goal) {
-            out.push(p);
-        } else if k > 100 * episodes as u64 + 100 {
-            return Err(Error::InvalidArgument(format!("{kind}: cannot draw non-trivial start/goal pairs")));
+        match protocol {
+            PairProtocol::Paper => {
+                let len = kind.episode_steps();
+                let t = sim.random_trajectory(s, len)?;
+                let off = rng::index(&mut rng::rng(rng::derive_seed(s, 3)), len - env::PAIR_STEPS + 1);
+                let actions = t.actions[off..off + env::PAIR_STEPS].to_vec();
+                out.push(StartGoal { start: t.states[off].clone(), goal: t.states[off + env::PAIR_STEPS].clone(), actions });
+            }
+            PairProtocol::Crossing => {
+                let p = sim.sample_start_goal(s)?;
+                if !sim.is_success(&p.start, &p.goal) {
+                    out.push(p);
+                } else if k > 100 * episodes as u64 + 100 {
+                    return Err(Error::InvalidArgument(format!("{kind}: cannot draw non-trivial start/goal pairs")));
+                }
+            }
         }
     }
     Ok(out)

@@ -206,6 +206,18 @@ impl Config {
         self
     }
 
+    /// Per-dimension weights of the planning cost: a mean over the visual dimensions plus α times
+    /// a mean over the proprio embedding's ([`EnvKind::proprio_cost_weight`]; the paper's
+    /// `planning/objectives.py`). `None` for a frames-only model: one mean over all of z.
+    pub fn cost_weights(&self) -> Option<Vec<f32>> {
+        if self.proprio_emb == 0 {
+            return None;
+        }
+        let (v, p) = (self.visual_dim(), self.proprio_emb);
+        let alpha = self.env.proprio_cost_weight();
+        Some((0..v).map(|_| 1.0 / v as f32).chain((0..p).map(|_| alpha / p as f32)).collect())
+    }
+
     /// Size of the visual part of z (all of it without a proprio encoder).
     pub fn visual_dim(&self) -> usize {
         self.latent_dim.saturating_sub(self.proprio_emb)

@@ -734,13 +734,14 @@ impl CustomOp2 for RolloutOp {
 pub struct FastRollout {
     w: Arc<Weights>,
     agg: Option<AggHead>,
+    cost_weights: Option<Vec<f32>>,
 }
 
 impl FastRollout {
     /// Copies the action encoder and predictor weights of `model` (and shares its aggregation
     /// head, for the combined cost).
     pub fn new(model: &WorldModel) -> Result<FastRollout> {
-        Ok(FastRollout { w: Arc::new(Weights::new(model)?), agg: model.encoder.agg_head().cloned() })
+        Ok(FastRollout { w: Arc::new(Weights::new(model)?), agg: model.encoder.agg_head().cloned(), cost_weights: model.cfg.cost_weights() })
     }
 }
 
@@ -757,6 +758,9 @@ impl Dynamics for FastRollout {
     }
     fn agg_head(&self) -> Option<&AggHead> {
         self.agg.as_ref()
+    }
+    fn cost_weights(&self) -> Option<Vec<f32>> {
+        self.cost_weights.clone()
     }
 }
 

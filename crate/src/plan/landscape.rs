@@ -29,6 +29,9 @@ impl Dynamics for WithPrefix<'_> {
     fn agg_head(&self) -> Option<&crate::model::AggHead> {
         self.inner.agg_head()
     }
+    fn cost_weights(&self) -> Option<Vec<f32>> {
+        self.inner.cost_weights()
+    }
 }
 
 /// The landscape on a `side × side` grid of first chunks. `first(ax, ay)` gives the normalised

@@ -30,6 +30,9 @@ impl Dynamics for LinearDynamics {
     fn latent_dim(&self) -> usize {
         self.d
     }
+    fn cost_weights(&self) -> Option<Vec<f32>> {
+        None
+    }
     fn chunk_dim(&self) -> usize {
         self.c
     }

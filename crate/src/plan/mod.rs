@@ -33,6 +33,11 @@ pub trait Dynamics {
     fn agg_head(&self) -> Option<&AggHead> {
         None
     }
+    /// Per-dimension weights of the goal cost (see [`Config::cost_weights`]); `None`: one mean
+    /// over every dimension.
+    ///
+    /// [`Config::cost_weights`]: crate::model::Config::cost_weights
+    fn cost_weights(&self) -> Option<Vec<f32>>;
 }
 
 impl Dynamics for WorldModel {
@@ -47,6 +52,9 @@ impl Dynamics for WorldModel {
     }
     fn agg_head(&self) -> Option<&AggHead> {
         self.encoder.agg_head()
+    }
+    fn cost_weights(&self) -> Option<Vec<f32>> {
+        self.cfg.cost_weights()
     }
 }
 
@@ -204,13 +212,25 @@ pub struct Plans {
     pub ms: f64,
 }
 
-/// Per-plan cost `[B]` of latents `[B, H + 1, D]` against goals `[B, D]`.
+/// Per-plan cost `[B]` of latents `[B, H + 1, D]` against goals `[B, D]`: the MSE over every
+/// dimension.
 pub fn cost(z: &Tensor, goal: &Tensor, cost: Cost) -> Result<Tensor> {
+    cost_with(z, goal, cost, None)
+}
+
+/// [`cost`] with per-dimension weights `[D]` in place of the mean (a weighted sum of squares).
+pub fn cost_with(z: &Tensor, goal: &Tensor, cost: Cost, dim_weights: Option<&Tensor>) -> Result<Tensor> {
     let h = z.dim(1)? - 1;
+    let reduce = |sq: Tensor| -> Result<Tensor> {
+        Ok(match dim_weights {
+            None => sq.mean(D::Minus1)?,
+            Some(w) => sq.broadcast_mul(w)?.sum(D::Minus1)?,
+        })
+    };
     Ok(match cost {
-        Cost::Terminal => z.narrow(1, h, 1)?.squeeze(1)?.sub(goal)?.sqr()?.mean(D::Minus1)?,
+        Cost::Terminal => reduce(z.narrow(1, h, 1)?.squeeze(1)?.sub(goal)?.sqr()?)?,
         Cost::Weighted => {
-            let per = z.narrow(1, 1, h)?.broadcast_sub(&goal.unsqueeze(1)?)?.sqr()?.mean(D::Minus1)?; // [B, H]
+            let per = reduce(z.narrow(1, 1, h)?.broadcast_sub(&goal.unsqueeze(1)?)?.sqr()?)?; // [B, H]
             let total: f32 = (0..h).map(|i| 2f32.powi(i as i32)).sum();
             let w: Vec<f32> = (0..h).map(|i| 2f32.powi(i as i32) / total).collect();
             per.broadcast_mul(&Tensor::from_vec(w, (1, h), &Device::Cpu)?)?.sum(1)?
@@ -229,6 +249,8 @@ pub fn objective(dynamics: &dyn Dynamics, z: &Tensor, goal: &Tensor, kind: Cost,
 struct Objective<'a> {
     kind: Cost,
     goal: Tensor,
+    /// The model's per-dimension cost weights, if it has any.
+    weights: Option<Tensor>,
     /// The head, the aggregated goals and the weight, when the weight is positive.
     agg: Option<(&'a AggHead, Tensor, f64)>,
 }
@@ -247,13 +269,19 @@ impl<'a> Objective<'a> {
             })?;
             Some((head, head.forward(goal)?, f64::from(agg_weight)))
         };
-        Ok(Objective { kind, goal: goal.clone(), agg })
+        let d = goal.dim(D::Minus1)?;
+        let weights = match dynamics.cost_weights() {
+            Some(w) if w.len() == d => Some(Tensor::from_vec(w, d, &Device::Cpu)?),
+            Some(w) => return Err(Error::InvalidArgument(format!("{} cost weights for a {d}-d latent", w.len()))),
+            None => None,
+        };
+        Ok(Objective { kind, goal: goal.clone(), weights, agg })
     }
 
     /// The objective of latents `[B, H + 1, D]`.
     fn of(&self, z: &Tensor) -> Result<Tensor> {
         use candle_core::Module;
-        let base = cost(z, &self.goal, self.kind)?;
+        let base = cost_with(z, &self.goal, self.kind, self.weights.as_ref())?;
         match &self.agg {
             None => Ok(base),
             Some((head, goal, w)) => Ok((base + (cost(&head.forward(z)?, goal, self.kind)? * *w)?)?),

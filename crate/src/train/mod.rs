@@ -273,6 +273,27 @@ impl Default for TrainOptions {
     }
 }
 
+impl TrainOptions {
+    /// The paper's training regime (its code's `conf/train.yaml` and the appendix table): the
+    /// stop-gradient alone against collapse (no variance hinge), no inverse-dynamics, rollout or
+    /// predictor-only terms, a constant rate of 1e-6 for the global encoder, 5e-4 for the
+    /// predictor and the action / proprio encoders, 3e-4 for the decoder, batch 32. The paper
+    /// visits every stride-1 window of every episode each epoch; here an epoch draws `windows`
+    /// random windows per episode, so that a run of a given length checkpoints more often.
+    pub fn paper(lambda: f32, epochs: usize, windows: usize, seed: u64) -> Self {
+        TrainOptions {
+            lambda,
+            var_weight: 0.0,
+            epochs,
+            batch: 32,
+            windows,
+            seed,
+            lr: LearningRates { encoder: 1e-6, action_encoder: 5e-4, predictor: 5e-4, decoder: 3e-4 },
+            ..TrainOptions::default()
+        }
+    }
+}
+
 /// Losses and metrics of one epoch (one JSON line of the training log).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpochLog {

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Trains world models with the paper's own regime (`train --recipe paper`: stop-gradient alone, no
+# variance hinge, global encoder lr 1e-6, predictor / action / proprio encoders 5e-4, decoder 3e-4,
+# batch 32; every env's model sees the agent's proprio) on the paper's data (random-policy
+# episodes: Wall 1,920 x 50, UMaze and Teleport 2,000 x 100, Medium 4,000 x 100; the maze episodes
+# start with a random velocity). Resumes from runs/<name>.ckpt; rerun to continue.
+#
+# Usage: scripts/train-paper.sh ENV LAMBDA EPOCHS WINDOWS OUT_NAME
+#   LAMBDA 0 trains the unstraightened twin. An epoch draws WINDOWS random windows per training
+#   episode (the paper visits all of them; see docs/model-and-training.md). The output goes to
+#   runs/OUT_NAME.safetensors; copy it into weights/ to ship it.
+# One candle thread per run, so two runs share the two cores; nice'd so builds keep priority.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+env=$1 lambda=$2 epochs=$3 windows=$4 name=$5
+BIN="$ROOT/target/release/straightedge"
+[ -x "$BIN" ] || cargo build --release --features cli
+export CANDLE_NUM_THREADS="${CANDLE_NUM_THREADS:-1}"
+mkdir -p data runs
+declare -A DATA=([wall]="1920 50" [umaze]="2000 100" [medium]="4000 100" [teleport]="2000 100" [pusht]="3000 100")
+read -r episodes steps <<<"${DATA[$env]}"
+data="data/$env-$episodes-paper.safetensors"
+if [ ! -f "$data" ]; then
+  "$BIN" gen-data --env "$env" --episodes "$episodes" --steps "$steps" --seed 0 --out "$data.part"
+  mv "$data.part" "$data"
+fi
+resume=(); [ -f "runs/$name.ckpt" ] && resume=(--resume "runs/$name.ckpt")
+exec nice -n 10 "$BIN" train --env "$env" --recipe paper --lambda "$lambda" --epochs "$epochs" --windows "$windows" --seed 0 \
+  --residual --data "$data" --out "runs/$name.safetensors" --checkpoint "runs/$name.ckpt" "${resume[@]}"
