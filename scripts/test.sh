@@ -25,6 +25,6 @@ stage_done "wasm tests"
 build_packages
 stage_done "package builds"
 say "end-to-end tests (node --test tests/)"
-node --test --test-concurrency=1 tests/
+node --test --test-concurrency=1 --test-timeout=600000 tests/
 stage_done "end-to-end tests"
 say "all tests passed in $(( $(date +%s) - start )) s"

@@ -23,6 +23,8 @@ const VIEW = { wall: [0, 65], umaze: [-0.5, 5], teleport: [-0.5, 5], medium: [-0
  */
 const SOLVABLE = { start: [0.7, 2.7], goal: [0.85, 0.8] };
 const TIMEOUT = 60_000;
+/** Longest wait for one plan (both models, MPC, on a loaded 2-core host). */
+const PLAN_TIMEOUT = 3 * TIMEOUT;
 
 let server, site, browser;
 before(async () => {
@@ -132,20 +134,40 @@ async function setSelect(page, name, value) {
   await demo(page).locator(`select[name=${name}]`).selectOption(value);
 }
 
-/** Presses Plan and waits for the result (or an error); returns the `planned` event detail. */
-async function plan(page) {
+/**
+ * Presses Plan (or does `press`) and waits for the result; returns the `planned` event detail.
+ * Fails on an error shown by the element, or after PLAN_TIMEOUT without a result.
+ */
+async function plan(page, press = () => demo(page).locator("button[name=plan]").click()) {
   const planned = page.evaluate(
-    () =>
+    (ms) =>
       new Promise((resolve, reject) => {
         const el = document.querySelector("straightedge-demo");
-        el.addEventListener("planned", (e) => resolve({ ...e.detail, at: performance.now() }), { once: true });
-        const obs = new MutationObserver(() => el.dataset.state === "error" && reject(new Error(el.dataset.error)));
+        const finish = (settle, value) => {
+          clearTimeout(timer);
+          obs.disconnect();
+          el.removeEventListener("planned", onPlanned);
+          settle(value);
+        };
+        const onPlanned = (e) => finish(resolve, { ...e.detail, at: performance.now() });
+        const obs = new MutationObserver(() => el.dataset.state === "error" && finish(reject, new Error(el.dataset.error)));
+        const timer = setTimeout(() => finish(reject, new Error(`no plan within ${ms} ms (data-state ${el.dataset.state})`)), ms);
+        el.addEventListener("planned", onPlanned);
         obs.observe(el, { attributes: true });
       }),
+    PLAN_TIMEOUT,
   );
-  planned.catch(() => {}); // observed below; avoids an unhandled rejection while clicking
-  await demo(page).locator("button[name=plan]").click();
+  planned.catch(() => {}); // observed below; avoids an unhandled rejection while pressing
+  await press();
   return await planned;
+}
+
+/** The element's `perfSummary()` (a worker round trip), failing after TIMEOUT. */
+function perfSummary(page) {
+  return demo(page).evaluate(
+    (el, ms) => Promise.race([el.perfSummary(), new Promise((_, reject) => setTimeout(() => reject(new Error(`perfSummary() took over ${ms} ms`)), ms))]),
+    TIMEOUT,
+  );
 }
 
 /** On the UMaze page: models, GD, open loop, and the SOLVABLE pair placed by clicking the canvas. */
@@ -156,10 +178,10 @@ async function placeSolvable(page, models) {
   await setSelect(page, "loop", "open");
   await demo(page).locator("button[name=mode-start]").click();
   await clickWorld(page, "umaze", ...SOLVABLE.start);
-  await page.waitForFunction((s) => Math.abs(document.querySelector("straightedge-demo").start[0] - s[0]) < 0.05, SOLVABLE.start);
+  await page.waitForFunction((s) => Math.abs(document.querySelector("straightedge-demo").start[0] - s[0]) < 0.05, SOLVABLE.start, { timeout: TIMEOUT });
   await demo(page).locator("button[name=mode-goal]").click();
   await clickWorld(page, "umaze", ...SOLVABLE.goal);
-  await page.waitForFunction((g) => Math.abs(document.querySelector("straightedge-demo").goal[1] - g[1]) < 0.05, SOLVABLE.goal);
+  await page.waitForFunction((g) => Math.abs(document.querySelector("straightedge-demo").goal[1] - g[1]) < 0.05, SOLVABLE.goal, { timeout: TIMEOUT });
 }
 
 test("cold load: no console errors, the default env renders, and the first plan is timed", async () => {
@@ -169,7 +191,7 @@ test("cold load: no console errors, the default env renders, and the first plan 
   assert.match(await shadowText(page, ".msg"), /models ready/);
   await page.screenshot({ path: join(ARTIFACTS, "1-load.png"), fullPage: true });
   const done = await plan(page);
-  const perf = await demo(page).evaluate((el) => el.perfSummary());
+  const perf = await perfSummary(page);
   const MB = (b) => (b / 1e6).toFixed(2);
   console.log(
     `# cold load → first plan: ${Math.round(done.at)} ms after navigation start (plan round trip ${Math.round(done.ms)} ms, ` +
@@ -196,7 +218,20 @@ test("click a start and a goal, plan with GD: the straightened model reaches the
   assert.equal(straight.results.length, 1);
   assert.equal(straight.results[0].success, true, "the straightened plan did not reach the goal");
   assert.match(await shadowText(page, ".run.straight .verdict"), /Reached the goal/);
-  await page.waitForTimeout(300); // let playback draw a few frames
+  // Playback draws its first frames (a timeout falls through to the assertion below).
+  await page
+    .waitForFunction(
+      () => {
+        const c = document.querySelector("straightedge-demo").shadowRoot.querySelector(".run.straight canvas.sim");
+        const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+        const seen = new Set();
+        for (let i = 0; i < d.length; i += 4 * 37) seen.add((d[i] << 16) | (d[i + 1] << 8) | d[i + 2]);
+        return seen.size >= 3;
+      },
+      null,
+      { timeout: TIMEOUT },
+    )
+    .catch(() => {});
   assert.ok((await colours(page, ".run.straight canvas.sim")) >= 3, "simulator playback is blank");
   assert.ok((await colours(page, ".run.straight canvas.imag")) >= 3, "imagined rollout is blank");
   await page.screenshot({ path: join(ARTIFACTS, "2-plan-straight.png"), fullPage: true });
@@ -217,8 +252,8 @@ test("click a start and a goal, plan with GD: the straightened model reaches the
   const [worstGap, frames] = await page.evaluate(() => ((window.__stopGaps = true), [Math.max(...window.__gaps.slice(1)), window.__gaps.length]));
   console.log(`# longest main-thread frame gap while both models planned: ${Math.round(worstGap)} ms (${frames} frames in a ${Math.round(both.ms)} ms round trip)`);
   // A plan run on the main thread would freeze the page for most of its round trip; on a loaded
-  // 2-core host the worker's plan still costs the page a frame or two (session 14: 300 ms of a
-  // round trip of seconds), so the bar is half the round trip, and never below 250 ms.
+  // 2-core host the worker's plan still costs the page a frame or two (300 ms of a round trip
+  // of seconds, measured), so the bar is half the round trip, and never below 250 ms.
   assert.ok(worstGap < Math.max(250, both.ms / 2), `the page froze for ${Math.round(worstGap)} ms of a ${Math.round(both.ms)} ms plan`);
   assert.ok(frames >= 3, `the page drew only ${frames} frames while planning`);
   assert.deepEqual(both.results.map((r) => r.variant), ["straight", "plain"]);
@@ -262,12 +297,12 @@ test("a goal inside a wall is refused with a visible message, and the page keeps
   await demo(page).locator("button[name=mode-goal]").click();
   await clickWorld(page, "umaze", 2, 1); // the middle of the U is wall
   const err = demo(page).locator(".err");
-  await err.waitFor({ state: "visible" });
+  await err.waitFor({ state: "visible", timeout: TIMEOUT });
   assert.match(await err.textContent(), /inside a wall/);
   assert.deepEqual(await demo(page).evaluate((el) => el.goal), before, "the goal changed");
   await page.screenshot({ path: join(ARTIFACTS, "4-wall-refused.png") });
   await tapWorld(page, "umaze", 3, 1); // by touch this time
-  await page.waitForFunction(() => Math.abs(document.querySelector("straightedge-demo").goal[0] - 3) < 0.05);
+  await page.waitForFunction(() => Math.abs(document.querySelector("straightedge-demo").goal[0] - 3) < 0.05, null, { timeout: TIMEOUT });
   assert.equal(await err.isVisible(), false, "the error stayed after a valid placement");
   await setSelect(page, "models", "straight");
   const done = await plan(page);
@@ -275,10 +310,9 @@ test("a goal inside a wall is refused with a visible message, and the page keeps
   // Keyboard only: the arrow keys move the goal on the focused canvas, P plans.
   await demo(page).locator("canvas.env").focus();
   await page.keyboard.press("ArrowUp");
-  await page.waitForFunction(() => Math.abs(document.querySelector("straightedge-demo").goal[1] - 0.9) < 0.02);
-  const keyed = page.evaluate(() => new Promise((r) => document.querySelector("straightedge-demo").addEventListener("planned", (e) => r(e.detail), { once: true })));
-  await page.keyboard.press("p");
-  assert.equal((await keyed).results.length, 1);
+  await page.waitForFunction(() => Math.abs(document.querySelector("straightedge-demo").goal[1] - 0.9) < 0.02, null, { timeout: TIMEOUT });
+  const keyed = await plan(page, () => page.keyboard.press("p"));
+  assert.equal(keyed.results.length, 1);
   // A worker that dies is restarted; start and goal survive.
   const kept = await demo(page).evaluate((el) => [el.start, el.goal]);
   await demo(page).evaluate((el) => el.crashWorker().catch(() => {}));
@@ -305,21 +339,27 @@ test("PushT: drag the block, rotate it, refuse an overlap, and plan once", async
   await page.mouse.down();
   await page.mouse.move(px(g[2] + 40), py(g[3] + 24), { steps: 4 });
   await page.mouse.up();
-  await page.waitForFunction((bx) => document.querySelector("straightedge-demo").goal[2] !== bx, g[2]);
+  await page.waitForFunction((bx) => document.querySelector("straightedge-demo").goal[2] !== bx, g[2], { timeout: TIMEOUT });
   const moved = await goal();
   assert.ok(Math.abs(moved[2] - (g[2] + 40)) < 2 && Math.abs(moved[3] - (g[3] + 24)) < 2, `block at ${moved[2]}, ${moved[3]}`);
   assert.deepEqual(moved.slice(0, 2), g.slice(0, 2));
   // The wheel rotates it.
   await page.mouse.wheel(0, 100);
-  await page.waitForFunction((a) => Math.abs(document.querySelector("straightedge-demo").goal[4] - a) > 0.05, moved[4]);
+  await page.waitForFunction((a) => Math.abs(document.querySelector("straightedge-demo").goal[4] - a) > 0.05, moved[4], { timeout: TIMEOUT });
+  // The rotation is checked by the worker 150 ms after the last wheel step (rotBase clears when
+  // the check starts, pendingEdit settles when it is done); then the drag below starts from it.
+  await page.waitForFunction(() => document.querySelector("straightedge-demo").rotBase == null, null, { timeout: TIMEOUT });
+  await demo(page).evaluate(
+    (el, ms) => Promise.race([el.pendingEdit, new Promise((_, reject) => setTimeout(() => reject(new Error(`the rotation check took over ${ms} ms`)), ms))]),
+    TIMEOUT,
+  );
   // Dragging it into the wall is refused, visibly, and the block stays where it was.
-  await page.waitForTimeout(400); // the rotation is checked 150 ms after the last wheel step
   const before = await goal();
   await page.mouse.move(px(before[2]), py(before[3]));
   await page.mouse.down();
   await page.mouse.move(px(8), py(before[3]), { steps: 4 });
   await page.mouse.up();
-  await demo(page).locator(".err").waitFor({ state: "visible" });
+  await demo(page).locator(".err").waitFor({ state: "visible", timeout: TIMEOUT });
   assert.match(await demo(page).locator(".err").textContent(), /Refused: .*(block|pusher)/);
   const after = await goal();
   assert.ok(after.every((v, i) => Math.abs(v - before[i]) < 1e-4), `the refused drag moved the goal: ${after} vs ${before}`);

@@ -86,7 +86,7 @@ export async function serve(dir) {
   const url = `http://127.0.0.1:${port}/`;
   for (let i = 0; i < 100; i++) {
     try {
-      await fetch(url);
+      await fetch(url, { signal: AbortSignal.timeout(2000) });
       return { url, stop: () => proc.kill() };
     } catch {
       await new Promise((r) => setTimeout(r, 100));
@@ -96,8 +96,11 @@ export async function serve(dir) {
   throw new Error(`static server on port ${port} did not start`);
 }
 
-/** Headless Chromium with a fresh profile; returns the persistent context. */
-export async function launchBrowser() {
+/**
+ * Headless Chromium with a fresh profile; returns the persistent context. `args` adds switches
+ * (e.g. `--host-resolver-rules` to reach the loopback server under a non-local host name).
+ */
+export async function launchBrowser({ args = [] } = {}) {
   const { chromium } = await import("playwright-core");
   return chromium.launchPersistentContext(mkdtempSync(join(tmpdir(), "straightedge-chromium-")), {
     executablePath: "/usr/bin/chromium",
@@ -111,6 +114,66 @@ export async function launchBrowser() {
       "--disable-background-networking",
       "--disable-component-update",
       "--disable-sync",
+      ...args,
     ],
   });
+}
+
+/**
+ * A new page showing an empty document at `base` + "blank.html" (answered by the test, not the
+ * server), so a worker started from it has the site's origin without the demo running beside it.
+ */
+export async function openBlankPage(browser, base) {
+  const page = await browser.newPage();
+  const url = new URL("blank.html", base).href;
+  await page.route(url, (route) => route.fulfill({ contentType: "text/html", body: "<!doctype html><title>worker host</title>" }));
+  await page.goto(url);
+  return page;
+}
+
+/**
+ * Starts `workerUrl` (www/worker.js) in `page` as a module Worker and installs `window.__ask`,
+ * which posts a message and settles with the worker's final reply (`error` or `complete`), or
+ * rejects after a timeout. Replies with `id: null` answer messages without a usable id, in order.
+ * Uncaught errors in the worker are collected in `window.__workerErrors`.
+ */
+export async function startWorker(page, workerUrl) {
+  await page.evaluate((url) => {
+    const worker = new Worker(url, { type: "module" });
+    const byId = new Map();
+    const anonymous = [];
+    window.__workerErrors = [];
+    worker.onerror = (e) => {
+      e.preventDefault();
+      window.__workerErrors.push(e.message || "error event");
+    };
+    worker.onmessageerror = () => window.__workerErrors.push("messageerror");
+    worker.onmessage = ({ data }) => {
+      if (data?.status === "progress") return;
+      const waiter = data?.id === null ? anonymous.shift() : byId.get(data?.id);
+      if (data?.id !== null) byId.delete(data?.id);
+      waiter?.(data);
+    };
+    window.__ask = (msg, ms) =>
+      new Promise((resolve, reject) => {
+        const usable = msg !== null && typeof msg === "object" && !Array.isArray(msg) && (Number.isFinite(msg.id) || (typeof msg.id === "string" && msg.id !== ""));
+        const timer = setTimeout(() => {
+          if (usable) byId.delete(msg.id);
+          else anonymous.splice(anonymous.indexOf(done), 1);
+          reject(new Error(`the worker sent no reply within ${ms} ms`));
+        }, ms);
+        const done = (reply) => {
+          clearTimeout(timer);
+          resolve(reply);
+        };
+        if (usable) byId.set(msg.id, done);
+        else anonymous.push(done);
+        worker.postMessage(msg);
+      });
+  }, workerUrl);
+}
+
+/** Posts `msg` to the worker of `startWorker`; resolves with its reply, rejects after `ms`. */
+export function ask(page, msg, ms = 60_000) {
+  return page.evaluate(([m, t]) => window.__ask(m, t), [msg, ms]);
 }

@@ -2,7 +2,10 @@
 // with NaN, ±∞, huge and negative numbers, empty and oversized arrays, wrong types and freed
 // objects. Each call must either work or throw an Error with a message; none may trap
 // (WebAssembly.RuntimeError, e.g. `unreachable` from a panic) or corrupt later calls: a normal
-// plan after the barrage equals the one before it.
+// plan after the barrage equals the one before it. Each refusal must also name the bad argument
+// (its parameter name as the TypeScript declarations spell it, or for an options object one of
+// the object's fields, in the message or the error's code): a subtest marked TODO until the
+// wasm errors do; HOSTILE_STRICT=1 makes it a failure.
 import { test } from "node:test";
 import assert from "node:assert/strict";
 import { readFileSync } from "node:fs";
@@ -40,9 +43,31 @@ const VALUES = [
 
 let calls = 0;
 let threw = 0;
+/** Refusals that do not name the bad argument: "Class.method: parameter" → [probe, message]. */
+const unnamed = new Map();
 
-/** Calls `fn`, requiring success or a JS Error with a non-empty message (never a trap). */
-function probe(what, fn) {
+/** The parameter names of each declared method, "Class.method" → names, from straightedge.d.ts. */
+function parameterNames() {
+  const dts = readFileSync(join(ROOT, "pkg-node", "straightedge.d.ts"), "utf8");
+  const out = {};
+  for (const [, cls, body] of dts.matchAll(/^export class (\w+) \{([\s\S]*?)^\}/gm)) {
+    for (const [, method, params] of body.matchAll(/^\s*(?:static )?(\w+)\(([^)]*)\)/gm)) {
+      out[`${cls}.${method}`] = params.split(",").map((p) => p.trim().split(/[?:]/)[0]).filter(Boolean);
+    }
+  }
+  return out;
+}
+const PARAMS = parameterNames();
+
+/** Whether `text` has `name` as a word of its own (any case): "x" must not match "expected". */
+const namesWord = (text, name) => new RegExp(`(^|[^A-Za-z0-9_])${name}($|[^A-Za-z0-9_])`, "i").test(text);
+
+/**
+ * Calls `fn`, requiring success or a JS Error with a non-empty message (never a trap). `method`
+ * ("Class.method") and `pos` say which argument is the bad one (`pos` undefined: all missing); a
+ * refusal that names none of the words it should is recorded in `unnamed`.
+ */
+function probe(what, fn, method, pos, value) {
   calls++;
   try {
     fn();
@@ -51,6 +76,16 @@ function probe(what, fn) {
     assert.ok(!(e instanceof WebAssembly.RuntimeError), `${what} trapped: ${e}`);
     assert.ok(e instanceof Error, `${what} threw a non-Error: ${String(e)}`);
     assert.ok(e.message && e.message.length > 3, `${what} threw an Error without a message`);
+    const params = PARAMS[method];
+    assert.ok(params, `${method} is not in straightedge.d.ts`);
+    const names = pos === undefined ? params : [params[pos]];
+    if (pos !== undefined && value && typeof value === "object" && value.constructor === Object) names.push(...Object.keys(value));
+    const text = `${e.message} ${typeof e.code === "string" ? e.code : ""}`;
+    if (!names.some((n) => n && namesWord(text, n))) {
+      const key = `${method}: ${pos === undefined ? "(no arguments)" : params[pos]}`;
+      if (!unnamed.has(key)) unnamed.set(key, []);
+      unnamed.get(key).push(`${what} → ${e.message.slice(0, 100)}`);
+    }
   }
 }
 
@@ -59,7 +94,7 @@ function loadModel(env, variant = "straight") {
   return { entry, model: se.Model.fromManifest(readFileSync(join(ROOT, "weights", entry.file)), entry) };
 }
 
-test("every export survives hostile arguments, and a plan afterwards is unchanged", () => {
+test("every export survives hostile arguments, and a plan afterwards is unchanged", async (t) => {
   const env = new se.Env("umaze");
   const { entry, model } = loadModel("umaze");
   const { start, goal } = env.sampleStartGoal(5);
@@ -84,7 +119,7 @@ test("every export survives hostile arguments, and a plan afterwards is unchange
     mpc: [env, start, goal, { steps: 3, budget: 1 }], heatmap: [env, goal], conditioning: [env, start, 2],
     landscape: [env, start, goal, 3, 0, 1, { steps: 2 }],
   };
-  const sweep = (target, methods, label) => {
+  const sweep = (target, methods, label, cls) => {
     for (const [name, arity] of Object.entries(methods)) {
       for (let pos = 0; pos < arity; pos++) {
         for (const v of [...VALUES, ...objects]) {
@@ -94,24 +129,23 @@ test("every export survives hostile arguments, and a plan afterwards is unchange
           }
           const args = [...(sensible[name] ?? [])];
           args[pos] = v;
-          probe(`${label}.${name}(arg ${pos} = ${describe(v)})`, () => target[name](...args));
+          probe(`${label}.${name}(arg ${pos} = ${describe(v)})`, () => target[name](...args), `${cls}.${name}`, pos, v);
         }
       }
-      probe(`${label}.${name}()`, () => target[name]());
+      probe(`${label}.${name}()`, () => target[name](), `${cls}.${name}`);
     }
   };
-  sweep(env, envMethods, "env");
-  sweep(model, modelMethods, "model");
+  sweep(env, envMethods, "env", "Env");
+  sweep(model, modelMethods, "model", "Model");
   // Constructors and free functions.
   for (const v of VALUES) {
-    probe(`new Env(${describe(v)})`, () => new se.Env(v));
-    probe(`new Model(${describe(v)})`, () => new se.Model(v, "umaze"));
-    probe(`Model.fromManifest(bytes, ${describe(v)})`, () => se.Model.fromManifest(new Uint8Array(10), v));
-    probe(`Model.fromManifest(${describe(v)}, entry)`, () => se.Model.fromManifest(v, entry));
+    probe(`new Env(${describe(v)})`, () => new se.Env(v), "Env.constructor", 0, v);
+    probe(`new Model(${describe(v)})`, () => new se.Model(v, "umaze"), "Model.constructor", 0, v);
+    probe(`Model.fromManifest(bytes, ${describe(v)})`, () => se.Model.fromManifest(new Uint8Array(10), v), "Model.fromManifest", 1, v);
+    probe(`Model.fromManifest(${describe(v)}, entry)`, () => se.Model.fromManifest(v, entry), "Model.fromManifest", 0, v);
   }
-  probe("envNames()", () => se.envNames());
-  probe("memoryBytes()", () => se.memoryBytes());
-  probe("liveHeapBytes()", () => se.liveHeapBytes());
+  // Free functions without parameters: they must not throw at all.
+  for (const name of ["envNames", "memoryBytes", "liveHeapBytes"]) assert.doesNotThrow(() => se[name](), name);
 
   // Objects used after free() throw instead of touching freed memory.
   const doomed = new se.Env("pusht");
@@ -128,10 +162,19 @@ test("every export survives hostile arguments, and a plan afterwards is unchange
   const after = model.plan(env, start, goal, { planner: "gd" });
   assert.deepEqual(after.actions, reference.actions);
   assert.equal(after.finalLoss, reference.finalLoss);
-  console.log(`hostile: ${calls} calls, ${threw} refused with an Error, 0 traps`);
+  console.log(`hostile: ${calls} calls, ${threw} refused with an Error, 0 traps; ${[...unnamed.values()].flat().length} refusals do not name the bad argument`);
   model.free();
   env.free();
   other.free();
+
+  await t.test(
+    "every refusal names the bad argument",
+    { todo: process.env.HOSTILE_STRICT ? false : "the wasm errors do not name every bad argument yet" },
+    () => {
+      const report = [...unnamed].map(([key, cases]) => `${key}: ${cases.length} refusals, e.g. ${cases[0]}`);
+      assert.equal(report.length, 0, `${report.length} parameters are refused without being named:\n  ${report.join("\n  ")}`);
+    },
+  );
 });
 
 function describe(v) {

@@ -45,8 +45,9 @@ for (let i = 0; i < PLANS; i++) {
   await select("loop", i % 5 === 4 ? "mpc" : "open");
   await el.locator("button[name=random]").click();
   const gap = await page.evaluate(
-    () =>
+    (ms) =>
       new Promise((resolve, reject) => {
+        setTimeout(() => reject(new Error(`no plan within ${ms} ms`)), ms);
         const d = document.querySelector("straightedge-demo");
         let last = performance.now();
         let worst = 0;
@@ -63,6 +64,7 @@ for (let i = 0; i < PLANS; i++) {
         obs.observe(d, { attributes: true });
         d.shadowRoot.querySelector("button[name=plan]").click();
       }),
+    180_000,
   );
   worstGap = Math.max(worstGap, gap);
   if (process.env.SOAK_VERBOSE) console.log(`plan ${i + 1} done (gap ${gap.toFixed(0)} ms)`);

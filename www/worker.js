@@ -2,8 +2,24 @@
 // simulation, plan and heatmap runs here so the page stays responsive.
 //
 // Protocol (as in candle's workers): messages in are `{ id, command, ...args }`; messages out
-// are `{ id, status, ... }` for progress, `{ id, error }` on failure and
+// are `{ id, status, ... }` for progress, `{ id, error, code }` on failure and
 // `{ id, status: "complete", output }` when done. Big arrays travel as transferables.
+//
+// Every message is checked before anything runs: its shape, the command (an own entry of a
+// table without a prototype), and each argument against the command's list, so a bad request
+// is refused without touching the loaded models or the environments. `code` is stable and
+// meant for callers to match (the message is for people):
+//   bad-message      not an object, no usable id (then `id` is null) or no command string
+//   unknown-command  not one of the commands below
+//   bad-argument     a missing, mistyped, unknown or out-of-list argument (the message names it)
+//   not-loaded       a model the request needs is not loaded
+//   no-plan          `details` before a plan of that model
+//   download-failed  the manifest or a weights file cannot be fetched
+//   integrity        a weights file's sha256 differs from the manifest's
+//   trap             the wasm module trapped (the page restarts the worker)
+//   refused          the wasm package refused the input (its message says why), unless the
+//                    error carries its own `code`, which is passed on
+//   internal         anything else: a bug in this file
 import init, * as se from "./pkg/straightedge.js";
 
 const ready = init({ module_or_path: new URL("./pkg/straightedge_bg.wasm", import.meta.url) });
@@ -20,6 +36,21 @@ const MAX_FRAMES = 240;
 /** Most optimisation iterates turned into simulated paths for the iteration slider. */
 const MAX_ITERATES = 60;
 
+/** An error with a stable machine-readable `code` next to its message (see the list above). */
+class WorkerError extends Error {
+  constructor(code, message) {
+    super(message);
+    this.code = code;
+  }
+}
+const badArgument = (message) => new WorkerError("bad-argument", message);
+
+/** The model variants a manifest lists, the plan modes and the planners (the wasm's `planner`). */
+const VARIANTS = ["straight", "plain"];
+const MODES = ["open", "mpc", "mpc-cold"];
+const PLANNERS = ["gd", "cem"];
+const LATENTS = ["global", "spatial"];
+
 function env(name) {
   if (!envs.has(name)) envs.set(name, new se.Env(name));
   return envs.get(name);
@@ -27,8 +58,13 @@ function env(name) {
 
 function model(envName, variant) {
   const m = models.get(`${envName}/${variant}`);
-  if (!m) throw new Error(`the ${variant === "straight" ? "straightened" : "unstraightened"} ${envName} model is not loaded`);
+  if (!m) throw new WorkerError("not-loaded", `the ${variant === "straight" ? "straightened" : "unstraightened"} ${envName} model is not loaded`);
   return m.model;
+}
+
+/** Throws unless every listed model of `envName` is loaded: checked before a request changes anything. */
+function requireModels(envName, variants) {
+  for (const v of variants) model(envName, v);
 }
 
 // ── Weights: manifest, streaming fetch with progress, sha256 check, Cache API ──
@@ -38,7 +74,7 @@ function manifest(base) {
   if (!manifests.has(base)) {
     const url = new URL("manifest.json", base);
     const p = fetch(url, { cache: "no-cache" }).then((res) => {
-      if (!res.ok) throw new Error(`cannot read ${url}: HTTP ${res.status}`);
+      if (!res.ok) throw new WorkerError("download-failed", `cannot read ${url}: HTTP ${res.status}`);
       return res.json();
     });
     p.catch(() => manifests.delete(base)); // a failure is retried next time
@@ -78,7 +114,7 @@ async function weightBytes(base, entry, progress) {
     progress({ file: entry.file, loaded: bytes.length, total: bytes.length, cached });
   } else {
     const res = await fetch(url);
-    if (!res.ok) throw new Error(`cannot download ${entry.file}: HTTP ${res.status}`);
+    if (!res.ok) throw new WorkerError("download-failed", `cannot download ${entry.file}: HTTP ${res.status}`);
     // The manifest's size, not Content-Length: that one counts compressed bytes under gzip.
     const total = entry.bytes || Number(res.headers.get("content-length")) || 0;
     const chunks = [];
@@ -101,7 +137,8 @@ async function weightBytes(base, entry, progress) {
   const digest = await sha256(bytes);
   if (digest !== entry.sha256) {
     if (cached) await cache.delete(key);
-    throw new Error(
+    throw new WorkerError(
+      "integrity",
       `${entry.file}: sha256 ${digest.slice(0, 12)}… does not match the manifest's ${String(entry.sha256).slice(0, 12)}… — refusing to load it`,
     );
   }
@@ -115,7 +152,8 @@ async function weightBytes(base, entry, progress) {
   return { bytes, cached };
 }
 
-async function loadModels({ env: envName, variants, weights, latent = "global" }, progress) {
+/** Loads `variants` of `envName`; the arguments were checked, so evicting other envs is wanted. */
+async function loadModels({ env: envName, variants, weights, latent }, progress) {
   // Only the current env's models stay in wasm memory (switching back reloads from the cache).
   for (const [key, { model: m }] of models) {
     if (!key.startsWith(`${envName}/`)) {
@@ -136,8 +174,9 @@ async function loadModels({ env: envName, variants, weights, latent = "global" }
     const key = `${envName}/${variant}`;
     if (!models.has(key) || models.get(key).entry.sha256 !== entry.sha256) {
       const { bytes, cached } = await weightBytes(weights, entry, (p) => progress({ ...p, variant }));
+      const fresh = se.Model.fromManifest(bytes, entry); // the old one stays if this throws
       models.get(key)?.model.free();
-      models.set(key, { model: se.Model.fromManifest(bytes, entry), entry, cached });
+      models.set(key, { model: fresh, entry, cached });
     }
     const { model: m, cached } = models.get(key);
     out.push({ variant, latentDim: m.latentDim, lambda: entry.lambda, file: entry.file, cached: !!cached });
@@ -224,13 +263,10 @@ const lastPlans = new Map();
  * it (open loop, or MPC), success as the simulator judges it, playback frames and the imagined
  * rollout. The heavier extras come from `details` afterwards.
  */
-function planOne(envName, variant, start, goal, options, mode) {
-  const opts = { ...options };
-  if (!opts.cost) delete opts.cost; // each planner / mode has its own default
+function planOne(envName, variant, s0, g0, opts, mode) {
   const e = env(envName);
   const m = model(envName, variant);
   const stride = e.stateNames().length;
-  const [s0, g0] = [Float32Array.from(start), Float32Array.from(goal)];
   e.setState(s0);
   const t0 = performance.now();
   const plan = m.plan(e, s0, g0, { ...opts, recordIterates: true });
@@ -258,7 +294,7 @@ function planOne(envName, variant, start, goal, options, mode) {
   const success = mpcSuccess || e.isSuccess(final, g0);
   const horizonFrames = plan.predicted.length / m.latentDim;
   const imagined = m.decodeRgba(plan.predicted, horizonFrames);
-  lastPlans.set(`${envName}/${variant}`, { start: s0, states, n, stride, iterates: plan.iterates ?? [], horizon: opts.horizon });
+  lastPlans.set(`${envName}/${variant}`, { start: s0, states, n, stride, iterates: plan.iterates, horizon: opts.horizon });
   return {
     variant,
     mode: mode === "mpc-cold" ? "mpc" : mode,
@@ -269,7 +305,7 @@ function planOne(envName, variant, start, goal, options, mode) {
     actions: Float32Array.from(actions),
     success,
     firstSuccess,
-    finalDistance: Math.hypot(final[0] - goal[0], final[1] - goal[1]),
+    finalDistance: Math.hypot(final[0] - g0[0], final[1] - g0[1]),
     losses: Float32Array.from(plan.losses),
     finalLoss: plan.finalLoss,
     planMs: plan.ms,
@@ -278,8 +314,8 @@ function planOne(envName, variant, start, goal, options, mode) {
     replans,
     imagined,
     imaginedCount: horizonFrames,
-    imageSize: m.imageSize ?? 64,
-    frameskip: plan.frameskip ?? m.config().frameskip,
+    imageSize: m.imageSize,
+    frameskip: plan.frameskip,
     ...renderFrames(e, states, stride),
   };
 }
@@ -290,7 +326,6 @@ function planOne(envName, variant, start, goal, options, mode) {
  */
 function detailsOne(envName, variant) {
   const last = lastPlans.get(`${envName}/${variant}`);
-  if (!last) throw new Error(`no ${variant} plan to describe`);
   const e = env(envName);
   const m = model(envName, variant);
   const { start, states, n, stride, iterates } = last;
@@ -303,13 +338,11 @@ function detailsOne(envName, variant) {
     iterateIndex.push(k);
   }
   const pca = pca2(m.encodeStates(e, states, n), n, m.latentDim);
-  let conditioning = null;
-  if (typeof m.conditioning === "function") {
-    try {
-      conditioning = m.conditioning(e, start, last.horizon);
-    } catch (err) {
-      conditioning = { error: err.message };
-    }
+  let conditioning;
+  try {
+    conditioning = m.conditioning(e, start, last.horizon);
+  } catch (err) {
+    conditioning = { error: err.message }; // the page shows why instead of the number
   }
   return { variant, iteratePaths, iterateIndex, pca, conditioning };
 }
@@ -351,9 +384,9 @@ function heatmapOne(envName, variant, goal) {
   let h;
   let snapped = null;
   try {
-    h = m.heatmap(e, Float32Array.from(goal));
+    h = m.heatmap(e, goal);
   } catch (err) {
-    snapped = /blocked|too close/i.test(err.message) ? snapToFreeCell(e, goal) : null;
+    snapped = isBlocked(err) ? snapToFreeCell(e, goal) : null;
     if (!snapped) throw err;
     h = m.heatmap(e, snapped);
   }
@@ -371,118 +404,257 @@ function heatmapOne(envName, variant, goal) {
   };
 }
 
-// ── Commands ──
+// ── Arguments: each command lists its own, checked in order before it runs ──
 
-const commands = {
-  async init() {
-    await ready;
-    return { envNames: se.envNames() };
+/** A value as it appears in an error message (short, never throwing). */
+function show(v) {
+  if (typeof v === "string") return JSON.stringify(v.length > 40 ? `${v.slice(0, 40)}…` : v);
+  if (ArrayBuffer.isView(v)) return `${v.constructor.name}(${v.length})`;
+  if (Array.isArray(v)) return `an array of ${v.length}`;
+  if (v === null || typeof v !== "object") return String(v);
+  return "an object";
+}
+const quoted = (xs) => xs.map((x) => `"${x}"`).join(", ");
+const isNumbers = (v) => Array.isArray(v) || (ArrayBuffer.isView(v) && !(v instanceof DataView));
+
+/**
+ * Argument checkers: `(value, name, args)` → the value to use, or a bad-argument error naming
+ * `name`. `args` holds the arguments checked so far (a state's length depends on `env`).
+ */
+const arg = {
+  env(v, name) {
+    const names = se.envNames();
+    if (!names.includes(v)) throw badArgument(`${name} must be one of ${quoted(names)}, got ${show(v)}`);
+    return v;
   },
-  envInfo({ env: name }) {
-    const e = env(name);
-    return { name, stateNames: e.stateNames(), actionSpace: e.actionSpace(), grid: e.grid(), state: Float32Array.from(e.state()) };
+  oneOf: (allowed, fallback) => (v, name) => {
+    if (v === undefined && fallback !== undefined) return fallback;
+    if (!allowed.includes(v)) throw badArgument(`${name} must be one of ${quoted(allowed)}, got ${show(v)}`);
+    return v;
   },
-  render({ env: name, state, size }) {
-    return { rgba: env(name).renderState(Float32Array.from(state), size), size };
+  variants(v, name) {
+    const what = `${name} must be a non-empty array of distinct ${quoted(VARIANTS)}`;
+    if (!Array.isArray(v) || !v.length) throw badArgument(`${what}, got ${show(v)}`);
+    const bad = v.findIndex((x, i) => !VARIANTS.includes(x) || v.indexOf(x) !== i);
+    if (bad >= 0) throw badArgument(`${what}, got ${show(v[bad])} at ${name}[${bad}]`);
+    return v;
   },
-  /** Validates a full state (refused inside walls, with the env's reason). */
-  check({ env: name, state }) {
-    const e = env(name);
-    const before = e.state();
-    try {
-      e.setState(Float32Array.from(state));
-      return { state: Float32Array.from(e.state()) };
-    } finally {
-      e.setState(before);
+  /** A full state of the request's env: its length, every entry a finite number. */
+  state(v, name, { env: envName }) {
+    const names = env(envName).stateNames();
+    const what = `${name} must be ${names.length} finite numbers (${names.join(", ")})`;
+    if (!isNumbers(v) || v.length !== names.length) throw badArgument(`${what}, got ${show(v)}`);
+    const bad = Array.prototype.findIndex.call(v, (x) => typeof x !== "number" || !Number.isFinite(x));
+    if (bad >= 0) throw badArgument(`${what}, got ${show(v[bad])} at ${name}[${bad}]`);
+    return Float32Array.from(v);
+  },
+  /** A finite number; its range, where it has one, is the wasm package's to check. */
+  number: (fallback) => (v, name) => {
+    if (v === undefined && fallback !== undefined) return fallback;
+    if (typeof v !== "number" || !Number.isFinite(v)) throw badArgument(`${name} must be a finite number, got ${show(v)}`);
+    return v;
+  },
+  url(v, name) {
+    if (typeof v !== "string" || !URL.canParse(v)) throw badArgument(`${name} must be an absolute URL, got ${show(v)}`);
+    return v;
+  },
+  /** Planner options: an object whose fields the wasm package checks (unknown ones refused). */
+  options(v, name) {
+    if (v === undefined) return {};
+    if (v === null || typeof v !== "object" || Array.isArray(v) || ArrayBuffer.isView(v)) {
+      throw badArgument(`${name} must be an object of planner options, got ${show(v)}`);
     }
-  },
-  /** The agent of `context` moved to (x, y) at rest. */
-  place({ env: name, context, x, y }) {
-    const e = env(name);
-    const before = e.state();
-    try {
-      e.setState(Float32Array.from(context));
-      return { state: Float32Array.from(e.placeAgent(x, y)) };
-    } finally {
-      e.setState(before);
+    const opts = { ...v };
+    if (opts.planner !== undefined && !PLANNERS.includes(opts.planner)) {
+      throw badArgument(`${name}.planner must be one of ${quoted(PLANNERS)}, got ${show(opts.planner)}`);
     }
-  },
-  sample({ env: name, seed }) {
-    const { start, goal } = env(name).sampleStartGoal(seed);
-    return { start: Float32Array.from(start), goal: Float32Array.from(goal) };
-  },
-  async manifest({ weights }) {
-    return await manifest(weights);
-  },
-  async load(args, progress) {
-    return await loadModels(args, progress);
-  },
-  plan({ env: name, variants, start, goal, options, mode }, progress) {
-    const results = [];
-    for (const v of variants) {
-      progress({ phase: "planning", variant: v });
-      results.push(planOne(name, v, start, goal, options, mode));
-    }
-    return { results };
-  },
-  /** Rows `rowStart..rowEnd` of the action-space loss landscape of one model (GD options). */
-  landscape({ env: name, variant, start, goal, side, rowStart, rowEnd, options = {} }) {
-    if (typeof se.Model.prototype.landscape !== "function") throw new Error("this build of the wasm package has no Model.landscape");
-    const out = model(name, variant).landscape(env(name), Float32Array.from(start), Float32Array.from(goal), side, rowStart, rowEnd, options);
-    return { ...out, values: Float32Array.from(out.values) };
-  },
-  details({ env: name, variants }) {
-    return { details: variants.map((v) => detailsOne(name, v)) };
-  },
-  heatmap({ env: name, variants, goal }) {
-    if (typeof se.Model.prototype.heatmap !== "function") {
-      // An older wasm package: the geodesic panel still works.
-      return { heatmaps: [], unavailable: "this build of the wasm package has no Model.heatmap", ...commands.geodesic({ env: name, goal }) };
-    }
-    const out = variants.map((v) => heatmapOne(name, v, goal));
-    return { heatmaps: out };
-  },
-  geodesic({ env: name, goal, neighbors = 8 }) {
-    const e = env(name);
-    // The door (Wall) and the block (PushT) of the goal shape the free space.
-    const before = e.state();
-    e.setState(Float32Array.from(goal));
-    let g;
-    try {
-      g = e.geodesic(goal[0], goal[1], neighbors);
-    } catch (err) {
-      const snapped = /blocked|too close/i.test(err.message) ? snapToFreeCell(e, goal) : null;
-      if (!snapped) throw err;
-      g = e.geodesic(snapped[0], snapped[1], neighbors);
-    } finally {
-      e.setState(before);
-    }
-    return { grid: g.grid, distances: Float32Array.from(g.distances, (d) => (d == null ? NaN : d)) };
-  },
-  /** Resource timings seen by the worker (the wasm and weights downloads happen here). */
-  perf({ timeOrigin: timeOriginOfPage = performance.timeOrigin } = {}) {
-    return {
-      resources: performance.getEntriesByType("resource").map((r) => ({
-        name: r.name,
-        transferSize: r.transferSize,
-        encodedBodySize: r.encodedBodySize,
-        duration: r.duration,
-        // On the page's clock, so the two lists line up.
-        start: r.startTime + performance.timeOrigin - timeOriginOfPage,
-        end: r.responseEnd + performance.timeOrigin - timeOriginOfPage,
-      })),
-      timeOrigin: performance.timeOrigin,
-      memoryBytes: wasm ? wasm.memory.buffer.byteLength : null,
-    };
-  },
-  crash() {
-    // For the recovery path: the page restarts a dead worker and keeps its start and goal.
-    setTimeout(() => {
-      throw new Error("worker crashed on request");
-    });
-    return {};
+    if (!opts.cost) delete opts.cost; // "" from the page: each planner / mode has its own default
+    return opts;
   },
 };
+
+/** Checks `given` against a command's argument list; returns the checked arguments. */
+function checkArgs(command, spec, given) {
+  for (const name of Object.keys(given)) {
+    if (!Object.hasOwn(spec, name)) {
+      const known = Object.keys(spec);
+      throw badArgument(`${command} takes no argument "${name}" (${known.length ? `its arguments: ${known.join(", ")}` : "it takes none"})`);
+    }
+  }
+  const out = {};
+  // A missing argument reaches its checker as undefined: refused, or replaced by its default.
+  for (const [name, check] of Object.entries(spec)) out[name] = check(given[name], name, out);
+  return out;
+}
+
+/**
+ * Whether a wasm error says the point is inside a wall or too close to one. The one place that
+ * reads a wasm message's text: the wasm errors carry no code to match yet.
+ */
+const isBlocked = (err) => /blocked|too close/i.test(err?.message ?? "");
+
+// ── Commands: a table without a prototype, so "toString" or "__proto__" name nothing ──
+
+const commands = Object.assign(Object.create(null), {
+  init: {
+    args: {},
+    async run() {
+      await ready;
+      return { envNames: se.envNames() };
+    },
+  },
+  envInfo: {
+    args: { env: arg.env },
+    run({ env: name }) {
+      const e = env(name);
+      return { name, stateNames: e.stateNames(), actionSpace: e.actionSpace(), grid: e.grid(), state: Float32Array.from(e.state()) };
+    },
+  },
+  render: {
+    args: { env: arg.env, state: arg.state, size: arg.number() },
+    run({ env: name, state, size }) {
+      return { rgba: env(name).renderState(state, size), size };
+    },
+  },
+  /** Validates a full state (refused inside walls, with the env's reason). */
+  check: {
+    args: { env: arg.env, state: arg.state },
+    run({ env: name, state }) {
+      const e = env(name);
+      const before = e.state();
+      try {
+        e.setState(state);
+        return { state: Float32Array.from(e.state()) };
+      } finally {
+        e.setState(before);
+      }
+    },
+  },
+  /** The agent of `context` moved to (x, y) at rest. */
+  place: {
+    args: { env: arg.env, context: arg.state, x: arg.number(), y: arg.number() },
+    run({ env: name, context, x, y }) {
+      const e = env(name);
+      const before = e.state();
+      try {
+        e.setState(context);
+        return { state: Float32Array.from(e.placeAgent(x, y)) };
+      } finally {
+        e.setState(before);
+      }
+    },
+  },
+  sample: {
+    args: { env: arg.env, seed: arg.number() },
+    run({ env: name, seed }) {
+      const { start, goal } = env(name).sampleStartGoal(seed);
+      return { start: Float32Array.from(start), goal: Float32Array.from(goal) };
+    },
+  },
+  manifest: {
+    args: { weights: arg.url },
+    run: ({ weights }) => manifest(weights),
+  },
+  load: {
+    args: { env: arg.env, variants: arg.variants, weights: arg.url, latent: arg.oneOf(LATENTS, "global") },
+    run: (args, progress) => loadModels(args, progress),
+  },
+  plan: {
+    args: { env: arg.env, variants: arg.variants, start: arg.state, goal: arg.state, options: arg.options, mode: arg.oneOf(MODES, "open") },
+    run({ env: name, variants, start, goal, options, mode }, progress) {
+      requireModels(name, variants);
+      const results = [];
+      for (const v of variants) {
+        progress({ phase: "planning", variant: v });
+        results.push(planOne(name, v, start, goal, options, mode));
+      }
+      return { results };
+    },
+  },
+  /** Rows `rowStart..rowEnd` of the action-space loss landscape of one model (GD options). */
+  landscape: {
+    args: {
+      env: arg.env,
+      variant: arg.oneOf(VARIANTS),
+      start: arg.state,
+      goal: arg.state,
+      side: arg.number(),
+      rowStart: arg.number(),
+      rowEnd: arg.number(),
+      options: arg.options,
+    },
+    run({ env: name, variant, start, goal, side, rowStart, rowEnd, options }) {
+      const out = model(name, variant).landscape(env(name), start, goal, side, rowStart, rowEnd, options);
+      return { ...out, values: Float32Array.from(out.values) };
+    },
+  },
+  details: {
+    args: { env: arg.env, variants: arg.variants },
+    run({ env: name, variants }) {
+      requireModels(name, variants);
+      for (const v of variants) {
+        if (!lastPlans.has(`${name}/${v}`)) throw new WorkerError("no-plan", `no ${v} ${name} plan to describe: plan first`);
+      }
+      return { details: variants.map((v) => detailsOne(name, v)) };
+    },
+  },
+  heatmap: {
+    args: { env: arg.env, variants: arg.variants, goal: arg.state },
+    run({ env: name, variants, goal }) {
+      requireModels(name, variants);
+      return { heatmaps: variants.map((v) => heatmapOne(name, v, goal)) };
+    },
+  },
+  geodesic: {
+    args: { env: arg.env, goal: arg.state, neighbors: arg.number(8) },
+    run({ env: name, goal, neighbors }) {
+      const e = env(name);
+      // The door (Wall) and the block (PushT) of the goal shape the free space.
+      const before = e.state();
+      e.setState(goal);
+      let g;
+      try {
+        g = e.geodesic(goal[0], goal[1], neighbors);
+      } catch (err) {
+        const snapped = isBlocked(err) ? snapToFreeCell(e, goal) : null;
+        if (!snapped) throw err;
+        g = e.geodesic(snapped[0], snapped[1], neighbors);
+      } finally {
+        e.setState(before);
+      }
+      return { grid: g.grid, distances: Float32Array.from(g.distances, (d) => (d == null ? NaN : d)) };
+    },
+  },
+  /** Resource timings seen by the worker (the wasm and weights downloads happen here). */
+  perf: {
+    args: { timeOrigin: arg.number(performance.timeOrigin) },
+    run({ timeOrigin: timeOriginOfPage }) {
+      return {
+        resources: performance.getEntriesByType("resource").map((r) => ({
+          name: r.name,
+          transferSize: r.transferSize,
+          encodedBodySize: r.encodedBodySize,
+          duration: r.duration,
+          // On the page's clock, so the two lists line up.
+          start: r.startTime + performance.timeOrigin - timeOriginOfPage,
+          end: r.responseEnd + performance.timeOrigin - timeOriginOfPage,
+        })),
+        timeOrigin: performance.timeOrigin,
+        memoryBytes: wasm ? wasm.memory.buffer.byteLength : null,
+      };
+    },
+  },
+  crash: {
+    args: {},
+    run() {
+      // For the recovery path: the page restarts a dead worker and keeps its start and goal.
+      setTimeout(() => {
+        throw new Error("worker crashed on request");
+      });
+      return {};
+    },
+  },
+});
 
 function transferables(value, out = new Set()) {
   if (ArrayBuffer.isView(value)) out.add(value.buffer);
@@ -491,16 +663,42 @@ function transferables(value, out = new Set()) {
   return [...out];
 }
 
+/** The stable code of an error thrown while a command ran (see the list at the top). */
+function codeOf(err) {
+  if (err instanceof WorkerError) return err.code;
+  if (err instanceof WebAssembly.RuntimeError) return "trap";
+  if (typeof err?.code === "string" && err.code) return err.code;
+  // wasm-bindgen turns a JsError into a plain Error; TypeError and the like are this file's bugs.
+  return err?.constructor === Error ? "refused" : "internal";
+}
+
+/** The request a message carries, or a WorkerError saying why there is none. */
+function parse(data) {
+  if (data === null || typeof data !== "object" || Array.isArray(data) || ArrayBuffer.isView(data)) {
+    throw new WorkerError("bad-message", `a message must be an object { id, command, ...args }, got ${show(data)}`);
+  }
+  const { id, command, ...given } = data;
+  if (!(typeof id === "string" && id) && !Number.isFinite(id)) {
+    throw new WorkerError("bad-message", `a message needs an id (a number or a non-empty string), got ${show(id)}`);
+  }
+  if (typeof command !== "string") throw new WorkerError("bad-message", `a message needs a command name (a string), got ${show(command)}`);
+  if (!Object.hasOwn(commands, command)) {
+    throw new WorkerError("unknown-command", `unknown worker command ${show(command)}: expected one of ${Object.keys(commands).join(", ")}`);
+  }
+  return { id, command, given };
+}
+
 self.onmessage = async ({ data }) => {
-  const { id, command, ...args } = data;
+  const id = Number.isFinite(data?.id) || (typeof data?.id === "string" && data.id) ? data.id : null;
   try {
+    const request = parse(data);
     await ready;
-    const fn = commands[command];
-    if (!fn) throw new Error(`unknown worker command '${command}'`);
-    const output = await fn(args, (status) => self.postMessage({ id, status: "progress", ...status }));
+    const { args, run } = commands[request.command];
+    const checked = checkArgs(request.command, args, request.given);
+    const output = await run(checked, (status) => self.postMessage({ id, status: "progress", ...status }));
     self.postMessage({ id, status: "complete", output }, transferables(output));
   } catch (err) {
-    self.postMessage({ id, error: err?.message ?? String(err) });
+    self.postMessage({ id, error: String(err?.message ?? err), code: codeOf(err) });
   }
 };
 
