@@ -5,7 +5,7 @@
 # episodes: Wall 1,920 x 50, UMaze and Teleport 2,000 x 100, Medium 4,000 x 100; the maze episodes
 # start with a random velocity). Resumes from runs/<name>.ckpt; rerun to continue.
 #
-# Usage: scripts/train-paper.sh ENV LAMBDA EPOCHS WINDOWS OUT_NAME
+# Usage: [RECIPE=paper-hinge] scripts/train-paper.sh ENV LAMBDA EPOCHS WINDOWS OUT_NAME
 #   LAMBDA 0 trains the unstraightened twin. An epoch draws WINDOWS random windows per training
 #   episode (the paper visits all of them; see docs/model-and-training.md). The output goes to
 #   runs/OUT_NAME.safetensors; copy it into weights/ to ship it.
@@ -13,7 +13,7 @@
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
-env=$1 lambda=$2 epochs=$3 windows=$4 name=$5
+env=$1 lambda=$2 epochs=$3 windows=$4 name=$5 recipe=${RECIPE:-paper}
 BIN="$ROOT/target/release/straightedge"
 [ -x "$BIN" ] || cargo build --release --features cli
 export CANDLE_NUM_THREADS="${CANDLE_NUM_THREADS:-1}"
@@ -21,10 +21,14 @@ mkdir -p data runs
 declare -A DATA=([wall]="1920 50" [umaze]="2000 100" [medium]="4000 100" [teleport]="2000 100" [pusht]="3000 100")
 read -r episodes steps <<<"${DATA[$env]}"
 data="data/$env-$episodes-paper.safetensors"
+# Twins started side by side share the data: the first generates it, the other waits on the lock.
+exec 9>"$data.lock"
+flock 9
 if [ ! -f "$data" ]; then
   "$BIN" gen-data --env "$env" --episodes "$episodes" --steps "$steps" --seed 0 --out "$data.part"
   mv "$data.part" "$data"
 fi
+flock -u 9
 resume=(); [ -f "runs/$name.ckpt" ] && resume=(--resume "runs/$name.ckpt")
-exec nice -n 10 "$BIN" train --env "$env" --recipe paper --lambda "$lambda" --epochs "$epochs" --windows "$windows" --seed 0 \
+exec nice -n 10 "$BIN" train --env "$env" --recipe "$recipe" --lambda "$lambda" --epochs "$epochs" --windows "$windows" --seed 0 \
   --residual --data "$data" --out "runs/$name.safetensors" --checkpoint "runs/$name.ckpt" "${resume[@]}"

@@ -28,6 +28,9 @@ struct Cli {
 enum Recipe {
     /// The paper's regime: `TrainOptions::paper`.
     Paper,
+    /// The paper's regime with a trainable encoder and the variance hinge:
+    /// `TrainOptions::paper_hinge`.
+    PaperHinge,
 }
 
 #[derive(Subcommand)]
@@ -202,7 +205,8 @@ enum Command {
         /// A named training regime that sets the loss weights and learning rates (its values
         /// replace --var-weight, --var-target, --lr-*, --lr-schedule, the warm-ups, the rollout,
         /// inverse-dynamics and predictor-only options): `paper`, the paper's own (see
-        /// `TrainOptions::paper`). Without it, the flags apply.
+        /// `TrainOptions::paper`), or `paper-hinge`, the same with a trainable encoder and the
+        /// variance hinge (`TrainOptions::paper_hinge`). Without it, the flags apply.
         #[arg(long)]
         recipe: Option<Recipe>,
     },
@@ -417,9 +421,13 @@ fn run(cli: Cli) -> Result<()> {
                     eprintln!("resumed {} at epoch {} (step {})", path.display(), t.epoch, t.steps);
                     t
                 }
-                (None, None) if recipe == Some(Recipe::Paper) => {
+                (None, None) if recipe.is_some() => {
                     let cfg = straightedge::model::Config { residual, curv, ..base };
-                    Trainer::new(cfg, &dataset, TrainOptions::paper(lambda, epochs, windows, seed))?
+                    let options = match recipe {
+                        Some(Recipe::PaperHinge) => TrainOptions::paper_hinge(lambda, epochs, windows, seed),
+                        _ => TrainOptions::paper(lambda, epochs, windows, seed),
+                    };
+                    Trainer::new(cfg, &dataset, options)?
                 }
                 (None, None) => {
                     let options = TrainOptions {
@@ -613,7 +621,7 @@ fn set_threads(cli: &Cli) -> anyhow::Result<()> {
 /// Keeps freed memory in the process (glibc only). candle allocates a fresh buffer for every
 /// op's output; glibc hands blocks above its mmap threshold back to the kernel when they are
 /// freed and trims the heap's top, so the next step faults the same pages in and zeroes them
-/// again. perf on a Wall training (session 18) put a fifth of the samples in the kernel, mostly
+/// again. perf on a Wall training put a fifth of the samples in the kernel, mostly
 /// page faults, page clearing and unmapping; one epoch alone took 36–40 s, 10.9–11.8 s of it
 /// system time. With the thresholds set through `GLIBC_TUNABLES` instead (top pad 256 MiB) it took
 /// 28–30 s (2.4–2.7 s system), and with this call 32.7 s (3.4 s system, one run), with the same

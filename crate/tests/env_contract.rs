@@ -31,10 +31,10 @@ fn fingerprint(kind: EnvKind) -> String {
 }
 
 const FINGERPRINTS: [(EnvKind, &str); 5] = [
-    (EnvKind::Wall, "0f394186899fc501de97a2d381ba9b49820b0f882ac4ae27e1bc0cfe706ce087"),
-    (EnvKind::Umaze, "cd4078e945d492921d9dbdb2f3084cf362e15260d9e2db039bd98efbd289184d"),
-    (EnvKind::Medium, "75657abea13d81ed65eac6f4ba21f1ef6a71fcd91cd0d1716929578bbb57f062"),
-    (EnvKind::Teleport, "5afc9dee800bbdbe7ebb87cd6122112ca357219448f9171153e670e8a1e2054d"),
+    (EnvKind::Wall, "4f07c40625f8c9b12a8b7d4140d81318a6d6f259265412dfe9adacb6279c84f6"),
+    (EnvKind::Umaze, "ba77eed4063da9b5d15efab99d6841aa5a6c4012b0e6d1994571b30ed6ea6b5d"),
+    (EnvKind::Medium, "1b4383945345a1a73168698040bf83d05b20dfc70baa5b3b99d6ada82aed830e"),
+    (EnvKind::Teleport, "10d2a9ffaa1a39b36ef51e38b3f2422ca8b902b51edcc69564ba9865958ba72e"),
     (EnvKind::Pusht, "6c058e624f6aa9223165345ad7dadb939b90d336ff837aa7c8c5357db53a4555"),
 ];
 
@@ -140,11 +140,12 @@ fn steps_are_neither_terminated_nor_truncated() {
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 fn native_and_wasm_datasets_are_identical() {
     const DATASETS: [(EnvKind, &str); 5] = [
-        (EnvKind::Wall, "51ab4104a86a0ec2cc0e73a2f09151d14891f176afecedc7e4acb2dc448ee8cc"),
-        (EnvKind::Umaze, "d3d3fc61751ae8081da9477890ba541a5255003e75d9ec680dbd1c0ad33f27cc"),
-        (EnvKind::Medium, "d656d90ad52a07cfdf779d3e2c276455089e4695477ad8335f92000d18613623"),
-        // No teleport fires in these short trajectories: the same data as UMaze.
-        (EnvKind::Teleport, "d3d3fc61751ae8081da9477890ba541a5255003e75d9ec680dbd1c0ad33f27cc"),
+        (EnvKind::Wall, "06166234808f129d19377dddb5f48f7ab5305ff924595112b01d7e8f0a7831fb"),
+        (EnvKind::Umaze, "ff2cfc5f805a820633a5b9ef37c8f67fccd0af3a0efaa8eb3cac2d74e42d1177"),
+        (EnvKind::Medium, "bc80fda34a3b8ba6a510a1b36d8aeed82d81ebf72def264c0570f2ec714fb210"),
+        // The episodes start moving, and one reaches the right wall: Teleport's data differs
+        // from UMaze's.
+        (EnvKind::Teleport, "7b1052c598dfec208f4bbaf4ad3d1b6131fd2d230ee4025f1f56bc4d6cf6d264"),
         (EnvKind::Pusht, "0aa6e5e044fcf764637da3dbd394cbaae64fb2bde814f8c74df71452078c3df3"),
     ];
     let got: Vec<(EnvKind, String)> = EnvKind::ALL

@@ -42,7 +42,7 @@ fn random_model(layers: usize, history: usize, residual: bool) -> WorldModel {
         decoder_channels: 16,
         history,
         residual,
-        ..Config::global(EnvKind::Umaze)
+        ..Config::global(EnvKind::Umaze).frames_only()
     };
     randomised(cfg)
 }
@@ -109,7 +109,7 @@ fn check_against_reference(model: &WorldModel, label: &str, z_scale: f32) {
             let (e, m) = (max_diff(g_ref, g_fast), max_abs(g_ref));
             eprintln!("{label} H={h} {what}: max diff {e:.2e}, max abs {m:.3}");
             assert!(m > 1e-3, "{label} H={h}: the {what} gradient is degenerate ({m})");
-            // Within 1e-4 of the gradient's scale: gradients of size ≈ 20 (the session-4 UMaze
+            // Within 1e-4 of the gradient's scale: gradients of size ≈ 20 (an early UMaze
             // model) summed in another order differ by ≈ 1e-4 absolute, 1e-5 relative, in f32.
             assert!(e <= 1e-4 * m.max(1.0), "{label} H={h}: {what} gradient differs by {e} (max |grad| {m})");
         }

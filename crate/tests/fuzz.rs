@@ -34,7 +34,7 @@ fn tiny_model_file() -> Vec<u8> {
         pred_mlp: 4,
         action_emb: 2,
         decoder_channels: 4,
-        ..Config::global(EnvKind::Umaze)
+        ..Config::global(EnvKind::Umaze).frames_only()
     };
     let data = dataset::generate(EnvKind::Umaze, 4, 16, 1, 64, |_| {}).unwrap();
     let t = Trainer::new(cfg, &data, TrainOptions { epochs: 1, batch: 2, windows: 1, ..TrainOptions::default() }).unwrap();

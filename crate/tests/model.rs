@@ -29,7 +29,9 @@ fn tiny(env: EnvKind) -> Config {
         pred_heads: 2,
         pred_mlp: 32,
         decoder_channels: 16,
-        ..Config::global(env)
+        // Frames only but for PushT (whose proprio test is below), so the training tests keep
+        // measuring the visual latent alone.
+        ..if env == EnvKind::Pusht { Config::global(env) } else { Config::global(env).frames_only() }
     }
 }
 
@@ -48,7 +50,7 @@ fn tiny_training_lowers_the_losses_and_straightening_lowers_the_curvature_it_tra
     // What this run cannot show is which twin ends straighter on *validation*: at this size
     // (216 steps of batch 8) the encoder barely tracks the agent, the latent's velocity is mostly
     // jitter, and the sign of the twins' val-cosine gap changes with the seed and the host's
-    // float paths. Session 14, on an AVX-512 host like CI's: in 48 paired runs over a dozen
+    // float paths. On an AVX-512 host like CI's, in 48 paired runs over a dozen
     // settings (Wall and UMaze, λ 1–5, hinge 0.1–1, constant or cosine rates, seeds 3–10) the
     // straightened twin's val cosine minus its twin's ranged from −0.31 to +0.54, and 17 were
     // negative. That claim is checked on the shipped models instead (next test). The curvature

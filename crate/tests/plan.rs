@@ -224,10 +224,11 @@ fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
     for mode in [straightedge::eval::Mode::Mpc, straightedge::eval::Mode::MpcCold] {
         let mpc = straightedge::eval::run_pairs(&model, EnvKind::Umaze, &pairs[..2], &planner, mode, 2, 7).unwrap();
         assert!(mpc.reference_cost.is_empty() && mpc.plan_cost.is_empty());
-        // Every episode replans at least once and at most the budget; a failed one spends it all.
+        // Every episode replans at most the budget, none only if its start is already at the
+        // goal (the paper's pairs are not redrawn); a failed one spends it all.
         assert_eq!(mpc.replans.len(), 2);
         for (&r, &ok) in mpc.replans.iter().zip(&mpc.success) {
-            assert!((1..=2).contains(&r) && (ok || r == 2), "{:?} {:?}", mpc.replans, mpc.success);
+            assert!(r <= 2 && (ok || r == 2) && (r > 0 || ok), "{:?} {:?}", mpc.replans, mpc.success);
         }
         assert_eq!(mpc.success_within(2), Some(mpc.rate()));
     }

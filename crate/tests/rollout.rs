@@ -27,11 +27,11 @@ fn rollout_error_follows_its_definition() {
     let (mut err, mut stay) = (vec![0f32; h], vec![0f32; h]);
     for i in 0..n {
         let tr = sim.random_trajectory(rng::derive_seed(7 ^ ROLLOUT_SALT, i as u64), h * fs).unwrap();
-        assert_eq!(&tr.states[0][2..], &[0.0, 0.0], "trajectories start at rest");
+        assert!(tr.states[0][2..].iter().all(|v| v.abs() <= 5.23) && tr.states[0][2..] != [0.0, 0.0], "trajectories start with a random velocity");
         let z: Vec<Vec<f32>> = (0..=h)
             .map(|k| {
                 let rgb = render::rgba_to_rgb(&sim.render_state(&tr.states[k * fs], 64));
-                model.encode_rgb(&rgb, &[], 1).unwrap().flatten_all().unwrap().to_vec1().unwrap()
+                model.encode_rgb(&rgb, &model.proprio_of(&[&tr.states[k * fs]]), 1).unwrap().flatten_all().unwrap().to_vec1().unwrap()
             })
             .collect();
         let raw: Vec<f32> = tr.actions.iter().flatten().copied().collect();

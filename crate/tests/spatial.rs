@@ -241,7 +241,7 @@ fn the_combined_cost_adds_the_aggregated_goal_distance() {
     let e = quick.chunks.iter().zip(&reference.chunks).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
     assert!(e <= 1e-3, "fused and autograd plans differ by {e}");
     // A global model has no head; a negative or NaN weight is refused.
-    let global = Trainer::new(Config { channels: vec![4, 8, 8, 8], latent_dim: 16, head_hidden: 32, pred_dim: 16, pred_heads: 2, pred_mlp: 32, pred_layers: 1, decoder_channels: 16, ..Config::global(EnvKind::Umaze) }, &data, options(0.1)).unwrap().model;
+    let global = Trainer::new(Config { channels: vec![4, 8, 8, 8], latent_dim: 16, head_hidden: 32, pred_dim: 16, pred_heads: 2, pred_mlp: 32, pred_layers: 1, decoder_channels: 16, ..Config::global(EnvKind::Umaze).frames_only() }, &data, options(0.1)).unwrap().model;
     let zg16 = plan::observe(&global, sim.as_ref(), &[sg]).unwrap();
     let z016 = plan::observe(&global, sim.as_ref(), &[s0]).unwrap();
     let gb = Bounds::for_model(&global, &sim.action_space());

@@ -12,14 +12,14 @@
 //! | state | meaning | range |
 //! |---|---|---|
 //! | `x`, `y` | ball centre (maze units) | free space (≥ 0.1 from walls) |
-//! | `vx`, `vy` | velocity (units / s) | `[-5, 5]` each |
+//! | `vx`, `vy` | velocity (units / s) | `[-8, 8]` each (±5 after the clip, ≈ ±6.2 after a step) |
 //!
 //! Dynamics, as the paper's MuJoCo point mass (`env/pointmaze/maze_model.py`): radius 0.1, mass
 //! 4.19, zero gravity, joint damping 1 (a force −1 · v, so velocity decays at 1 / 4.19 s⁻¹),
-//! force = 100 · action, velocity clipped to ±5 per axis, physics dt 0.01, 5 physics steps per
-//! env step; frictionless walls that return a fraction [`RESTITUTION`] of the normal speed (MuJoCo's
-//! soft contacts rebound 12–24 %). Data episodes start with a random velocity (uniform ±5.23 per
-//! axis, the wrapper's `STATE_RANGES`, clipped to ±5). Success: ‖Δxy‖ < 0.5.
+//! force = 100 · action, velocity clipped to ±5 per axis at the start of each env step, physics dt
+//! 0.01, 5 physics steps per env step; frictionless walls that return a fraction [`RESTITUTION`] of the normal speed (MuJoCo's
+//! soft contacts rebound 6–23 %, more at higher speed). Data episodes start with a random velocity
+//! (uniform ±5.23 per axis, the wrapper's `STATE_RANGES`). Success: ‖Δxy‖ < 0.5.
 //!
 //! Teleported-PointMaze uses the UMaze layout. When a physics step leaves the ball's x beyond
 //! [`TELEPORT_X`] (i.e. the ball touches the right wall of the right arm), x is set to
@@ -46,15 +46,18 @@ pub const DRAW_RADIUS: f32 = 0.2;
 pub const MASS: f32 = 4.19;
 /// Force per unit of action.
 pub const GEAR: f32 = 100.0;
-/// Per-axis velocity clip.
+/// Per-axis velocity clip, applied at the start of each env step.
 pub const MAX_SPEED: f32 = 5.0;
+/// The largest per-axis speed a state may hold: the clip plus one env step of full force
+/// (5 + 100 / 4.19 · 0.05 ≈ 6.2), with room to spare.
+pub const STATE_SPEED: f32 = 8.0;
 /// Physics time step (s).
 pub const DT: f32 = 0.01;
 /// MuJoCo's joint damping: a force of −`DAMPING` · v.
 pub const DAMPING: f32 = 1.0;
 /// Fraction of the normal speed a wall returns.
 pub const RESTITUTION: f32 = 0.18;
-/// Half-range of the uniform start velocity of data episodes (per axis, before the ±5 clip).
+/// Half-range of the uniform start velocity of data episodes (per axis; the first step clips it to ±5).
 pub const START_SPEED: f32 = 5.23;
 /// Physics steps per env step.
 pub const SUBSTEPS: usize = 5;
@@ -210,6 +213,10 @@ fn build_world(layout: &[&str], pos: [f32; 2], vel: [f32; 2]) -> (PhysicsWorld, 
     let mut world = PhysicsWorld::new();
     world.gravity = Vector::ZERO;
     world.integration_parameters.dt = DT;
+    // One solver pass per physics step, as MuJoCo integrates each 0.01 s step once: rapier's
+    // default of 4 sub-steps moves a pushed ball 13 · a · dt² over an env step where MuJoCo's
+    // semi-implicit Euler moves it 15 · a · dt² (`scripts/compare-maze.py`).
+    world.integration_parameters.num_solver_iterations = 1;
     world.integration_parameters.warmstart_coefficient = 0.0;
     world.integration_parameters.contact_recycling = false;
     let walls = world.insert_body(RigidBodyBuilder::fixed());
@@ -270,6 +277,10 @@ impl Environment for MazeEnv {
     fn step(&mut self, action: [f32; 2]) -> Result<Step> {
         let a = self.action_space().check_and_clip(action)?;
         let mut teleported = false;
+        // The paper's step clips the velocity once, then runs its physics steps unclipped, so a
+        // state's speed can exceed the clip by what one env step of full force adds.
+        let v = self.body().linvel();
+        self.world.bodies[self.ball].set_linvel(Vector::new(v.x.clamp(-MAX_SPEED, MAX_SPEED), v.y.clamp(-MAX_SPEED, MAX_SPEED)), true);
         for _ in 0..SUBSTEPS {
             {
                 let body = &mut self.world.bodies[self.ball];
@@ -278,7 +289,6 @@ impl Environment for MazeEnv {
             }
             self.world.step();
             let (p, v) = (self.body().translation(), self.body().linvel());
-            let v = Vector::new(v.x.clamp(-MAX_SPEED, MAX_SPEED), v.y.clamp(-MAX_SPEED, MAX_SPEED));
             let (mut p, mut v) = self.push_out_of_walls(p, v);
             if self.kind == EnvKind::Teleport && p.x > TELEPORT_X {
                 p.x = TELEPORT_LANDING_X;
@@ -302,9 +312,9 @@ impl Environment for MazeEnv {
         if !self.position_free(state[0], state[1]) {
             return Err(Error::Blocked(format!("position ({}, {}) is inside a wall or outside the maze", state[0], state[1])));
         }
-        if state[2].abs() > MAX_SPEED || state[3].abs() > MAX_SPEED {
+        if !(state[2].abs() <= STATE_SPEED && state[3].abs() <= STATE_SPEED) {
             return Err(Error::InvalidState(format!(
-                "velocity ({}, {}) exceeds the ±{MAX_SPEED} clip",
+                "velocity ({}, {}) exceeds ±{STATE_SPEED} per axis",
                 state[2], state[3]
             )));
         }
@@ -342,12 +352,12 @@ impl Environment for MazeEnv {
     }
 
     /// Independent uniform actions in [-1, 1]² from a uniform free start with a uniform velocity
-    /// (±[`START_SPEED`] per axis, clipped to ±[`MAX_SPEED`]); inertia turns them into a
+    /// (±[`START_SPEED`] per axis, the paper's `STATE_RANGES`); inertia turns them into a
     /// wandering random walk.
     fn random_trajectory(&mut self, seed: u64, steps: usize) -> Result<Trajectory> {
         let mut r = rng::rng(seed);
         let p = self.random_free(&mut r);
-        let mut speed = || rng::uniform(&mut r, -START_SPEED, START_SPEED).clamp(-MAX_SPEED, MAX_SPEED);
+        let mut speed = || rng::uniform(&mut r, -START_SPEED, START_SPEED);
         let v = [speed(), speed()];
         self.put(p, v);
         let mut states = vec![self.state()];

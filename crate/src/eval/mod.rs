@@ -32,8 +32,8 @@ pub enum Mode {
     /// without the chunk executed, the zero action appended (the paper's code does this: its
     /// MPC hands the unexecuted actions to the next GD plan as its initialisation).
     Mpc,
-    /// [`Mode::Mpc`] with every replan started from the zero action (Straightedge's MPC before
-    /// session 19; kept to show what the warm start is worth).
+    /// [`Mode::Mpc`] with every replan started from the zero action (kept to show what the warm
+    /// start is worth).
     MpcCold,
 }
 
@@ -49,7 +49,7 @@ impl Mode {
 }
 
 /// Replans an MPC episode may make: 20 model steps = 100 env steps, the paper's code's
-/// `max_iter` (`conf/plan_gd_mpc.yaml`; Straightedge used 10 before session 19).
+/// `max_iter` (`conf/plan_gd_mpc.yaml`).
 pub const MPC_BUDGET: usize = 20;
 
 /// How evaluation start/goal pairs are drawn.

@@ -218,6 +218,14 @@ impl Config {
         Some((0..v).map(|_| 1.0 / v as f32).chain((0..p).map(|_| alpha / p as f32)).collect())
     }
 
+    /// The same model without a proprio encoder: frames only (as files made before every env had
+    /// proprio inputs).
+    pub fn frames_only(mut self) -> Self {
+        self.latent_dim = self.visual_dim();
+        (self.proprio_dim, self.proprio_emb, self.proprio_mean, self.proprio_std) = (0, 0, Vec::new(), Vec::new());
+        self
+    }
+
     /// Size of the visual part of z (all of it without a proprio encoder).
     pub fn visual_dim(&self) -> usize {
         self.latent_dim.saturating_sub(self.proprio_emb)

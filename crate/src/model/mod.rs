@@ -25,8 +25,8 @@ use crate::Result;
 /// Frames per batch when encoding for inference ([`WorldModel::encode_rgb`]): small enough that a
 /// batch's convolution patch matrices stay in cache between the gather and the product, and the
 /// memory a call needs does not grow with the number of frames beyond their bytes and latents.
-/// PushT's heatmap grid in wasm, session 9: 1.91–1.94 s at 16, 2.08–2.21 s at 128, 1.99–2.04 s
-/// at 4; session 17, with the one-copy patch gather: 1.76–1.90 s at 8 (all but one reading under
+/// PushT's heatmap grid in wasm, with the row-by-row patch gather: 1.91–1.94 s at 16, 2.08–2.21 s at
+/// 128, 1.99–2.04 s at 4; with the one-copy patch gather: 1.76–1.90 s at 8 (all but one reading under
 /// 1.80) against 1.84–2.13 s at 16 and 1.86–1.89 s at 4 (fresh models, interleaved runs). It stays 16: gemm's tiling over a
 /// batch's columns changes a latent's last bits with its place in the batch, and a Wall frame
 /// resting against a wall then no longer encodes bit for bit like its neighbour, so at 8 the

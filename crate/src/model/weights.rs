@@ -172,10 +172,10 @@ pub fn load_listed(bytes: &[u8], entry: &ManifestEntry) -> Result<WorldModel> {
     Ok(model)
 }
 
-/// The tensor names a config's model has (built once on zeros). Until session 17 a `VarMap`
+/// The tensor names a config's model has (built once on zeros). Built from a `VarMap`, a model
 /// drew every weight's random initialisation first (ChaCha was 1.2–2.1 % of wasm profiles that
 /// loaded five PushT models and encoded their grids): a model took 21–23 ms to load in wasm,
-/// and now takes 7.1–7.5 ms (`Model.fromManifest`, PushT and UMaze, median of 15).
+/// and built on zeros takes 7.1–7.5 ms (`Model.fromManifest`, PushT and UMaze, median of 15).
 fn expected_names(cfg: &Config) -> Result<Vec<String>> {
     let names = Arc::new(Mutex::new(Vec::new()));
     let vb = VarBuilder::from_backend(Box::new(Names(names.clone())), DType::F32, Device::Cpu);

@@ -205,7 +205,7 @@ fn default_predictor_batch() -> usize {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LrSchedule {
-    /// The same rates throughout (the shipped models of sessions 1–5).
+    /// The same rates throughout.
     #[default]
     Constant,
     /// A linear warm-up over the first 5 % of the steps, then a cosine decay towards zero at
@@ -291,6 +291,19 @@ impl TrainOptions {
             lr: LearningRates { encoder: 1e-6, action_encoder: 5e-4, predictor: 5e-4, decoder: 3e-4 },
             ..TrainOptions::default()
         }
+    }
+
+    /// [`paper`](Self::paper) with the two changes it needs at our scale (a few thousand steps
+    /// on one CPU core, not 20 epochs of every window on a GPU): at 1e-6 the encoder barely moves
+    /// from its initialisation, so λ cannot straighten it (the twins' curvature stays equal), and
+    /// at a rate that does move it the stop-gradient alone lets the latent collapse. So the
+    /// encoder trains at 3e-4 and a VICReg variance hinge (weight 1, per-dimension std ≥ 1: the
+    /// paper's code's `vcreg` std term) holds the latent's spread. The same for both twins.
+    pub fn paper_hinge(lambda: f32, epochs: usize, windows: usize, seed: u64) -> Self {
+        let mut o = Self::paper(lambda, epochs, windows, seed);
+        o.lr.encoder = 3e-4;
+        (o.var_weight, o.var_target, o.var_kind) = (1.0, 1.0, VarKind::PerDim);
+        o
     }
 }
 
