@@ -218,7 +218,9 @@ fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
     let raw: Vec<f32> = pairs[2].actions.iter().flatten().copied().collect();
     let chunks = Tensor::from_vec(model.normalize_actions(&raw), (1, 5, 10), &Device::Cpu).unwrap();
     let z = model.rollout(&z0.narrow(0, 2, 1).unwrap(), &chunks).unwrap();
-    let by_hand: f32 = plan::cost(&z, &zg.narrow(0, 2, 1).unwrap(), Cost::Terminal).unwrap().to_vec1::<f32>().unwrap()[0];
+    // The model's planning cost: the visual latent's mean squared distance (α = 0 on UMaze).
+    let w = Tensor::from_vec(model.cfg.cost_weights().unwrap(), model.cfg.latent_dim, &Device::Cpu).unwrap();
+    let by_hand: f32 = plan::cost_with(&z, &zg.narrow(0, 2, 1).unwrap(), Cost::Terminal, Some(&w)).unwrap().to_vec1::<f32>().unwrap()[0];
     assert!((run.reference_cost[2] - by_hand).abs() < 1e-4 * by_hand.max(1.0), "{} vs {by_hand}", run.reference_cost[2]);
     // MPC makes many plans per episode, so it has neither.
     for mode in [straightedge::eval::Mode::Mpc, straightedge::eval::Mode::MpcCold] {
@@ -279,9 +281,9 @@ fn plans_are_identical_natively_and_in_wasm() {
     let raw = plan::raw_actions(&model, &p.chunks);
     let got: Vec<f32> = raw.iter().flatten().copied().collect();
     const EXPECTED: [f32; 50] = [
-        -0.13637745, 0.20521264, 0.28749126, 0.21650046, 0.29394084, 0.39210016, -0.8213338, -0.48138997, -0.98290765, -0.45634988, -0.28002533, -0.3580203, -0.2335463, -0.56051695, -0.16195726, -0.5269763, -0.15301967, -0.6175641, 0.05070996, -0.58340335, -0.25108415, -0.46452892, -0.3728992, -0.53166324, -0.31649742, -0.47762612, -0.23263422, -0.5067726, -0.098853, -0.42484373, -0.23422737, -0.48824143, -0.23122647, -0.49761125, -0.37313178, -0.48210034, -0.35894975, -0.3478388, -0.36174753, -0.16911723, -0.3600126, -0.50265235, -0.05890272, -0.4976605, -0.30753815, -0.5162449, -0.0612608, -0.01406307, 0.70225644, 0.5483819
+        -0.50939214, -0.14092712, -0.47713464, -0.3768578, -0.50098145, -0.46228784, -0.5371728, -0.4291246, -0.49914396, -0.66228956, -0.5540439, -0.013860835, -0.5832588, -0.17810962, -0.5635484, -0.22217159, -0.65673864, -0.2539134, -0.63359624, -0.39777777, -0.606394, -0.049555056, -0.6980186, -0.19408768, -0.64812654, -0.14794713, -0.76377016, -0.18305479, -0.83175474, -0.23552644, -0.4970113, -0.11533108, -0.59410226, -0.3491646, -0.5209032, -0.2659979, -0.52376825, -0.5899423, -0.5552627, -0.8493707, -0.425358, -0.4964103, -0.56131196, -0.5846067, -0.5413451, -0.50070405, -0.6850084, -0.09676387, -0.7670533, 0.35318613
     ];
-    const FINAL: f32 = 0.029053593;
+    const FINAL: f32 = 0.036290623;
     let worst = got.iter().zip(EXPECTED).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
     assert!(worst <= 1e-5, "plan differs from the native recording by {worst}: {got:?}");
     assert!((p.final_loss - FINAL).abs() <= 1e-5, "final loss {} vs {FINAL}", p.final_loss);
