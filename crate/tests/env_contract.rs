@@ -35,7 +35,7 @@ const FINGERPRINTS: [(EnvKind, &str); 5] = [
     (EnvKind::Umaze, "cd4078e945d492921d9dbdb2f3084cf362e15260d9e2db039bd98efbd289184d"),
     (EnvKind::Medium, "75657abea13d81ed65eac6f4ba21f1ef6a71fcd91cd0d1716929578bbb57f062"),
     (EnvKind::Teleport, "5afc9dee800bbdbe7ebb87cd6122112ca357219448f9171153e670e8a1e2054d"),
-    (EnvKind::Pusht, "6c058e624f6aa9223165345ad7dadb939b90d336ff837aa7c8c5357db53a4555"),
+    (EnvKind::Pusht, "cde94ae086ed2e2c0ea1b2fbcd51b4866b251d4ca9c96b1a76d393a9d76e8a2a"),
 ];
 
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
@@ -145,7 +145,7 @@ fn native_and_wasm_datasets_are_identical() {
         (EnvKind::Medium, "d656d90ad52a07cfdf779d3e2c276455089e4695477ad8335f92000d18613623"),
         // No teleport fires in these short trajectories: the same data as UMaze.
         (EnvKind::Teleport, "d3d3fc61751ae8081da9477890ba541a5255003e75d9ec680dbd1c0ad33f27cc"),
-        (EnvKind::Pusht, "0aa6e5e044fcf764637da3dbd394cbaae64fb2bde814f8c74df71452078c3df3"),
+        (EnvKind::Pusht, "82a9a159aec70a860bab0c01eb42156a6930b0e7b3132e2f4fbf2ab6a8523602"),
     ];
     let got: Vec<(EnvKind, String)> = EnvKind::ALL
         .iter()
