@@ -5,7 +5,8 @@ Each case places the T at a pose, the pusher a little outside a contact point on
 and pushes along a direction (fixed in the T's frame at the start) for some env steps, then
 releases (zero actions: the PD controller brings the pusher to rest). It prints, per case, the
 block's displacement (of its state x, y: the body origin, the midpoint of the crossbar's outer
-edge), its rotation and the pusher's travel, ours against the reference, and the ratio.
+edge), its rotation and the pusher's travel, ours against the reference, and the ratio; and the
+largest distance between our block and the reference's at any step of the case.
 
 Actions are ours: target = pusher + 100 * action, fixed for the step (DINO-WM's relative
 actions, action_scale 100); the reference is stepped with that absolute target.
@@ -13,7 +14,7 @@ actions, action_scale 100); the reference is stepped with that absolute target.
 Not part of CI. Needs gym-pusht in a Python environment and our example built:
 
     python3 -m venv /tmp/pushtref && /tmp/pushtref/bin/pip install gym-pusht
-    cargo build --release --example pusht_rollout        # in crate/
+    cargo build --release --example pusht_rollout
     /tmp/pushtref/bin/python scripts/compare-pusht.py
 
 Options: --ours PATH (the example binary; default target/release/examples/pusht_rollout, also
@@ -49,6 +50,8 @@ CASES = [
     ("rotated T (1 rad), crossbar top, 30 px off", (256, 220, 1.0), (-30, 0), (0, 1), 0.5, 8, 3),
     ("rotated T (-2 rad), stem end, push", (256, 256, -2.0), (5, 120), (0, -1), 0.5, 8, 3),
     ("crossbar top, diagonal push", (256, 150, 0.0), (20, 0), (0.6, 0.8), 0.5, 8, 3),
+    ("crossbar corner, push down", (256, 150, 0.0), (57, 0), (0, 1), 0.5, 8, 3),
+    ("rotated T (2.5 rad), crossbar end, push", (300, 300, 2.5), (-60, 20), (1, 0), 0.7, 6, 3),
 ]
 
 
@@ -140,17 +143,18 @@ def main():
     for case, (state, actions), o in zip(CASES, setups, ours):
         r = run_reference(state, actions)
         (od, ot, oa), (rd, rt, ra) = motion(o), motion(r)
-        rows.append(dict(case=case[0], ours_disp=od, ref_disp=rd, ours_rot=ot, ref_rot=rt, ours_travel=oa, ref_travel=ra))
+        gap = max(math.hypot(a[2] - b[2], a[3] - b[3]) for a, b in zip(o, r))
+        rows.append(dict(case=case[0], ours_disp=od, ref_disp=rd, ours_rot=ot, ref_rot=rt, ours_travel=oa, ref_travel=ra, gap=gap))
     if args.json:
         print(json.dumps(rows, indent=1))
         return
-    print("| case | block disp. ours / ref (px) | ratio | rotation ours / ref (rad) | ratio | pusher travel ours / ref (px) | ratio |")
-    print("|---|---|---|---|---|---|---|")
+    print("| case | block disp. ours / ref (px) | ratio | rotation ours / ref (rad) | ratio | pusher travel ours / ref (px) | ratio | largest gap on the way (px) |")
+    print("|---|---|---|---|---|---|---|---|")
     for w in rows:
         print(
             f"| {w['case']} | {w['ours_disp']:.1f} / {w['ref_disp']:.1f} | {ratio(w['ours_disp'], w['ref_disp'], 0.5)} "
             f"| {w['ours_rot']:+.3f} / {w['ref_rot']:+.3f} | {ratio(w['ours_rot'], w['ref_rot'], 0.02)} "
-            f"| {w['ours_travel']:.1f} / {w['ref_travel']:.1f} | {ratio(w['ours_travel'], w['ref_travel'], 0.5)} |"
+            f"| {w['ours_travel']:.1f} / {w['ref_travel']:.1f} | {ratio(w['ours_travel'], w['ref_travel'], 0.5)} | {w['gap']:.1f} |"
         )
     worst = []
     for w in rows:

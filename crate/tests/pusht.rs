@@ -206,6 +206,19 @@ fn expert_episodes_are_reproducible_from_their_seed() {
     assert!(back.block_moving_fraction().is_some());
 }
 
+/// sha256 of an expert episode's states and actions (f32 bits), recorded natively: the same in
+/// wasm.
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn expert_episodes_are_the_same_natively_and_in_wasm() {
+    use sha2::{Digest, Sha256};
+    let t = expert_trajectory(pusht().as_mut(), 5, 60).unwrap();
+    let mut h = Sha256::new();
+    t.states.iter().flatten().chain(t.actions.iter().flatten()).for_each(|v| h.update(v.to_bits().to_le_bytes()));
+    let got = format!("{:x}", h.finalize());
+    assert_eq!(got, "b29400c6ca927016436d8ba403928968b937888d08739f8c805eeb9e25aad071", "expert episode fingerprint");
+}
+
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 fn datasets_without_a_policy_read_as_random() {

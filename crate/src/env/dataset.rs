@@ -22,7 +22,6 @@ use std::str::FromStr;
 
 use safetensors::tensor::{Dtype, TensorView};
 use safetensors::SafeTensors;
-
 use serde::{Deserialize, Serialize};
 
 use super::render::rgba_to_rgb;

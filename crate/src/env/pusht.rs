@@ -18,9 +18,13 @@
 //! frames, as pymunk's y in the reference's pygame drawing).
 //!
 //! Where we differ on purpose: the reference's pusher passes through the walls (pymunk does not
-//! collide kinematic with static bodies) and through a block pinned against a wall; ours stops at
-//! the walls' inner faces, and a substep that would sink it into a pinned block is undone (the
-//! pusher halts there).
+//! collide kinematic with static bodies), and a block pinned against a wall is squeezed through
+//! it or past the pusher; ours stops at the walls' inner faces, and a substep that would sink the
+//! pusher into the block, or the block into a wall, by more than 2 px is undone (the pusher halts
+//! there). Our walls' inner faces are at 6 and 506 px (the reference's segments of radius 2 at 5
+//! and 506 put them at 7 and 504). The solvers differ (rapier resolves a contact in the substep
+//! it occurs, pymunk in the next), so along a push our block is up to ≈ 2 px from the reference's
+//! and ends within 3 % of its displacement and rotation (`scripts/compare-pusht.py`).
 //!
 //! | action | meaning | range |
 //! |---|---|---|
@@ -75,8 +79,8 @@ pub const BLOCK_INERTIA: f32 = 3000.0;
 pub const SUCCESS_POS: f32 = 20.0;
 /// Success: angle tolerance.
 pub const SUCCESS_ANGLE: f32 = std::f32::consts::PI / 9.0;
-/// How far the contact solver may let the pusher sink into the block or a wall before it counts
-/// as overlapping (px).
+/// How far (px) the pusher may sink into the block, or the block into a wall, before a substep is
+/// undone; and how far a state may have the pusher in the block or a wall.
 pub const PENETRATION_TOLERANCE: f32 = 2.0;
 /// The solver's length unit (px).
 const LENGTH_UNIT: f32 = 100.0;
@@ -223,7 +227,7 @@ impl PushTEnv {
         (self.world, self.agent, self.block) = build_world(s);
     }
 
-    /// Signed distance from the pusher's rim to the T (negative: apart).
+    /// How deep the pusher is in the T (px; negative: the gap between them).
     fn pusher_depth(&self) -> f32 {
         let (a, b) = (self.world.bodies[self.agent].translation(), &self.world.bodies[self.block]);
         let (p, angle) = (b.translation(), angle_of(b.rotation()));
@@ -295,9 +299,6 @@ impl Environment for PushTEnv {
                 self.world.bodies[self.block].set_position(pose, false);
             }
         }
-        let block = &mut self.world.bodies[self.block];
-        block.set_linvel(Vector::ZERO, false);
-        block.set_angvel(0.0, false);
         Ok(Step { state: self.state(), terminated: false, truncated: false, teleported: false })
     }
 
