@@ -74,7 +74,7 @@ fn tiny_training_lowers_the_losses_and_straightening_lowers_the_curvature_it_tra
         assert!(t.logs[11].train_dec < t.logs[0].train_dec, "λ={lambda}: decoder loss did not fall");
         // At this size the straightened twin's latent can fall to a small spread on Wall's one
         // door layout (std 0.026 with the hinge at 1); the shipped models' spread is guarded on
-        // real runs (`latent_std` in each training log, 0.8–1.1).
+        // real runs (`latent_std` in each training log, 1.03–1.10).
         if lambda == 0.0 {
             assert!(last.latent_std > 0.05, "λ={lambda}: latents collapsed (std {})", last.latent_std);
         }
