@@ -15,7 +15,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 env=$1 lambda=$2 epochs=$3 windows=$4 name=$5 recipe=${RECIPE:-paper}
 BIN="$ROOT/target/release/straightedge"
-[ -x "$BIN" ] || cargo build --release --features cli
+cargo build --release --features cli   # a no-op when the binary is current; never train with a stale one
 export CANDLE_NUM_THREADS="${CANDLE_NUM_THREADS:-1}"
 mkdir -p data runs
 declare -A DATA=([wall]="1920 50" [umaze]="2000 100" [medium]="4000 100" [teleport]="2000 100" [pusht]="3000 100")

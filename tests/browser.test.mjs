@@ -9,7 +9,7 @@ import assert from "node:assert/strict";
 import { mkdirSync, mkdtempSync, readdirSync, readFileSync, symlinkSync, writeFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { ROOT, ARTIFACTS, serve, serveGzip, launchBrowser } from "./helpers.mjs";
+import { ROOT, ARTIFACTS, serve, serveGzip, launchBrowser, writeTamperedWeights } from "./helpers.mjs";
 
 const WWW = join(ROOT, "www");
 const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
@@ -64,14 +64,7 @@ function makeSite() {
 <script type="module" src="../../sub/dir/straightedge-demo.js"></script></head>
 <body><straightedge-demo env="wall" weights="../../tampered/" panels="plan"></straightedge-demo></body></html>`,
   );
-  const tampered = join(dir, "tampered");
-  mkdirSync(tampered);
-  const bad = structuredClone(manifest);
-  for (const m of bad.models) {
-    if (m.env === "wall" && m.variant === "straight") m.sha256 = "0".repeat(64);
-    symlinkSync(join(ROOT, "weights", m.file), join(tampered, m.file));
-  }
-  writeFileSync(join(tampered, "manifest.json"), JSON.stringify(bad));
+  writeTamperedWeights(dir, "wall", "straight");
   return dir;
 }
 

@@ -2,7 +2,7 @@
 // headless Debian Chromium through playwright-core, and the nodejs wasm package.
 import { spawn } from "node:child_process";
 import { createServer } from "node:net";
-import { mkdtempSync, mkdirSync } from "node:fs";
+import { mkdtempSync, mkdirSync, readFileSync, symlinkSync, writeFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { dirname, join } from "node:path";
 import { fileURLToPath } from "node:url";
@@ -176,4 +176,20 @@ export async function startWorker(page, workerUrl) {
 /** Posts `msg` to the worker of `startWorker`; resolves with its reply, rejects after `ms`. */
 export function ask(page, msg, ms = 60_000) {
   return page.evaluate(([m, t]) => window.__ask(m, t), [msg, ms]);
+}
+
+/**
+ * Writes `dir/tampered/`: the shipped weights (symlinked) under a manifest whose sha256 for the
+ * `env` / `variant` model is wrong, so loading that model must fail its integrity check.
+ */
+export function writeTamperedWeights(dir, env, variant) {
+  const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+  const tampered = join(dir, "tampered");
+  mkdirSync(tampered);
+  for (const m of manifest.models) {
+    if (m.env === env && m.variant === variant) m.sha256 = "0".repeat(64);
+    symlinkSync(join(ROOT, "weights", m.file), join(tampered, m.file));
+  }
+  writeFileSync(join(tampered, "manifest.json"), JSON.stringify(manifest));
+  return tampered;
 }

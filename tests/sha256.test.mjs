@@ -4,10 +4,10 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
 import { createHash } from "node:crypto";
-import { mkdirSync, mkdtempSync, readFileSync, readdirSync, symlinkSync, writeFileSync } from "node:fs";
+import { mkdtempSync, readFileSync, readdirSync, symlinkSync, writeFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { ROOT, serveGzip, launchBrowser, startWorker, ask } from "./helpers.mjs";
+import { ROOT, serveGzip, launchBrowser, startWorker, ask, writeTamperedWeights } from "./helpers.mjs";
 
 /** `sha256Fallback` taken from the worker's source (the worker itself only runs in a browser). */
 function fallbackFromWorker() {
@@ -53,14 +53,7 @@ test("on a plain-http origin without crypto.subtle the worker checks the weights
   const dir = mkdtempSync(join(tmpdir(), "straightedge-insecure-"));
   for (const name of readdirSync(join(ROOT, "www"))) symlinkSync(join(ROOT, "www", name), join(dir, name));
   const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
-  const tampered = join(dir, "tampered");
-  mkdirSync(tampered);
-  const bad = structuredClone(manifest);
-  for (const m of bad.models) {
-    if (m.env === "umaze" && m.variant === "plain") m.sha256 = "0".repeat(64);
-    symlinkSync(join(ROOT, "weights", m.file), join(tampered, m.file));
-  }
-  writeFileSync(join(tampered, "manifest.json"), JSON.stringify(bad));
+  writeTamperedWeights(dir, "umaze", "plain");
   // Served, not answered by the test: Chromium blocks an insecure page with no address of its
   // own from loading its worker from the loopback server.
   writeFileSync(join(dir, "blank.html"), "<!doctype html><title>worker host</title>");

@@ -33,6 +33,16 @@ enum Recipe {
     PaperHinge,
 }
 
+impl Recipe {
+    /// The training options the recipe names.
+    fn options(self, lambda: f32, epochs: usize, windows: usize, seed: u64) -> TrainOptions {
+        match self {
+            Recipe::Paper => TrainOptions::paper(lambda, epochs, windows, seed),
+            Recipe::PaperHinge => TrainOptions::paper_hinge(lambda, epochs, windows, seed),
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Render one frame of an environment as PNG.
@@ -421,13 +431,9 @@ fn run(cli: Cli) -> Result<()> {
                     eprintln!("resumed {} at epoch {} (step {})", path.display(), t.epoch, t.steps);
                     t
                 }
-                (None, None) if recipe.is_some() => {
+                (None, None) if let Some(recipe) = recipe => {
                     let cfg = straightedge::model::Config { residual, curv, ..base };
-                    let options = match recipe {
-                        Some(Recipe::PaperHinge) => TrainOptions::paper_hinge(lambda, epochs, windows, seed),
-                        _ => TrainOptions::paper(lambda, epochs, windows, seed),
-                    };
-                    Trainer::new(cfg, &dataset, options)?
+                    Trainer::new(cfg, &dataset, recipe.options(lambda, epochs, windows, seed))?
                 }
                 (None, None) => {
                     let options = TrainOptions {
