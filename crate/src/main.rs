@@ -9,15 +9,19 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use straightedge::eval::curvature;
 use straightedge::env::geodesic::{distance_map, Neighbors};
 use straightedge::env::{dataset, make, rng, state_from_json, EnvKind};
-use straightedge::model::{CurvKind, LatentKind};
+use straightedge::eval::curvature;
 use straightedge::model::weights::{self, DatasetInfo, Manifest, ManifestEntry};
+use straightedge::model::{CurvKind, LatentKind};
 use straightedge::train::{LearningRates, TrainOptions, Trainer};
 
 #[derive(Parser)]
-#[command(name = "straightedge", version, about = "Temporal straightening for latent planning: environments, world models, planners")]
+#[command(
+    name = "straightedge",
+    version,
+    about = "Temporal straightening for latent planning: environments, world models, planners"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -308,15 +312,21 @@ fn run(cli: Cli) -> Result<()> {
             }
             let rgba = sim.render(size);
             let img = image::RgbaImage::from_raw(size as u32, size as u32, rgba).context("frame has the wrong size")?;
-            img.save_with_format(&out, image::ImageFormat::Png).with_context(|| format!("cannot write {}", out.display()))?;
+            img.save_with_format(&out, image::ImageFormat::Png)
+                .with_context(|| format!("cannot write {}", out.display()))?;
             eprintln!("wrote {}", out.display());
         }
         Command::GenData { env, episodes, steps, seed, image_size, cross_rate, out } => {
             let bar = ProgressBar::new(episodes as u64);
-            bar.set_style(ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} episodes {elapsed_precise} eta {eta}")?.progress_chars("=> "));
+            bar.set_style(
+                ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} episodes {elapsed_precise} eta {eta}")?
+                    .progress_chars("=> "),
+            );
             bar.set_prefix(format!("gen-data {env}"));
             let t0 = std::time::Instant::now();
-            let data = dataset::generate_with_crossings(env, episodes, steps, seed, image_size, cross_rate, |n| bar.set_position(n as u64))?;
+            let data = dataset::generate_with_crossings(env, episodes, steps, seed, image_size, cross_rate, |n| {
+                bar.set_position(n as u64)
+            })?;
             bar.finish();
             let gen_s = t0.elapsed().as_secs_f64();
             let bytes = data.to_safetensors()?;
@@ -421,8 +431,20 @@ fn run(cli: Cli) -> Result<()> {
                         bail!("--from-weights runs only a predictor-only phase: give --predictor-epochs N");
                     }
                     let b = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-                    let t = Trainer::from_weights(&b, &dataset, predictor_epochs, predictor_batch, predictor_windows, rollout_weight).with_context(|| path.display().to_string())?;
-                    eprintln!("{}: joint phase of {} epochs done; {predictor_epochs} predictor-only epochs follow", path.display(), t.epoch);
+                    let t = Trainer::from_weights(
+                        &b,
+                        &dataset,
+                        predictor_epochs,
+                        predictor_batch,
+                        predictor_windows,
+                        rollout_weight,
+                    )
+                    .with_context(|| path.display().to_string())?;
+                    eprintln!(
+                        "{}: joint phase of {} epochs done; {predictor_epochs} predictor-only epochs follow",
+                        path.display(),
+                        t.epoch
+                    );
                     t
                 }
                 (Some(path), _) => {
@@ -445,7 +467,12 @@ fn run(cli: Cli) -> Result<()> {
                         batch,
                         windows,
                         seed,
-                        lr: LearningRates { encoder: lr_encoder, action_encoder: lr_predictor, predictor: lr_predictor, decoder: lr_decoder },
+                        lr: LearningRates {
+                            encoder: lr_encoder,
+                            action_encoder: lr_predictor,
+                            predictor: lr_predictor,
+                            decoder: lr_decoder,
+                        },
                         schedule: lr_schedule,
                         curv_warmup,
                         rollout: rollout_weight,
@@ -482,7 +509,10 @@ fn run(cli: Cli) -> Result<()> {
                 let log = trainer.run_epoch(|i, n, l| {
                     bar.set_length(n as u64);
                     bar.set_position(i as u64);
-                    bar.set_message(format!("pred {:.4} roll {:.4} curv {:.3} var {:.3} dec {:.4} std {:.3}", l.pred, l.roll, l.curv, l.var, l.dec, l.std));
+                    bar.set_message(format!(
+                        "pred {:.4} roll {:.4} curv {:.3} var {:.3} dec {:.4} std {:.3}",
+                        l.pred, l.roll, l.curv, l.var, l.dec, l.std
+                    ));
                 })?;
                 let line = serde_json::to_string(&log)?;
                 bar.println(&line);
@@ -564,9 +594,11 @@ fn run(cli: Cli) -> Result<()> {
                 let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
                 let cfg = weights::read_config(&bytes, None).with_context(|| name.clone())?;
                 let training: serde_json::Value = serde_json::from_str(
-                    &weights::metadata_entry(&bytes, "training")?.with_context(|| format!("{name} has no training summary"))?,
+                    &weights::metadata_entry(&bytes, "training")?
+                        .with_context(|| format!("{name} has no training summary"))?,
                 )?;
-                let get = |k: &str| training.get(k).cloned().with_context(|| format!("{name}: training summary has no {k}"));
+                let get =
+                    |k: &str| training.get(k).cloned().with_context(|| format!("{name}: training summary has no {k}"));
                 models.push(ManifestEntry {
                     file: name.clone(),
                     env: cfg.env,

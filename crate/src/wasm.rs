@@ -10,16 +10,14 @@ use web_time::Instant;
 
 use crate::env::geodesic::{distance_map, Neighbors};
 use crate::env::{self, check_state_shape, EnvKind, Environment};
-use crate::model::weights::{self, ManifestEntry};
 use crate::eval::heatmap::{self, GridEmbedding};
+use crate::model::weights::{self, ManifestEntry};
 use crate::model::WorldModel;
 use crate::plan::fast::FastRollout;
 use crate::plan::{self, conditioning, Bounds, CemOptions, Cost, GdOptions, Planner};
 
 fn js<T: Serialize + ?Sized>(value: &T) -> Result<JsValue, JsError> {
-    value
-        .serialize(&serde_wasm_bindgen::Serializer::json_compatible())
-        .map_err(|e| JsError::new(&e.to_string()))
+    value.serialize(&serde_wasm_bindgen::Serializer::json_compatible()).map_err(|e| JsError::new(&e.to_string()))
 }
 
 /// Like [`js`], but keeps NaN as NaN (JSON-compatible output would turn it into `null`).
@@ -43,7 +41,8 @@ fn seed(value: f64) -> Result<u64, JsError> {
 /// An environment name from JS, type-checked here: the release glue of a `&str` parameter does
 /// not check that JS passed a string, and a non-string corrupts the argument.
 fn env_kind(name: &JsValue) -> Result<EnvKind, JsError> {
-    let name = name.as_string().ok_or_else(|| JsError::new(&format!("environment name must be a string, got {name:?}")))?;
+    let name =
+        name.as_string().ok_or_else(|| JsError::new(&format!("environment name must be a string, got {name:?}")))?;
     name.parse().map_err(err)
 }
 
@@ -186,7 +185,10 @@ impl Env {
     /// one is left as it was): the visited states, flat, `(n + 1) × stateLen`.
     pub fn rollout(&self, start: Vec<f32>, actions: Vec<f32>) -> Result<Vec<f32>, JsError> {
         if actions.len() % 2 != 0 || actions.len() > 2 * 100_000 {
-            return Err(JsError::new(&format!("actions must be a flat [ax, ay, …] array of at most 100000 pairs, got {} numbers", actions.len())));
+            return Err(JsError::new(&format!(
+                "actions must be a flat [ax, ay, …] array of at most 100000 pairs, got {} numbers",
+                actions.len()
+            )));
         }
         let mut sim = env::make(self.0.kind());
         let acts: Vec<[f32; 2]> = actions.chunks_exact(2).map(|a| [a[0], a[1]]).collect();
@@ -196,8 +198,9 @@ impl Env {
     /// Geodesic distances from a goal position: `{ env, goal, neighbors, grid, distances }`
     /// (distances row-major, `null` for blocked cells).
     pub fn geodesic(&self, gx: f32, gy: f32, neighbors: u32) -> Result<JsValue, JsError> {
-        let map = distance_map(self.0.as_ref(), &self.0.state(), [gx, gy], Neighbors::from_count(neighbors).map_err(err)?)
-            .map_err(err)?;
+        let map =
+            distance_map(self.0.as_ref(), &self.0.state(), [gx, gy], Neighbors::from_count(neighbors).map_err(err)?)
+                .map_err(err)?;
         js(&map)
     }
 }
@@ -250,7 +253,13 @@ impl PlanOptions {
     /// `budget` and `warmStart` steer MPC's replanning; a single plan has neither, so `plan` and
     /// `planBatch` refuse them rather than ignore them.
     fn refuse_mpc_options(&self, method: &str) -> Result<(), JsError> {
-        let name = if self.budget.is_some() { "budget" } else if self.warm_start.is_some() { "warmStart" } else { return Ok(()) };
+        let name = if self.budget.is_some() {
+            "budget"
+        } else if self.warm_start.is_some() {
+            "warmStart"
+        } else {
+            return Ok(());
+        };
         Err(JsError::new(&format!("{method}: option {name} applies to mpc only")))
     }
 
@@ -359,7 +368,10 @@ impl Model {
     /// Loads a model file for the named environment (refuses other envs' models, truncated or
     /// corrupted bytes, and tensors that do not match the file's config).
     #[wasm_bindgen(constructor)]
-    pub fn new(bytes: Vec<u8>, #[wasm_bindgen(js_name = "envName", unchecked_param_type = "string")] env_name: JsValue) -> Result<Model, JsError> {
+    pub fn new(
+        bytes: Vec<u8>,
+        #[wasm_bindgen(js_name = "envName", unchecked_param_type = "string")] env_name: JsValue,
+    ) -> Result<Model, JsError> {
         console_error_panic_hook::set_once();
         let env = env_kind(&env_name)?;
         Model::wrap(weights::load(&bytes, Some(env)).map_err(err)?)
@@ -418,7 +430,10 @@ impl Model {
     pub fn encode_states(&self, env: &Env, states: Vec<f32>, n: usize) -> Result<Vec<f32>, JsError> {
         let len = env.0.state_names().len();
         if n == 0 || n > 10_000 || states.len() != n * len {
-            return Err(JsError::new(&format!("expected 1..=10000 states of {len} numbers, got {} numbers for n = {n}", states.len())));
+            return Err(JsError::new(&format!(
+                "expected 1..=10000 states of {len} numbers, got {} numbers for n = {n}",
+                states.len()
+            )));
         }
         let refs: Vec<&[f32]> = states.chunks_exact(len).collect();
         let z = self.latents(env, &refs)?;
@@ -430,7 +445,10 @@ impl Model {
     pub fn decode_rgba(&self, latents: Vec<f32>, n: usize) -> Result<Vec<u8>, JsError> {
         let d = self.model.cfg.latent_dim;
         if n == 0 || n > 1000 || latents.len() != n * d || latents.iter().any(|v| !v.is_finite()) {
-            return Err(JsError::new(&format!("expected 1..=1000 latents of {d} finite numbers, got {} numbers for n = {n}", latents.len())));
+            return Err(JsError::new(&format!(
+                "expected 1..=1000 latents of {d} finite numbers, got {} numbers for n = {n}",
+                latents.len()
+            )));
         }
         let z = Tensor::from_vec(latents, (n, d), &Device::Cpu).map_err(|e| JsError::new(&e.to_string()))?;
         let rgb = self.model.decode_rgb(&z).map_err(err)?;
@@ -448,7 +466,10 @@ impl Model {
         opts.refuse_mpc_options("plan")?;
         let planner = opts.planner(Cost::Terminal)?;
         let z = self.latents(env, &[&start, &goal])?;
-        let (z0, zg) = (z.narrow(0, 0, 1).map_err(|e| JsError::new(&e.to_string()))?, z.narrow(0, 1, 1).map_err(|e| JsError::new(&e.to_string()))?);
+        let (z0, zg) = (
+            z.narrow(0, 0, 1).map_err(|e| JsError::new(&e.to_string()))?,
+            z.narrow(0, 1, 1).map_err(|e| JsError::new(&e.to_string()))?,
+        );
         let bounds = Bounds::for_model(&self.model, &env.0.action_space());
         let plans = planner.plan(&self.dynamics, &z0, &zg, &bounds).map_err(err)?;
         let p = plans.plans.into_iter().next().ok_or_else(|| JsError::new("no plan"))?;
@@ -470,10 +491,21 @@ impl Model {
     /// `starts` and `goals` are `n` states each, flat. Returns `{ plans: [{ actions, finalLoss,
     /// losses }], ms }` (ms for the whole batch). Options as for `plan` (no `recordIterates`).
     #[wasm_bindgen(js_name = planBatch)]
-    pub fn plan_batch(&self, env: &Env, starts: Vec<f32>, goals: Vec<f32>, n: usize, options: JsValue) -> Result<JsValue, JsError> {
+    pub fn plan_batch(
+        &self,
+        env: &Env,
+        starts: Vec<f32>,
+        goals: Vec<f32>,
+        n: usize,
+        options: JsValue,
+    ) -> Result<JsValue, JsError> {
         let len = env.0.state_names().len();
         if n == 0 || n > 4096 || starts.len() != n * len || goals.len() != n * len {
-            return Err(JsError::new(&format!("expected 1..=4096 start and goal states of {len} numbers each, got {} and {} numbers for n = {n}", starts.len(), goals.len())));
+            return Err(JsError::new(&format!(
+                "expected 1..=4096 start and goal states of {len} numbers each, got {} and {} numbers for n = {n}",
+                starts.len(),
+                goals.len()
+            )));
         }
         let opts = PlanOptions::parse(options)?;
         if opts.record_iterates {
@@ -502,7 +534,11 @@ impl Model {
             plans: plans
                 .plans
                 .into_iter()
-                .map(|p| One { actions: self.model.denormalize_actions(&p.chunks), final_loss: p.final_loss, losses: p.losses })
+                .map(|p| One {
+                    actions: self.model.denormalize_actions(&p.chunks),
+                    final_loss: p.final_loss,
+                    losses: p.losses,
+                })
                 .collect(),
             ms: plans.ms,
         })
@@ -525,7 +561,9 @@ impl Model {
         check_state_shape(env.0.state_names(), &goal).map_err(err)?;
         let t = Instant::now();
         let mut sims = vec![env::make(kind)];
-        let ep = plan::mpc(&self.model, &mut sims, &[start], &[goal], &planner, budget, opts.warm_start.unwrap_or(true)).map_err(err)?;
+        let ep =
+            plan::mpc(&self.model, &mut sims, &[start], &[goal], &planner, budget, opts.warm_start.unwrap_or(true))
+                .map_err(err)?;
         let ep = ep.into_iter().next().ok_or_else(|| JsError::new("no episode"))?;
         js(&MpcOut {
             states: ep.states.concat(),
@@ -631,7 +669,15 @@ impl Model {
             values: Vec<f32>,
             ms: f64,
         }
-        js(&LandscapeOut { side, row_start: r0, row_end: r1, low: space.low, high: space.high, values, ms: t.elapsed().as_secs_f64() * 1e3 })
+        js(&LandscapeOut {
+            side,
+            row_start: r0,
+            row_end: r1,
+            low: space.low,
+            high: space.high,
+            values,
+            ms: t.elapsed().as_secs_f64() * 1e3,
+        })
     }
 
     /// The planning problem's conditioning at the start of GD from `start` (the paper's

@@ -42,7 +42,10 @@ fn bad_input_is_one_clear_error() {
     let png = tmp("bad.png");
     assert_one_line_error(&run(&["render", "--env", "maze9", "--out", &png]), "unknown environment 'maze9'");
     assert_one_line_error(&run(&["render", "--env", "umaze", "--state", "{x:", "--out", &png]), "not valid JSON");
-    assert_one_line_error(&run(&["render", "--env", "umaze", "--state", r#"{"x": 2, "y": 1}"#, "--out", &png]), "inside a wall");
+    assert_one_line_error(
+        &run(&["render", "--env", "umaze", "--state", r#"{"x": 2, "y": 1}"#, "--out", &png]),
+        "inside a wall",
+    );
     assert_one_line_error(&run(&["geodesic", "--env", "umaze", "--goal", "2,1", "--json"]), "inside a wall");
     assert_one_line_error(&run(&["geodesic", "--env", "umaze", "--goal", "abc", "--json"]), "--goal must be X,Y");
     assert_one_line_error(&run(&["geodesic", "--env", "umaze", "--goal", "1,1", "--neighbors", "5"]), "4 or 8");
@@ -86,7 +89,9 @@ fn bench_reports_the_thread_count_candle_uses() {
     std::fs::create_dir_all(&empty).unwrap();
     let run = |vars: &[(&str, &str)]| {
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_straightedge"));
-        cmd.args(["bench", "--weights", &empty, "--json"]).env_remove("RAYON_NUM_THREADS").env_remove("CANDLE_NUM_THREADS");
+        cmd.args(["bench", "--weights", &empty, "--json"])
+            .env_remove("RAYON_NUM_THREADS")
+            .env_remove("CANDLE_NUM_THREADS");
         for (k, v) in vars {
             cmd.env(k, v);
         }

@@ -208,7 +208,10 @@ fn crossing_trajectories_pass_the_door_and_only_wall_has_them() {
     let mut drawn = 0;
     for e in 0..40 {
         let episode_seed = rng::derive_seed(seed, e as u64);
-        let (c, r) = (env.crossing_trajectory(episode_seed, steps).unwrap(), env.random_trajectory(episode_seed, steps).unwrap());
+        let (c, r) = (
+            env.crossing_trajectory(episode_seed, steps).unwrap(),
+            env.random_trajectory(episode_seed, steps).unwrap(),
+        );
         let states: Vec<Vec<f32>> = (0..=steps).map(|t| d.state(e, t).to_vec()).collect();
         assert!(states == c.states || states == r.states, "episode {e} is neither of its seed's trajectories");
         drawn += (states == c.states && c.states != r.states) as usize;

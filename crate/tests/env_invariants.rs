@@ -41,7 +41,10 @@ fn agent_never_passes_through_a_wall_or_leaves_the_arena() {
             let s = match env.step(action) {
                 Ok(step) => step.state,
                 Err(e) => {
-                    assert!(action.iter().any(|v| !v.is_finite()), "{kind} step {t}: finite action {action:?} refused: {e}");
+                    assert!(
+                        action.iter().any(|v| !v.is_finite()),
+                        "{kind} step {t}: finite action {action:?} refused: {e}"
+                    );
                     assert_eq!(env.state(), before, "{kind} step {t}: a refused action changed the state");
                     continue;
                 }
@@ -53,7 +56,10 @@ fn agent_never_passes_through_a_wall_or_leaves_the_arena() {
                 let side = |x: f32| x < wall::WALL_X0;
                 if side(before[0]) != side(s[0]) {
                     let door = (s[2] - wall::DOOR_HALF, s[2] + wall::DOOR_HALF);
-                    assert!(before[1] >= door.0 && before[1] <= door.1 || s[1] >= door.0 && s[1] <= door.1, "{kind} step {t}: crossed outside the door");
+                    assert!(
+                        before[1] >= door.0 && before[1] <= door.1 || s[1] >= door.0 && s[1] <= door.1,
+                        "{kind} step {t}: crossed outside the door"
+                    );
                 }
             }
             if kind == EnvKind::Pusht {
@@ -63,7 +69,10 @@ fn agent_never_passes_through_a_wall_or_leaves_the_arena() {
                     for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
                         let x = b.cx + b.cos * sx * b.hx - b.sin * sy * b.hy;
                         let y = b.cy + b.sin * sx * b.hx + b.cos * sy * b.hy;
-                        assert!(x > lo && x < hi && y > lo && y < hi, "pusht step {t}: block corner ({x}, {y}) left the arena");
+                        assert!(
+                            x > lo && x < hi && y > lo && y < hi,
+                            "pusht step {t}: block corner ({x}, {y}) left the arena"
+                        );
                     }
                 }
             }

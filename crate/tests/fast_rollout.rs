@@ -92,8 +92,13 @@ fn check_against_reference(model: &WorldModel, label: &str, z_scale: f32) {
     let (d, c, b) = (model.cfg.latent_dim, model.cfg.chunk_dim(), 3);
     for h in [1, 2, 3, 4, 5] {
         let seed = h as u64 * 7;
-        let z0 = Var::from_tensor(&Tensor::from_vec(noise(b * d, seed).iter().map(|v| v * z_scale).collect::<Vec<_>>(), (b, d), &Device::Cpu).unwrap()).unwrap();
-        let ch = Var::from_tensor(&Tensor::from_vec(noise(b * h * c, seed + 1), (b, h, c), &Device::Cpu).unwrap()).unwrap();
+        let z0 = Var::from_tensor(
+            &Tensor::from_vec(noise(b * d, seed).iter().map(|v| v * z_scale).collect::<Vec<_>>(), (b, d), &Device::Cpu)
+                .unwrap(),
+        )
+        .unwrap();
+        let ch =
+            Var::from_tensor(&Tensor::from_vec(noise(b * h * c, seed + 1), (b, h, c), &Device::Cpu).unwrap()).unwrap();
         let r = Tensor::from_vec(noise(b * (h + 1) * d, seed + 2), (b, h + 1, d), &Device::Cpu).unwrap();
         let mut outs = Vec::new();
         for dynamics in [model as &dyn Dynamics, &fast as &dyn Dynamics] {
@@ -174,7 +179,12 @@ fn gd_through_the_fast_rollout_returns_the_reference_plans() {
         for (r, q) in reference.plans.iter().zip(&quick.plans) {
             let e = max_diff(&r.chunks, &q.chunks);
             assert!(e <= 1e-3, "{cost:?}: plans differ by {e}");
-            assert!((r.final_loss - q.final_loss).abs() <= 1e-4 * r.final_loss.abs().max(1.0), "{cost:?}: {} vs {}", r.final_loss, q.final_loss);
+            assert!(
+                (r.final_loss - q.final_loss).abs() <= 1e-4 * r.final_loss.abs().max(1.0),
+                "{cost:?}: {} vs {}",
+                r.final_loss,
+                q.final_loss
+            );
         }
     }
 }

@@ -37,7 +37,8 @@ fn tiny_model_file() -> Vec<u8> {
         ..Config::global(EnvKind::Umaze).frames_only()
     };
     let data = dataset::generate(EnvKind::Umaze, 4, 16, 1, 64, |_| {}).unwrap();
-    let t = Trainer::new(cfg, &data, TrainOptions { epochs: 1, batch: 2, windows: 1, ..TrainOptions::default() }).unwrap();
+    let t =
+        Trainer::new(cfg, &data, TrainOptions { epochs: 1, batch: 2, windows: 1, ..TrainOptions::default() }).unwrap();
     t.export(candle_core::DType::F16, &serde_json::json!({"variant": "plain"})).unwrap()
 }
 
@@ -176,7 +177,8 @@ fn the_dataset_reader_survives_mutated_files() {
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 fn the_state_parser_survives_mutated_json() {
     let sims: Vec<_> = EnvKind::ALL.iter().map(|&k| env::make(k)).collect();
-    let seeds = ["{\"x\": 1.5, \"y\": 2.0}", "[1, 2, 0, 0]", "{\"block_angle\": 0.8}", "[1e308, -1e308, 1, 2, 3, 4, 5]", "{}"];
+    let seeds =
+        ["{\"x\": 1.5, \"y\": 2.0}", "[1, 2, 0, 0]", "{\"block_angle\": 0.8}", "[1e308, -1e308, 1, 2, 3, 4, 5]", "{}"];
     let alphabet: Vec<char> = "{}[]\":,.-+eE0123456789 xyabn_".chars().collect();
     let mut r = rng::rng(0x15);
     for case in 0..cases() {

@@ -18,7 +18,9 @@ fn umaze_distances_equal_hand_computed_values() {
     let ctx = env.state();
     let map = distance_map_on(env.as_ref(), &ctx, coarse_umaze(), [1.0, 1.0], Neighbors::Four).unwrap();
     // Along the U from (1,1): (1,2) 1, (1,3) 2, (2,3) 3, (3,3) 4, (3,2) 5, (3,1) 6.
-    for ((x, y), d) in [((1, 1), 0.0), ((1, 2), 1.0), ((1, 3), 2.0), ((2, 3), 3.0), ((3, 3), 4.0), ((3, 2), 5.0), ((3, 1), 6.0)] {
+    for ((x, y), d) in
+        [((1, 1), 0.0), ((1, 2), 1.0), ((1, 3), 2.0), ((2, 3), 3.0), ((3, 3), 4.0), ((3, 2), 5.0), ((3, 1), 6.0)]
+    {
         assert_eq!(map.at(x, y), Some(d), "cell ({x}, {y})");
     }
     for (x, y) in [(0, 0), (2, 1), (2, 2), (4, 4)] {

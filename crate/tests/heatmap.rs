@@ -39,7 +39,8 @@ fn a_heatmap_ranks_cells_and_scores_the_straight_line_reference() {
 
     // The latent puts the goal near its own cell: the nearest cell in latent distance is within
     // two cells of the goal.
-    let (k, _) = h.latent.iter().enumerate().filter_map(|(k, l)| l.map(|l| (k, l))).min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    let (k, _) =
+        h.latent.iter().enumerate().filter_map(|(k, l)| l.map(|l| (k, l))).min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
     let [cx, cy] = grid.center(k % grid.width, k / grid.width);
     let off = ((cx - goal[0]).powi(2) + (cy - goal[1]).powi(2)).sqrt() / grid.cell;
     assert!(off <= 2.0, "the latent's nearest cell is {off} cells from the goal");
@@ -77,5 +78,9 @@ fn the_straight_line_reference_is_the_same_for_every_model() {
         })
         .collect();
     assert_ne!(scores[0].0, scores[1].0, "the twins' latents differ");
-    assert_eq!((scores[0].1, scores[0].2), (scores[1].1, scores[1].2), "the reference depends on the scene and goal only");
+    assert_eq!(
+        (scores[0].1, scores[0].2),
+        (scores[1].1, scores[1].2),
+        "the reference depends on the scene and goal only"
+    );
 }

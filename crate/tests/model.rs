@@ -63,14 +63,23 @@ fn tiny_training_lowers_the_losses_and_straightening_lowers_the_curvature_it_tra
     let mut logs = Vec::new();
     for lambda in [0.0, 1.0] {
         let lr = LearningRates { encoder: 1e-3, action_encoder: 1e-3, predictor: 1e-3, decoder: 3e-4 };
-        let mut t = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { var_weight: 1.0, lr, ..options(lambda) }).unwrap();
+        let mut t =
+            Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { var_weight: 1.0, lr, ..options(lambda) }).unwrap();
         let first = t.validate().unwrap();
         for _ in 0..12 {
             t.run_epoch(|_, _, _| {}).unwrap();
         }
         let last = t.logs.last().unwrap().clone();
-        eprintln!("λ={lambda}: val L_pred {} → {} (stay-put {}), latent std {}", first.pred, last.val_pred, last.val_stay, last.latent_std);
-        assert!(last.val_pred.is_finite() && last.val_pred < 10.0 * first.pred, "λ={lambda}: val L_pred {} diverged from {}", last.val_pred, first.pred);
+        eprintln!(
+            "λ={lambda}: val L_pred {} → {} (stay-put {}), latent std {}",
+            first.pred, last.val_pred, last.val_stay, last.latent_std
+        );
+        assert!(
+            last.val_pred.is_finite() && last.val_pred < 10.0 * first.pred,
+            "λ={lambda}: val L_pred {} diverged from {}",
+            last.val_pred,
+            first.pred
+        );
         assert!(t.logs[11].train_dec < t.logs[0].train_dec, "λ={lambda}: decoder loss did not fall");
         // At this size the straightened twin's latent can fall to a small spread on Wall's one
         // door layout (std 0.026 with the hinge at 1); the shipped models' spread is guarded on
@@ -84,7 +93,10 @@ fn tiny_training_lowers_the_losses_and_straightening_lowers_the_curvature_it_tra
     let tail = |l: &[straightedge::train::EpochLog]| l[9..].iter().map(|e| e.train_curv).sum::<f32>() / 3.0;
     let (plain, straight) = (tail(&logs[0]), tail(&logs[1]));
     eprintln!("training L_curv over the last 3 epochs: {straight:.3} straightened, {plain:.3} unstraightened");
-    assert!(straight < plain - 0.15, "straightened training L_curv {straight} is not clearly below the plain twin's {plain}");
+    assert!(
+        straight < plain - 0.15,
+        "straightened training L_curv {straight} is not clearly below the plain twin's {plain}"
+    );
     assert!(
         logs[1][9..].iter().all(|e| e.train_curv < logs[1][0].train_curv),
         "the straightened twin's training L_curv did not fall from epoch 1's {}",
@@ -112,13 +124,19 @@ fn shipped_straightened_models_are_straighter_than_their_twins_on_held_out_traje
         let mut means = HashMap::new();
         for entry in manifest.models.iter().filter(|m| m.env == env && m.latent == "global") {
             let model = weights::load_listed(&std::fs::read(format!("{dir}/{}", entry.file)).unwrap(), entry).unwrap();
-            let c = straightedge::eval::curvature::trajectory_cosines(&model, sim.as_ref(), &trajectories, model.cfg.curv).unwrap();
+            let c =
+                straightedge::eval::curvature::trajectory_cosines(&model, sim.as_ref(), &trajectories, model.cfg.curv)
+                    .unwrap();
             assert!(c.len() > trajectories.len(), "{}: only {} cosines", entry.file, c.len());
             means.insert(entry.variant.clone(), c.iter().sum::<f32>() / c.len() as f32);
         }
         let (straight, plain) = (means["straight"], means["plain"]);
         eprintln!("{}: held-out cosine {straight:.3} straightened, {plain:.3} unstraightened", env.name());
-        assert!(straight > plain, "{}: straightened held-out cosine {straight} is not above its twin's {plain}", env.name());
+        assert!(
+            straight > plain,
+            "{}: straightened held-out cosine {straight} is not above its twin's {plain}",
+            env.name()
+        );
     }
 }
 
@@ -132,7 +150,12 @@ fn variance_hinges_and_the_stay_baseline_follow_their_definitions() {
     let windows = [(0, 0), (1, 3), (2, 1), (3, 5)];
     for kind in [VarKind::PerDim, VarKind::Total, VarKind::Temporal] {
         let target = 2.0; // above any LayerNorm'd spread, so every hinge is active
-        let t = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { var_kind: kind, var_target: target, ..options(1.0) }).unwrap();
+        let t = Trainer::new(
+            tiny(EnvKind::Wall),
+            &data,
+            TrainOptions { var_kind: kind, var_target: target, ..options(1.0) },
+        )
+        .unwrap();
         let (frames, chunks) = t.batch_for(&windows).unwrap();
         let terms = t.loss_terms(&frames, &chunks).unwrap();
         let z: Vec<Vec<f32>> = t.model.encode(&frames).unwrap().to_vec2().unwrap();
@@ -273,11 +296,13 @@ fn the_schedule_scales_the_steps_actually_taken() {
     let data = tiny_data();
     let init = Trainer::new(tiny(EnvKind::Wall), &data, options(0.1)).unwrap().vars().unwrap();
     let moved = |schedule| {
-        let mut t = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { epochs: 20, schedule, ..options(0.1) }).unwrap();
+        let mut t =
+            Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { epochs: 20, schedule, ..options(0.1) }).unwrap();
         t.run_epoch(|_, _, _| {}).unwrap();
         let v = t.vars().unwrap();
         let w = &v["predictor.out.weight"];
-        let d = (w - &init["predictor.out.weight"]).unwrap().abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap();
+        let d =
+            (w - &init["predictor.out.weight"]).unwrap().abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap();
         d
     };
     let (c, k) = (moved(LrSchedule::Constant), moved(LrSchedule::Cosine));
@@ -329,8 +354,22 @@ fn the_same_weights_give_the_same_latents_natively_and_in_wasm() {
     let z: Vec<f32> = model.encode_rgb(&rgb, &[], 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
     // Recorded natively; the wasm build must reproduce them within 1e-5.
     const EXPECTED: [f32; 16] = [
-        0.01685582, 0.24918383, 1.1012671, -0.13905106, -0.36211678, -0.613931, -0.094130665, -0.6449609, -0.188965,
-        0.18984817, -0.27891466, -0.10138391, -0.08454992, 1.3785375, -0.207922, -0.2197666,
+        0.01685582,
+        0.24918383,
+        1.1012671,
+        -0.13905106,
+        -0.36211678,
+        -0.613931,
+        -0.094130665,
+        -0.6449609,
+        -0.188965,
+        0.18984817,
+        -0.27891466,
+        -0.10138391,
+        -0.08454992,
+        1.3785375,
+        -0.207922,
+        -0.2197666,
     ];
     let worst = z.iter().zip(EXPECTED).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
     assert!(worst <= 1e-5, "latents {z:?} differ from the recorded ones by {worst}");
@@ -353,7 +392,8 @@ fn encoding_many_frames_matches_encoding_each_alone() {
     let per = rgb.len() / n;
     let d = all.len() / n;
     for i in 0..n {
-        let one: Vec<f32> = model.encode_rgb(&rgb[i * per..(i + 1) * per], &[], 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+        let one: Vec<f32> =
+            model.encode_rgb(&rgb[i * per..(i + 1) * per], &[], 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
         let worst = one.iter().zip(&all[i * d..(i + 1) * d]).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
         assert!(worst <= 1e-5, "frame {i}: batched latent differs by {worst}");
     }
@@ -391,7 +431,10 @@ fn bad_weight_bytes_are_refused_with_a_message() {
     // A tensor the config has no place for.
     let mut extra = tensors.clone();
     extra.insert("encoder.stray".into(), Tensor::zeros(3, DType::F32, &Device::Cpu).unwrap());
-    let m = msg(&weights::to_safetensors(&extra, &weights::read_config(&bytes, None).unwrap(), DType::F32, &[]).unwrap(), None);
+    let m = msg(
+        &weights::to_safetensors(&extra, &weights::read_config(&bytes, None).unwrap(), DType::F32, &[]).unwrap(),
+        None,
+    );
     assert!(m.contains("unexpected tensor encoder.stray"), "{m}");
     // Not a model file at all.
     assert!(msg(b"hello world, not safetensors", None).contains("not a safetensors file"));
@@ -481,7 +524,8 @@ fn pose_cosines_follow_their_definition() {
     assert!(sequence_cosines(&[p(&[0., 0.]), p(&[1., 0.]), p(&[1., 0.]), p(&[2., 0.])]).unwrap().is_empty());
     // Every frameskip-th state of each trajectory, Wall's door ignored: a zig-zag sampled at
     // the frameskip is a straight line, sampled at every step it is not.
-    let zig: Vec<Vec<f32>> = (0..11).map(|k| vec![k as f32, if k % 2 == 1 { 1.0 } else { 0.0 }, 30.0 + k as f32]).collect();
+    let zig: Vec<Vec<f32>> =
+        (0..11).map(|k| vec![k as f32, if k % 2 == 1 { 1.0 } else { 0.0 }, 30.0 + k as f32]).collect();
     let every = pose_cosines(EnvKind::Wall, &[zig.clone()], 1).unwrap();
     assert_eq!(every.len(), 9);
     assert!(every.iter().all(|c| (c - 0.0).abs() < 1e-6), "{every:?}");
@@ -507,17 +551,32 @@ fn curvature_warm_up_holds_lambda_at_zero_then_ramps() {
     assert!((0..=10).all(|s| t.lambda_at(s) == 0.0), "{:?}", (0..=10).map(|s| t.lambda_at(s)).collect::<Vec<_>>());
     assert!((t.lambda_at(15) - 0.5).abs() < 1e-12 && t.lambda_at(20) == 1.0 && t.lambda_at(39) == 1.0);
     for bad in [-0.1, 1.5, f32::NAN] {
-        let e = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { curv_warmup: bad, ..options(1.0) }).err().expect("refused").to_string();
+        let e = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { curv_warmup: bad, ..options(1.0) })
+            .err()
+            .expect("refused")
+            .to_string();
         assert!(e.contains("curvature warm-up") && e.contains("from 0 to 1"), "{e}");
     }
     let none = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { epochs: 4, ..options(1.0) }).unwrap();
     assert!((0..40).all(|s| none.lambda_at(s) == 1.0));
     // The rollout loss's warm-up has the same shape and its own fraction.
-    let roll = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { epochs: 4, rollout: 2.0, rollout_warmup: 0.5, ..options(1.0) }).unwrap();
-    assert!((0..=10).all(|s| roll.rollout_at(s) == 0.0) && (roll.rollout_at(15) - 1.0).abs() < 1e-12 && roll.rollout_at(20) == 2.0);
+    let roll = Trainer::new(
+        tiny(EnvKind::Wall),
+        &data,
+        TrainOptions { epochs: 4, rollout: 2.0, rollout_warmup: 0.5, ..options(1.0) },
+    )
+    .unwrap();
+    assert!(
+        (0..=10).all(|s| roll.rollout_at(s) == 0.0)
+            && (roll.rollout_at(15) - 1.0).abs() < 1e-12
+            && roll.rollout_at(20) == 2.0
+    );
     assert!((0..40).all(|s| roll.lambda_at(s) == 1.0));
     for bad in [-0.1, 1.5, f32::NAN] {
-        let e = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { rollout_warmup: bad, ..options(1.0) }).err().expect("refused").to_string();
+        let e = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { rollout_warmup: bad, ..options(1.0) })
+            .err()
+            .expect("refused")
+            .to_string();
         assert!(e.contains("rollout warm-up") && e.contains("from 0 to 1"), "{e}");
     }
     // Inside the zero phase the run is exactly the unstraightened one from the same seed.
@@ -564,12 +623,30 @@ fn the_rollout_loss_is_the_autoregressive_rollout_from_the_first_latent() {
     let got: f32 = terms.roll.to_scalar().unwrap();
     assert!((got - by_hand).abs() < 1e-5 * by_hand.max(1.0), "L_roll {got} vs {by_hand} by hand");
     // Its first step is teacher forcing's first prediction (both see z_0 alone); later ones differ.
-    let tf: f32 = (t.model.predict(&z.narrow(1, 0, 3).unwrap(), &chunks).unwrap() - &target).unwrap().sqr().unwrap().mean_all().unwrap().to_scalar().unwrap();
+    let tf: f32 = (t.model.predict(&z.narrow(1, 0, 3).unwrap(), &chunks).unwrap() - &target)
+        .unwrap()
+        .sqr()
+        .unwrap()
+        .mean_all()
+        .unwrap()
+        .to_scalar()
+        .unwrap();
     assert!((got - tf).abs() > 1e-7, "the rollout loss equals teacher forcing's");
-    let stay: f32 = target.broadcast_sub(&z.narrow(1, 0, 1).unwrap()).unwrap().sqr().unwrap().mean_all().unwrap().to_scalar().unwrap();
+    let stay: f32 = target
+        .broadcast_sub(&z.narrow(1, 0, 1).unwrap())
+        .unwrap()
+        .sqr()
+        .unwrap()
+        .mean_all()
+        .unwrap()
+        .to_scalar()
+        .unwrap();
     assert!((terms.roll_stay.to_scalar::<f32>().unwrap() - stay).abs() < 1e-5 * stay.max(1.0));
     let without = Trainer::new(tiny(EnvKind::Wall), &data, options(1.0)).unwrap();
-    let (a, b): (f32, f32) = (t.loss_on(&frames, &chunks).unwrap().to_scalar().unwrap(), without.loss_on(&frames, &chunks).unwrap().to_scalar().unwrap());
+    let (a, b): (f32, f32) = (
+        t.loss_on(&frames, &chunks).unwrap().to_scalar().unwrap(),
+        without.loss_on(&frames, &chunks).unwrap().to_scalar().unwrap(),
+    );
     assert!((a - b - 0.5 * got).abs() < 1e-5, "total {a} − total without {b} is not 0.5 · L_roll ({got})");
 }
 
@@ -582,16 +659,26 @@ fn rollout_training_lowers_the_rollout_error_and_bad_weights_are_refused() {
     let mut last = Vec::new();
     for rollout in [0.0, 1.0] {
         let lr = LearningRates { encoder: 1e-3, action_encoder: 1e-3, predictor: 1e-3, decoder: 3e-4 };
-        let mut t = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { var_weight: 0.1, lr, rollout, ..options(0.0) }).unwrap();
+        let mut t =
+            Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { var_weight: 0.1, lr, rollout, ..options(0.0) })
+                .unwrap();
         for _ in 0..8 {
             t.run_epoch(|_, _, _| {}).unwrap();
         }
         last.push(t.logs.last().unwrap().clone());
     }
     let ratio = |l: &straightedge::train::EpochLog| l.val_roll / l.val_roll_stay;
-    assert!(ratio(&last[1]) < ratio(&last[0]), "rollout error / stay-put: {} with the loss, {} without", ratio(&last[1]), ratio(&last[0]));
+    assert!(
+        ratio(&last[1]) < ratio(&last[0]),
+        "rollout error / stay-put: {} with the loss, {} without",
+        ratio(&last[1]),
+        ratio(&last[0])
+    );
     for bad in [-1.0, f32::NAN, f32::INFINITY] {
-        let e = Trainer::new(tiny(EnvKind::Wall), &tiny_data(), TrainOptions { rollout: bad, ..options(0.0) }).err().unwrap().to_string();
+        let e = Trainer::new(tiny(EnvKind::Wall), &tiny_data(), TrainOptions { rollout: bad, ..options(0.0) })
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("rollout loss weight"), "{e}");
     }
 }
@@ -629,7 +716,14 @@ fn the_predictor_only_phase_fits_the_predictor_to_a_frozen_encoder() {
     }
     let last = t.logs.last().unwrap();
     assert!(last.predictor_only && t.logs.len() == 3);
-    assert!(last.val_pred < before.val_pred && last.val_roll < before.val_roll, "val L_pred {} → {}, L_roll {} → {}", before.val_pred, last.val_pred, before.val_roll, last.val_roll);
+    assert!(
+        last.val_pred < before.val_pred && last.val_roll < before.val_roll,
+        "val L_pred {} → {}, L_roll {} → {}",
+        before.val_pred,
+        last.val_pred,
+        before.val_roll,
+        last.val_roll
+    );
     assert_eq!((last.val_cos, last.latent_std), (before.val_cos, before.latent_std), "the latent changed");
     assert!(t.run_epoch(|_, _, _| {}).unwrap_err().to_string().contains("epochs are done"));
     let mut resumed = Trainer::resume(&ckpt, &data).unwrap();
@@ -658,9 +752,12 @@ fn a_weights_file_continues_into_the_predictor_only_phase() {
     let bare = t.export(DType::F32, &serde_json::json!({})).unwrap();
     assert!(Trainer::from_weights(&bare, &data, 1, 16, 0, 0.0).err().unwrap().to_string().contains("no options"));
     let done = t.export(DType::F32, &summary(&TrainOptions { predictor_epochs: 1, ..t.options.clone() })).unwrap();
-    assert!(Trainer::from_weights(&done, &data, 1, 16, 0, 0.0).err().unwrap().to_string().contains("already had a predictor-only phase"));
+    assert!(Trainer::from_weights(&done, &data, 1, 16, 0, 0.0)
+        .err()
+        .unwrap()
+        .to_string()
+        .contains("already had a predictor-only phase"));
 }
-
 
 /// The inverse-dynamics loss: its head learns, on training and held-out windows alike, its
 /// gradient reaches the encoder but not the predictor, it is in checkpoints (resume stays bit
@@ -738,7 +835,11 @@ fn pusht_models_encode_the_pushers_proprio_beside_each_frame() {
     // The statistics are the training episodes' (the last one is held out).
     let xs: Vec<f32> = (0..11).flat_map(|e| (0..=16).map(move |k| (e, k))).map(|(e, k)| data.state(e, k)[0]).collect();
     let mean = xs.iter().sum::<f32>() / xs.len() as f32;
-    assert!((t.model.cfg.proprio_mean[0] - mean).abs() < 1e-3 * mean.abs().max(1.0), "{} vs {mean}", t.model.cfg.proprio_mean[0]);
+    assert!(
+        (t.model.cfg.proprio_mean[0] - mean).abs() < 1e-3 * mean.abs().max(1.0),
+        "{} vs {mean}",
+        t.model.cfg.proprio_mean[0]
+    );
     assert!(t.model.cfg.proprio_std.iter().all(|s| *s > 0.0), "{:?}", t.model.cfg.proprio_std);
     let vars = t.vars().unwrap();
     assert!(vars.contains_key("proprio_encoder.fc.weight"), "{:?}", vars.keys().collect::<Vec<_>>());
@@ -760,10 +861,19 @@ fn pusht_models_encode_the_pushers_proprio_beside_each_frame() {
     let rgb = data.frame(0, 0).to_vec();
     let p = EnvKind::Pusht.proprio(data.state(0, 0));
     let moved = [p[0] + 40.0, p[1], p[2] + 30.0, p[3]];
-    let z: Vec<f32> = model.encode_rgb(&[rgb.clone(), rgb.clone()].concat(), &[p.clone(), moved.to_vec()].concat(), 2).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    let z: Vec<f32> = model
+        .encode_rgb(&[rgb.clone(), rgb.clone()].concat(), &[p.clone(), moved.to_vec()].concat(), 2)
+        .unwrap()
+        .flatten_all()
+        .unwrap()
+        .to_vec1()
+        .unwrap();
     let (a, b) = z.split_at(26);
     assert_eq!(&a[..16], &b[..16], "the visual part depends on the frame only");
-    assert!(a[16..].iter().zip(&b[16..]).any(|(x, y)| (x - y).abs() > 1e-3), "the proprio embedding ignores the proprio");
+    assert!(
+        a[16..].iter().zip(&b[16..]).any(|(x, y)| (x - y).abs() > 1e-3),
+        "the proprio embedding ignores the proprio"
+    );
     let norm: f32 = a[16..].iter().map(|v| v * v).sum::<f32>() / 10.0;
     assert!((norm - 1.0).abs() < 0.05, "the proprio embedding is LayerNorm'd (mean square {norm})");
     // Refusals.
@@ -776,12 +886,21 @@ fn pusht_models_encode_the_pushers_proprio_beside_each_frame() {
     assert!(msg(frames_only.encode_rgb(&rgb, &p, 1)).contains("sees frames only"));
     let bad = |c: Config| c.validate().unwrap_err().to_string();
     let pusht = Config::global(EnvKind::Pusht);
-    assert!(bad(Config { proprio_dim: 3, proprio_mean: vec![0.0; 3], proprio_std: vec![1.0; 3], ..pusht.clone() }).contains("has 4 proprio inputs"));
+    assert!(bad(Config { proprio_dim: 3, proprio_mean: vec![0.0; 3], proprio_std: vec![1.0; 3], ..pusht.clone() })
+        .contains("has 4 proprio inputs"));
     assert!(bad(Config { proprio_emb: 0, ..pusht.clone() }).contains("both be 0 or both positive"));
     assert!(bad(Config { proprio_std: vec![1.0, 0.0, 1.0, 1.0], ..pusht.clone() }).contains("std > 0"));
     assert!(bad(Config { env: EnvKind::Wall, ..pusht.clone() }).contains("wall has 2 proprio inputs"));
     // Files from before the proprio encoder (no proprio fields) still load as frames-only models.
-    let mut old = serde_json::to_value(Config { latent_dim: 64, proprio_dim: 0, proprio_emb: 0, proprio_mean: vec![], proprio_std: vec![], ..pusht }).unwrap();
+    let mut old = serde_json::to_value(Config {
+        latent_dim: 64,
+        proprio_dim: 0,
+        proprio_emb: 0,
+        proprio_mean: vec![],
+        proprio_std: vec![],
+        ..pusht
+    })
+    .unwrap();
     for k in ["proprio_dim", "proprio_emb", "proprio_mean", "proprio_std"] {
         old.as_object_mut().unwrap().remove(k);
     }

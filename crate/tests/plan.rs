@@ -170,15 +170,31 @@ fn a_warm_start_begins_where_it_is_given_and_bad_starts_are_errors() {
     let opts = GdOptions::default();
     let cold = &plan::gd(&m, &z0, &goal, &b, &opts).unwrap().plans[0];
     let warm = &plan::gd_from(&m, &z0, &goal, &b, &opts, Some(&cold.chunks)).unwrap().plans[0];
-    assert!(cold.losses[0] > 100.0 * cold.final_loss, "the zero plan should be far: {} → {}", cold.losses[0], cold.final_loss);
-    assert!((warm.losses[0] - cold.final_loss).abs() < 1e-6, "a warm start costs {} where its plan cost {}", warm.losses[0], cold.final_loss);
+    assert!(
+        cold.losses[0] > 100.0 * cold.final_loss,
+        "the zero plan should be far: {} → {}",
+        cold.losses[0],
+        cold.final_loss
+    );
+    assert!(
+        (warm.losses[0] - cold.final_loss).abs() < 1e-6,
+        "a warm start costs {} where its plan cost {}",
+        warm.losses[0],
+        cold.final_loss
+    );
     assert!(warm.final_loss <= 10.0 * cold.final_loss + 1e-6, "{} from {}", warm.final_loss, cold.final_loss);
     let planner = Planner::Cem(CemOptions { init_std: 1e-3, iterations: 2, ..CemOptions::default() });
     let c = &planner.plan_from(&m, &z0, &goal, &b, Some(&cold.chunks)).unwrap().plans[0];
-    assert!(c.final_loss < 1e-2 * cold.losses[0], "CEM around a converged plan: {} (zero plan {})", c.final_loss, cold.losses[0]);
+    assert!(
+        c.final_loss < 1e-2 * cold.losses[0],
+        "CEM around a converged plan: {} (zero plan {})",
+        c.final_loss,
+        cold.losses[0]
+    );
     let boxed = Bounds { low: vec![-0.25; C], high: vec![0.25; C], zero: vec![0.0; C] };
     let far = vec![3.0; 5 * C];
-    let p = &plan::gd_from(&m, &z0, &goal, &boxed, &GdOptions { steps: 0, ..opts.clone() }, Some(&far)).unwrap().plans[0];
+    let p =
+        &plan::gd_from(&m, &z0, &goal, &boxed, &GdOptions { steps: 0, ..opts.clone() }, Some(&far)).unwrap().plans[0];
     assert!(p.chunks.iter().all(|&v| v == 0.25), "{:?}", p.chunks);
     let e = plan::gd_from(&m, &z0, &goal, &b, &opts, Some(&far[1..])).unwrap_err().to_string();
     assert!(e.contains("initial plan") && e.contains("got 9"), "{e}");
@@ -213,15 +229,30 @@ fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
     }
     // Evaluation prices the actions that made each pair with the planner's objective.
     let planner = Planner::Gd(GdOptions { steps: 5, ..GdOptions::default() });
-    let run = straightedge::eval::run_pairs(&model, EnvKind::Umaze, &pairs, &planner, straightedge::eval::Mode::OpenLoop, 0, 7).unwrap();
+    let run = straightedge::eval::run_pairs(
+        &model,
+        EnvKind::Umaze,
+        &pairs,
+        &planner,
+        straightedge::eval::Mode::OpenLoop,
+        0,
+        7,
+    )
+    .unwrap();
     assert_eq!((run.reference_cost.len(), run.plan_cost.len()), (8, 8));
     let raw: Vec<f32> = pairs[2].actions.iter().flatten().copied().collect();
     let chunks = Tensor::from_vec(model.normalize_actions(&raw), (1, 5, 10), &Device::Cpu).unwrap();
     let z = model.rollout(&z0.narrow(0, 2, 1).unwrap(), &chunks).unwrap();
     // The model's planning cost: the visual latent's mean squared distance (α = 0 on UMaze).
     let w = Tensor::from_vec(model.cfg.cost_weights().unwrap(), model.cfg.latent_dim, &Device::Cpu).unwrap();
-    let by_hand: f32 = plan::cost_with(&z, &zg.narrow(0, 2, 1).unwrap(), Cost::Terminal, Some(&w)).unwrap().to_vec1::<f32>().unwrap()[0];
-    assert!((run.reference_cost[2] - by_hand).abs() < 1e-4 * by_hand.max(1.0), "{} vs {by_hand}", run.reference_cost[2]);
+    let by_hand: f32 =
+        plan::cost_with(&z, &zg.narrow(0, 2, 1).unwrap(), Cost::Terminal, Some(&w)).unwrap().to_vec1::<f32>().unwrap()
+            [0];
+    assert!(
+        (run.reference_cost[2] - by_hand).abs() < 1e-4 * by_hand.max(1.0),
+        "{} vs {by_hand}",
+        run.reference_cost[2]
+    );
     // MPC makes many plans per episode, so it has neither.
     for mode in [straightedge::eval::Mode::Mpc, straightedge::eval::Mode::MpcCold] {
         let mpc = straightedge::eval::run_pairs(&model, EnvKind::Umaze, &pairs[..2], &planner, mode, 2, 7).unwrap();
@@ -281,7 +312,56 @@ fn plans_are_identical_natively_and_in_wasm() {
     let raw = plan::raw_actions(&model, &p.chunks);
     let got: Vec<f32> = raw.iter().flatten().copied().collect();
     const EXPECTED: [f32; 50] = [
-        -0.50939214, -0.14092712, -0.47713464, -0.3768578, -0.50098145, -0.46228784, -0.5371728, -0.4291246, -0.49914396, -0.66228956, -0.5540439, -0.013860835, -0.5832588, -0.17810962, -0.5635484, -0.22217159, -0.65673864, -0.2539134, -0.63359624, -0.39777777, -0.606394, -0.049555056, -0.6980186, -0.19408768, -0.64812654, -0.14794713, -0.76377016, -0.18305479, -0.83175474, -0.23552644, -0.4970113, -0.11533108, -0.59410226, -0.3491646, -0.5209032, -0.2659979, -0.52376825, -0.5899423, -0.5552627, -0.8493707, -0.425358, -0.4964103, -0.56131196, -0.5846067, -0.5413451, -0.50070405, -0.6850084, -0.09676387, -0.7670533, 0.35318613
+        -0.50939214,
+        -0.14092712,
+        -0.47713464,
+        -0.3768578,
+        -0.50098145,
+        -0.46228784,
+        -0.5371728,
+        -0.4291246,
+        -0.49914396,
+        -0.66228956,
+        -0.5540439,
+        -0.013860835,
+        -0.5832588,
+        -0.17810962,
+        -0.5635484,
+        -0.22217159,
+        -0.65673864,
+        -0.2539134,
+        -0.63359624,
+        -0.39777777,
+        -0.606394,
+        -0.049555056,
+        -0.6980186,
+        -0.19408768,
+        -0.64812654,
+        -0.14794713,
+        -0.76377016,
+        -0.18305479,
+        -0.83175474,
+        -0.23552644,
+        -0.4970113,
+        -0.11533108,
+        -0.59410226,
+        -0.3491646,
+        -0.5209032,
+        -0.2659979,
+        -0.52376825,
+        -0.5899423,
+        -0.5552627,
+        -0.8493707,
+        -0.425358,
+        -0.4964103,
+        -0.56131196,
+        -0.5846067,
+        -0.5413451,
+        -0.50070405,
+        -0.6850084,
+        -0.09676387,
+        -0.7670533,
+        0.35318613,
     ];
     const FINAL: f32 = 0.036290623;
     let worst = got.iter().zip(EXPECTED).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
@@ -305,7 +385,19 @@ fn the_landscape_is_lowest_where_the_first_action_must_be_and_rows_compose() {
     let bounds = Bounds { low: vec![-1.0; C], high: vec![1.0; C], zero: vec![0.0; C] };
     let side = 5;
     let run = |rows: std::ops::Range<usize>| {
-        landscape(&m, &t(&z0, 1), &t(&goal, 1), &bounds, side, rows, |ax, ay| vec![ax, ay], [-1.0; 2], [1.0; 2], &GdOptions::default()).unwrap()
+        landscape(
+            &m,
+            &t(&z0, 1),
+            &t(&goal, 1),
+            &bounds,
+            side,
+            rows,
+            |ax, ay| vec![ax, ay],
+            [-1.0; 2],
+            [1.0; 2],
+            &GdOptions::default(),
+        )
+        .unwrap()
     };
     let whole = run(0..side);
     assert_eq!(whole.len(), side * side);
@@ -317,13 +409,28 @@ fn the_landscape_is_lowest_where_the_first_action_must_be_and_rows_compose() {
         // ax = 0.8 leaves 0.2 of B's first column b₁ unreached; the y actions cancel what of it
         // lies along b₂: MSE = 0.2² · (‖b₁‖² − (b₁·b₂)²/‖b₂‖²) / 3 = 0.04 · 1.2 / 3.
         let deficit = 0.04 * 1.2 / 3.0;
-        assert!((row[side - 1] - deficit).abs() < 0.2 * deficit, "row {j}: best cell {} vs the analytic {deficit}", row[side - 1]);
+        assert!(
+            (row[side - 1] - deficit).abs() < 0.2 * deficit,
+            "row {j}: best cell {} vs the analytic {deficit}",
+            row[side - 1]
+        );
     }
     let pieces: Vec<f32> = [0..2, 2..3, 3..5].into_iter().flat_map(run).collect();
     for (a, b) in whole.iter().zip(&pieces) {
         assert!((a - b).abs() <= 1e-5 * a.abs().max(1e-3), "row-by-row {b} differs from the whole grid's {a}");
     }
-    let bad = landscape(&m, &t(&z0, 1), &t(&goal, 1), &bounds, side, 3..7, |ax, ay| vec![ax, ay], [-1.0; 2], [1.0; 2], &GdOptions::default());
+    let bad = landscape(
+        &m,
+        &t(&z0, 1),
+        &t(&goal, 1),
+        &bounds,
+        side,
+        3..7,
+        |ax, ay| vec![ax, ay],
+        [-1.0; 2],
+        [1.0; 2],
+        &GdOptions::default(),
+    );
     assert!(bad.unwrap_err().to_string().contains("rows 3..7"));
 }
 
@@ -383,7 +490,10 @@ fn restarts_leave_a_stationary_zero_plan_and_keep_each_plans_cheapest_result() {
     for (a, b) in many.plans.iter().zip(&one.plans) {
         assert!(a.final_loss <= b.final_loss + 1e-6);
     }
-    for bad in [GdOptions { restarts: 0, ..GdOptions::default() }, GdOptions { restarts: 2, restart_std: f32::NAN, ..GdOptions::default() }] {
+    for bad in [
+        GdOptions { restarts: 0, ..GdOptions::default() },
+        GdOptions { restarts: 2, restart_std: f32::NAN, ..GdOptions::default() },
+    ] {
         let e = plan::gd(&Flat, &z0, &goal, &bounds, &bad).unwrap_err().to_string();
         assert!(e.contains("restarts"), "{e}");
     }

@@ -22,7 +22,9 @@ fn msg<T>(r: straightedge::Result<T>) -> String {
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 fn every_env_preset_has_the_papers_proprio_inputs() {
-    for (env, n) in [(EnvKind::Wall, 2), (EnvKind::Umaze, 4), (EnvKind::Medium, 4), (EnvKind::Teleport, 4), (EnvKind::Pusht, 4)] {
+    for (env, n) in
+        [(EnvKind::Wall, 2), (EnvKind::Umaze, 4), (EnvKind::Medium, 4), (EnvKind::Teleport, 4), (EnvKind::Pusht, 4)]
+    {
         let cfg = Config::global(env);
         assert_eq!((cfg.proprio_dim, cfg.proprio_emb, cfg.visual_dim(), cfg.latent_dim), (n, 10, 64, 74), "{env}");
         cfg.validate().unwrap();
@@ -59,7 +61,10 @@ fn the_planning_cost_weighs_proprio_by_the_envs_alpha() {
     // and by 3 in every proprio dimension.
     let goal = Tensor::zeros((1, 74), DType::F32, &Device::Cpu).unwrap();
     let last: Vec<f32> = (0..74).map(|i| if i < 64 { 1.0 } else { 3.0 }).collect();
-    let z = Tensor::cat(&[goal.clone(), Tensor::from_vec(last, (1, 74), &Device::Cpu).unwrap()], 0).unwrap().unsqueeze(0).unwrap();
+    let z = Tensor::cat(&[goal.clone(), Tensor::from_vec(last, (1, 74), &Device::Cpu).unwrap()], 0)
+        .unwrap()
+        .unsqueeze(0)
+        .unwrap();
     let cost_of = |env: EnvKind| -> f32 {
         let w = model(env).cost_weights().unwrap();
         let w = Tensor::from_vec(w, 74, &Device::Cpu).unwrap();
@@ -70,6 +75,13 @@ fn the_planning_cost_weighs_proprio_by_the_envs_alpha() {
     assert!((cost_of(EnvKind::Wall) - 1.0).abs() < 1e-5);
     assert!((cost_of(EnvKind::Pusht) - 10.0).abs() < 1e-4);
     // A frames-only model (files from before every env had proprio) keeps one mean over all of z.
-    let frames_only = Config { latent_dim: 64, proprio_dim: 0, proprio_emb: 0, proprio_mean: vec![], proprio_std: vec![], ..Config::global(EnvKind::Umaze) };
+    let frames_only = Config {
+        latent_dim: 64,
+        proprio_dim: 0,
+        proprio_emb: 0,
+        proprio_mean: vec![],
+        proprio_std: vec![],
+        ..Config::global(EnvKind::Umaze)
+    };
     assert_eq!(frames_only.cost_weights(), None);
 }

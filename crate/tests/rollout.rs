@@ -27,16 +27,31 @@ fn rollout_error_follows_its_definition() {
     let (mut err, mut stay) = (vec![0f32; h], vec![0f32; h]);
     for i in 0..n {
         let tr = sim.random_trajectory(rng::derive_seed(7 ^ ROLLOUT_SALT, i as u64), h * fs).unwrap();
-        assert!(tr.states[0][2..].iter().all(|v| v.abs() <= 5.23) && tr.states[0][2..] != [0.0, 0.0], "trajectories start with a random velocity");
+        assert!(
+            tr.states[0][2..].iter().all(|v| v.abs() <= 5.23) && tr.states[0][2..] != [0.0, 0.0],
+            "trajectories start with a random velocity"
+        );
         let z: Vec<Vec<f32>> = (0..=h)
             .map(|k| {
                 let rgb = render::rgba_to_rgb(&sim.render_state(&tr.states[k * fs], 64));
-                model.encode_rgb(&rgb, &model.proprio_of(&[&tr.states[k * fs]]), 1).unwrap().flatten_all().unwrap().to_vec1().unwrap()
+                model
+                    .encode_rgb(&rgb, &model.proprio_of(&[&tr.states[k * fs]]), 1)
+                    .unwrap()
+                    .flatten_all()
+                    .unwrap()
+                    .to_vec1()
+                    .unwrap()
             })
             .collect();
         let raw: Vec<f32> = tr.actions.iter().flatten().copied().collect();
         let chunks = Tensor::from_vec(model.normalize_actions(&raw), (1, h, fs * 2), &Device::Cpu).unwrap();
-        let rolled: Vec<Vec<f32>> = model.rollout(&Tensor::from_vec(z[0].clone(), (1, d), &Device::Cpu).unwrap(), &chunks).unwrap().squeeze(0).unwrap().to_vec2().unwrap();
+        let rolled: Vec<Vec<f32>> = model
+            .rollout(&Tensor::from_vec(z[0].clone(), (1, d), &Device::Cpu).unwrap(), &chunks)
+            .unwrap()
+            .squeeze(0)
+            .unwrap()
+            .to_vec2()
+            .unwrap();
         for k in 1..=h {
             err[k - 1] += rolled[k].iter().zip(&z[k]).map(|(a, b)| (a - b).powi(2)).sum::<f32>() / (n * d) as f32;
             stay[k - 1] += z[0].iter().zip(&z[k]).map(|(a, b)| (a - b).powi(2)).sum::<f32>() / (n * d) as f32;
@@ -45,7 +60,13 @@ fn rollout_error_follows_its_definition() {
     for (k, s) in r.steps.iter().enumerate() {
         assert_eq!(s.step, k + 1);
         assert!((s.mse - err[k]).abs() <= 1e-4 * err[k].max(1e-3), "step {}: {} vs {} by hand", k + 1, s.mse, err[k]);
-        assert!((s.stay - stay[k]).abs() <= 1e-4 * stay[k].max(1e-3), "step {}: stay {} vs {} by hand", k + 1, s.stay, stay[k]);
+        assert!(
+            (s.stay - stay[k]).abs() <= 1e-4 * stay[k].max(1e-3),
+            "step {}: stay {} vs {} by hand",
+            k + 1,
+            s.stay,
+            stay[k]
+        );
         assert!((s.ratio - s.mse / s.stay).abs() < 1e-6);
     }
     assert!((r.shuffled_ratio - r.shuffled_mse / r.steps[h - 1].stay).abs() < 1e-6);
@@ -74,5 +95,10 @@ fn a_shipped_model_predicts_better_than_staying_put_and_uses_its_actions() {
     for s in &r.steps {
         assert!(s.ratio < 1.0, "step {}: error {} is not below staying put ({})", s.step, s.mse, s.stay);
     }
-    assert!(r.shuffled_mse > 1.5 * r.steps[4].mse, "other trajectories' actions ({}) predict about as well as the own ({})", r.shuffled_mse, r.steps[4].mse);
+    assert!(
+        r.shuffled_mse > 1.5 * r.steps[4].mse,
+        "other trajectories' actions ({}) predict about as well as the own ({})",
+        r.shuffled_mse,
+        r.steps[4].mse
+    );
 }

@@ -50,7 +50,8 @@ fn mean_cos(traj: &[Vec<f32>]) -> (f32, usize) {
 }
 
 fn masked_mean(cos: &Tensor, mask: &Tensor) -> f32 {
-    let (c, m): (Vec<f32>, Vec<f32>) = (cos.flatten_all().unwrap().to_vec1().unwrap(), mask.flatten_all().unwrap().to_vec1().unwrap());
+    let (c, m): (Vec<f32>, Vec<f32>) =
+        (cos.flatten_all().unwrap().to_vec1().unwrap(), mask.flatten_all().unwrap().to_vec1().unwrap());
     let n: f32 = m.iter().sum();
     c.iter().zip(&m).map(|(a, b)| a * b).sum::<f32>() / n.max(1.0)
 }
@@ -58,12 +59,17 @@ fn masked_mean(cos: &Tensor, mask: &Tensor) -> f32 {
 #[test]
 fn spatial_configs_are_checked_and_old_files_read_as_global() {
     let s = Config::preset("pusht-spatial").unwrap();
-    assert_eq!((s.latent, s.tokens(), s.token_dim(), s.latent_dim, s.curv), (LatentKind::Spatial, 64, 8, 512, CurvKind::Agg));
+    assert_eq!(
+        (s.latent, s.tokens(), s.token_dim(), s.latent_dim, s.curv),
+        (LatentKind::Spatial, 64, 8, 512, CurvKind::Agg)
+    );
     assert!(s.validate().is_ok());
     let err = |c: Config| c.validate().unwrap_err().to_string();
     assert!(err(Config { latent_dim: 500, ..s.clone() }).contains("grid times token_channels"));
     assert!(err(Config { agg_dim: 0, ..s.clone() }).contains("aggregation head"));
-    assert!(err(Config { curv: CurvKind::Agg, ..Config::global(EnvKind::Wall) }).contains("agg curvature needs spatial"));
+    assert!(
+        err(Config { curv: CurvKind::Agg, ..Config::global(EnvKind::Wall) }).contains("agg curvature needs spatial")
+    );
     assert!(err(Config { token_channels: 8, ..Config::global(EnvKind::Wall) }).contains("global latents have neither"));
     // A config written before spatial latents existed (no latent, token_channels, agg_dim, curv).
     let mut v = serde_json::to_value(Config::global(EnvKind::Wall)).unwrap();
@@ -103,7 +109,8 @@ fn spatial_latents_are_a_grid_of_layer_normed_tokens_and_agree_across_targets() 
     let agg = model.aggregate(&Tensor::from_vec(z.clone(), (1, 128), &Device::Cpu).unwrap()).unwrap();
     assert_eq!(agg.dims(), &[1, 16]);
     // Recorded natively; the wasm build must reproduce them within 1e-5.
-    const FIRST: [f32; 8] = [0.45250052, -0.45250052, 0.8885841, -0.8885841, -0.6738246, 0.6738246, -0.301062, 0.30106226];
+    const FIRST: [f32; 8] =
+        [0.45250052, -0.45250052, 0.8885841, -0.8885841, -0.6738246, 0.6738246, -0.301062, 0.30106226];
     let worst = z.iter().zip(FIRST).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
     assert!(worst <= 1e-5, "latents {:?} differ from the recorded ones by {worst}", &z[..8]);
     let tail: f32 = z.iter().enumerate().map(|(i, v)| v * (i as f32 + 1.0)).sum();
@@ -123,7 +130,11 @@ fn the_four_curvature_variants_follow_their_definitions() {
     let mut vals = vec![0f32; b * tt * n * c];
     for (i, v) in vals.iter_mut().enumerate() {
         let (s, tok) = ((i / (n * c)) % tt, (i / c) % n);
-        *v = if tok % 5 == 0 { 0.7 } else { ((i * 7919 % 1000) as f32 / 500.0 - 1.0) * (1.0 + s as f32) + (s * s) as f32 * 0.1 };
+        *v = if tok % 5 == 0 {
+            0.7
+        } else {
+            ((i * 7919 % 1000) as f32 / 500.0 - 1.0) * (1.0 + s as f32) + (s * s) as f32 * 0.1
+        };
     }
     let z = Tensor::from_vec(vals.clone(), (b, tt, n * c), &Device::Cpu).unwrap();
     let frame = |bi: usize, s: usize| vals[(bi * tt + s) * n * c..][..n * c].to_vec();
@@ -138,16 +149,32 @@ fn the_four_curvature_variants_follow_their_definitions() {
         for tok in 0..n {
             add(&mut want_patch, mean_cos(&traj.iter().map(|f| f[tok * c..][..c].to_vec()).collect::<Vec<_>>()));
         }
-        let means: Vec<Vec<f32>> = traj.iter().map(|f| (0..c).map(|k| (0..n).map(|tok| f[tok * c + k]).sum::<f32>() / n as f32).collect()).collect();
+        let means: Vec<Vec<f32>> = traj
+            .iter()
+            .map(|f| (0..c).map(|k| (0..n).map(|tok| f[tok * c + k]).sum::<f32>() / n as f32).collect())
+            .collect();
         add(&mut want_mean, mean_cos(&means));
         let aggs: Vec<Vec<f32>> = traj
             .iter()
-            .map(|f| t.model.aggregate(&Tensor::from_vec(f.clone(), (1, n * c), &Device::Cpu).unwrap()).unwrap().flatten_all().unwrap().to_vec1().unwrap())
+            .map(|f| {
+                t.model
+                    .aggregate(&Tensor::from_vec(f.clone(), (1, n * c), &Device::Cpu).unwrap())
+                    .unwrap()
+                    .flatten_all()
+                    .unwrap()
+                    .to_vec1()
+                    .unwrap()
+            })
             .collect();
         add(&mut want_agg, mean_cos(&aggs));
     }
     assert!(want_patch.1 < b * n * 2, "some tokens must be masked ({} pairs)", want_patch.1);
-    for (kind, (sum, k)) in [(CurvKind::Flatten, want_flat), (CurvKind::Patch, want_patch), (CurvKind::Mean, want_mean), (CurvKind::Agg, want_agg)] {
+    for (kind, (sum, k)) in [
+        (CurvKind::Flatten, want_flat),
+        (CurvKind::Patch, want_patch),
+        (CurvKind::Mean, want_mean),
+        (CurvKind::Agg, want_agg),
+    ] {
         let (cs, mask) = t.model.curvature_cosines(&z, kind).unwrap();
         let got = masked_mean(&cs, &mask);
         let want = sum / k as f32;
@@ -178,11 +205,17 @@ fn the_aggregation_head_learns_only_from_the_curvature_loss() {
     let norm_of = |grads: &candle_core::backprop::GradStore, pre: &str| -> f32 {
         vars.iter()
             .filter(|(k, _)| k.starts_with(pre))
-            .map(|(_, v)| grads.get(v).map(|g| g.sqr().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap()).unwrap_or(0.0))
+            .map(|(_, v)| {
+                grads.get(v).map(|g| g.sqr().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap()).unwrap_or(0.0)
+            })
             .sum()
     };
     let head = "encoder.agg";
-    assert!(vars.keys().any(|k| k.starts_with(head)), "no aggregation head among {:?}", vars.keys().collect::<Vec<_>>());
+    assert!(
+        vars.keys().any(|k| k.starts_with(head)),
+        "no aggregation head among {:?}",
+        vars.keys().collect::<Vec<_>>()
+    );
     let g_curv = terms.curv.backward().unwrap();
     assert!(norm_of(&g_curv, head) > 0.0, "the agg curvature loss does not train the head");
     assert!(norm_of(&g_curv, "encoder.stage0") > 0.0, "the agg curvature loss does not reach the encoder");
@@ -223,11 +256,17 @@ fn the_combined_cost_adds_the_aggregated_goal_distance() {
     let z = fast.rollout(&z0, &chunks).unwrap();
     for kind in [Cost::Terminal, Cost::Weighted] {
         let base: f32 = plan::cost(&z, &zg, kind).unwrap().to_vec1::<f32>().unwrap()[0];
-        let agg: f32 = plan::cost(&model.aggregate(&z).unwrap(), &model.aggregate(&zg).unwrap(), kind).unwrap().to_vec1::<f32>().unwrap()[0];
+        let agg: f32 = plan::cost(&model.aggregate(&z).unwrap(), &model.aggregate(&zg).unwrap(), kind)
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap()[0];
         assert!(agg > 0.0 && base > 0.0);
         for dynamics in [&model as &dyn Dynamics, &fast as &dyn Dynamics] {
             let got: f32 = plan::objective(dynamics, &z, &zg, kind, 0.1).unwrap().to_vec1::<f32>().unwrap()[0];
-            assert!((got - (base + 0.1 * agg)).abs() <= 1e-5 * got.abs().max(1.0), "{kind:?}: {got} vs {base} + 0.1 · {agg}");
+            assert!(
+                (got - (base + 0.1 * agg)).abs() <= 1e-5 * got.abs().max(1.0),
+                "{kind:?}: {got} vs {base} + 0.1 · {agg}"
+            );
             let alone: f32 = plan::objective(dynamics, &z, &zg, kind, 0.0).unwrap().to_vec1::<f32>().unwrap()[0];
             assert_eq!(alone, base);
         }
@@ -241,14 +280,31 @@ fn the_combined_cost_adds_the_aggregated_goal_distance() {
     let e = quick.chunks.iter().zip(&reference.chunks).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
     assert!(e <= 1e-3, "fused and autograd plans differ by {e}");
     // A global model has no head; a negative or NaN weight is refused.
-    let global = Trainer::new(Config { channels: vec![4, 8, 8, 8], latent_dim: 16, head_hidden: 32, pred_dim: 16, pred_heads: 2, pred_mlp: 32, pred_layers: 1, decoder_channels: 16, ..Config::global(EnvKind::Umaze).frames_only() }, &data, options(0.1)).unwrap().model;
+    let global = Trainer::new(
+        Config {
+            channels: vec![4, 8, 8, 8],
+            latent_dim: 16,
+            head_hidden: 32,
+            pred_dim: 16,
+            pred_heads: 2,
+            pred_mlp: 32,
+            pred_layers: 1,
+            decoder_channels: 16,
+            ..Config::global(EnvKind::Umaze).frames_only()
+        },
+        &data,
+        options(0.1),
+    )
+    .unwrap()
+    .model;
     let zg16 = plan::observe(&global, sim.as_ref(), &[sg]).unwrap();
     let z016 = plan::observe(&global, sim.as_ref(), &[s0]).unwrap();
     let gb = Bounds::for_model(&global, &sim.action_space());
     let e = plan::gd(&global, &z016, &zg16, &gb, &opts).unwrap_err().to_string();
     assert!(e.contains("spatial-latent model"), "{e}");
     for w in [-0.1, f32::NAN] {
-        let e = plan::gd(&fast, &z0, &zg, &bounds, &GdOptions { agg_weight: w, ..opts.clone() }).unwrap_err().to_string();
+        let e =
+            plan::gd(&fast, &z0, &zg, &bounds, &GdOptions { agg_weight: w, ..opts.clone() }).unwrap_err().to_string();
         assert!(e.contains("aggWeight"), "{e}");
     }
 }

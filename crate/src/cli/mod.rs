@@ -34,7 +34,10 @@ pub fn load(path: &Path, env: EnvKind) -> Result<Loaded> {
 }
 
 fn parse_list<T: std::str::FromStr>(s: &str, what: &str) -> Result<Vec<T>> {
-    s.split(',').filter(|p| !p.trim().is_empty()).map(|p| p.trim().parse::<T>().map_err(|_| anyhow::anyhow!("'{p}' in {what} is not valid"))).collect()
+    s.split(',')
+        .filter(|p| !p.trim().is_empty())
+        .map(|p| p.trim().parse::<T>().map_err(|_| anyhow::anyhow!("'{p}' in {what} is not valid")))
+        .collect()
 }
 
 /// `eval`: planning success of models on held-out pairs.
@@ -166,18 +169,33 @@ struct PairSet<'a> {
 
 /// Evaluates models on one env; returns the JSON of the shape, and each model's runs
 /// (one per seed).
-fn evaluate(env: EnvKind, models: &[Loaded], planner: &Planner, mode: Mode, budget: usize, set: &PairSet) -> Result<(serde_json::Value, Vec<Vec<eval::SeedRun>>)> {
+fn evaluate(
+    env: EnvKind,
+    models: &[Loaded],
+    planner: &Planner,
+    mode: Mode,
+    budget: usize,
+    set: &PairSet,
+) -> Result<(serde_json::Value, Vec<Vec<eval::SeedRun>>)> {
     let PairSet { episodes, seeds, salt, protocol } = *set;
     let mut runs = Vec::new();
     let mut results = Vec::new();
-    let pairs: Vec<_> = seeds.iter().map(|&s| eval::pairs_of(protocol, env, s, episodes, salt)).collect::<straightedge::Result<_>>()?;
+    let pairs: Vec<_> =
+        seeds.iter().map(|&s| eval::pairs_of(protocol, env, s, episodes, salt)).collect::<straightedge::Result<_>>()?;
     for m in models {
         let mut rates = Vec::new();
         let mut ms = Vec::new();
         let mut per_seed = Vec::new();
         for (seed, p) in seeds.iter().zip(&pairs) {
             let run = eval::run_pairs(&m.model, env, p, planner, mode, budget, *seed)?;
-            eprintln!("  {} {} {} seed {seed}: {:.1}% ({:.1} ms/plan)", m.name, planner.name(), mode.name(), 100.0 * run.rate(), run.plan_ms_mean);
+            eprintln!(
+                "  {} {} {} seed {seed}: {:.1}% ({:.1} ms/plan)",
+                m.name,
+                planner.name(),
+                mode.name(),
+                100.0 * run.rate(),
+                run.plan_ms_mean
+            );
             if let Some((failed, model, optimiser)) = run.failures_by_cause() {
                 let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len().max(1) as f32;
                 eprintln!(
@@ -219,12 +237,25 @@ pub fn run_eval(a: EvalArgs) -> Result<()> {
     let paths = model_paths(a.models.as_deref(), &a.weights, env)?;
     let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
     let set = PairSet { episodes: a.episodes, seeds: &seeds, salt, protocol: a.pairs.into() };
-    let (out, _) = evaluate(env, &models, &planner_named(&a.planner, a.keep_best, a.lr, a.restarts, a.agg_weight)?, mode_named(&a.mode)?, a.budget, &set)?;
+    let (out, _) = evaluate(
+        env,
+        &models,
+        &planner_named(&a.planner, a.keep_best, a.lr, a.restarts, a.agg_weight)?,
+        mode_named(&a.mode)?,
+        a.budget,
+        &set,
+    )?;
     if a.json {
         println!("{out}");
     } else {
         for r in out["results"].as_array().into_iter().flatten() {
-            println!("{}: {:.1} ± {:.1} % success, {:.1} ms/plan", r["model"], 100.0 * r["success_mean"].as_f64().unwrap_or(0.0), 100.0 * r["success_std"].as_f64().unwrap_or(0.0), r["plan_ms_mean"].as_f64().unwrap_or(0.0));
+            println!(
+                "{}: {:.1} ± {:.1} % success, {:.1} ms/plan",
+                r["model"],
+                100.0 * r["success_mean"].as_f64().unwrap_or(0.0),
+                100.0 * r["success_std"].as_f64().unwrap_or(0.0),
+                r["plan_ms_mean"].as_f64().unwrap_or(0.0)
+            );
         }
     }
     Ok(())
@@ -260,7 +291,11 @@ fn paper_row(env: EnvKind, variant: &str, spatial: bool) -> &'static str {
 }
 
 fn pct(r: &serde_json::Value) -> String {
-    format!("{:.1} ± {:.1}", 100.0 * r["success_mean"].as_f64().unwrap_or(f64::NAN), 100.0 * r["success_std"].as_f64().unwrap_or(f64::NAN))
+    format!(
+        "{:.1} ± {:.1}",
+        100.0 * r["success_mean"].as_f64().unwrap_or(f64::NAN),
+        100.0 * r["success_std"].as_f64().unwrap_or(f64::NAN)
+    )
 }
 
 /// Goal seeds of the heatmap table (scene: reset seed 0): 1–8 with the evaluation pairs, 101–106
@@ -341,22 +376,65 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
         let (cem_ol, _) = evaluate(env, &models, &cem, Mode::OpenLoop, a.budget, &set)?;
         let (restart_ol, _) = evaluate(env, &models, &gd_restarts, Mode::OpenLoop, a.budget, &set)?;
         let heat = heatmaps(env, &models, &goal_seeds)?;
-        let rows = models.iter().enumerate().map(|(i, m)| (m.name.clone(), format!("/models/{i}"))).chain([("straight-line distance (reference)".to_string(), "/position".to_string())]);
+        let rows = models
+            .iter()
+            .enumerate()
+            .map(|(i, m)| (m.name.clone(), format!("/models/{i}")))
+            .chain([("straight-line distance (reference)".to_string(), "/position".to_string())]);
         for (name, at) in rows {
-            let of = |key: &str| heat.iter().filter_map(|h| h.pointer(&format!("{at}/{key}")).and_then(serde_json::Value::as_f64)).collect::<Vec<_>>();
+            let of = |key: &str| {
+                heat.iter()
+                    .filter_map(|h| h.pointer(&format!("{at}/{key}")).and_then(serde_json::Value::as_f64))
+                    .collect::<Vec<_>>()
+            };
             let (rho, r) = (of("spearman"), of("pearson"));
             let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
             let (lo, hi) = rho.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x)));
-            writeln!(heat_md, "| {env} | {name} | {:.2} | {lo:.2} – {hi:.2} | {:.2} | {} |", mean(&rho), mean(&r), rho.len())?;
+            writeln!(
+                heat_md,
+                "| {env} | {name} | {:.2} | {lo:.2} – {hi:.2} | {:.2} | {} |",
+                mean(&rho),
+                mean(&r),
+                rho.len()
+            )?;
         }
         json.extend(heat);
         for (i, m) in models.iter().enumerate() {
-            let (o, p, c, r) = (&ol["results"][i], &mpc["results"][i], &cem_ol["results"][i], &restart_ol["results"][i]);
-            writeln!(md, "| {env} | {} | {} | {} | {} | {} | {:.1} | {:.1} |", m.name, pct(o), pct(p), pct(&mpc_cold["results"][i]), paper_row(env, &m.variant, m.model.cfg.latent == straightedge::model::LatentKind::Spatial), o["plan_ms_mean"].as_f64().unwrap_or(0.0), p["plan_ms_mean"].as_f64().unwrap_or(0.0))?;
+            let (o, p, c, r) =
+                (&ol["results"][i], &mpc["results"][i], &cem_ol["results"][i], &restart_ol["results"][i]);
+            writeln!(
+                md,
+                "| {env} | {} | {} | {} | {} | {} | {:.1} | {:.1} |",
+                m.name,
+                pct(o),
+                pct(p),
+                pct(&mpc_cold["results"][i]),
+                paper_row(env, &m.variant, m.model.cfg.latent == straightedge::model::LatentKind::Spatial),
+                o["plan_ms_mean"].as_f64().unwrap_or(0.0),
+                p["plan_ms_mean"].as_f64().unwrap_or(0.0)
+            )?;
             let ms = |v: &serde_json::Value| v["plan_ms_mean"].as_f64().unwrap_or(0.0);
-            writeln!(cem_md, "| {env} | {} | {} | {:.1} | {} | {:.1} | {} | {:.1} |", m.name, pct(o), ms(o), pct(r), ms(r), pct(c), ms(c))?;
+            writeln!(
+                cem_md,
+                "| {env} | {} | {} | {:.1} | {} | {:.1} | {} | {:.1} |",
+                m.name,
+                pct(o),
+                ms(o),
+                pct(r),
+                ms(r),
+                pct(c),
+                ms(c)
+            )?;
             writeln!(cause_md, "| {env} | {} | {} |", m.name, causes(&ol_runs[i]))?;
-            writeln!(cross_md, "| {env} | {} | {} | {} | {} | {} |", m.name, pct(o), pct(p), pct(&x_ol["results"][i]), pct(&x_mpc["results"][i]))?;
+            writeln!(
+                cross_md,
+                "| {env} | {} | {} | {} | {} | {} |",
+                m.name,
+                pct(o),
+                pct(p),
+                pct(&x_ol["results"][i]),
+                pct(&x_mpc["results"][i])
+            )?;
             let within: Vec<String> = steps
                 .iter()
                 .map(|&k| {
@@ -380,7 +458,10 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     let mut text = String::new();
     writeln!(text, "# Results\n")?;
     writeln!(text, "Generated by `straightedge eval --all --out RESULTS.md` ({} episodes × seeds {seeds_s} of the {which} pairs; {:.0} s on this machine). Success is the simulator's `is_success`: open loop on the state after all 25 env steps; MPC replans every model step (5 env steps), each plan starting from the previous one without the chunk executed (the zero action appended, as the paper's code does; *MPC, cold*: every plan from the zero action), stops when the state at the end of an executed chunk is at the goal (the paper's evaluator; a goal passed mid-chunk does not count), and has a budget of {} replans ({} env steps). Success is mean ± std over seeds, in %. Plan time is per plan, with the episodes of a seed batched into one optimisation (native, release build). Paper numbers: Table 1, ResNet from scratch, GD, global (1 × 384) or spatial (14 × 14 × 8) latents as the model's (their environments at 224 px; a reference, not an identity).\n", a.episodes, started.elapsed().as_secs_f64(), a.budget, a.budget * 5)?;
-    writeln!(text, "## Planning success (GD: Adam, lr 0.1, 100 steps, cosine decay, zero init (MPC: warm-started), H = 5)\n")?;
+    writeln!(
+        text,
+        "## Planning success (GD: Adam, lr 0.1, 100 steps, cosine decay, zero init (MPC: warm-started), H = 5)\n"
+    )?;
     writeln!(text, "| env | model | open loop % | MPC % | MPC, cold % | paper OL / MPC % | OL ms/plan | MPC ms/plan |\n|---|---|---|---|---|---|---|---|\n{md}")?;
     writeln!(text, "## Two pair protocols (GD)\n")?;
     writeln!(text, "*Paper pairs* (every table but this one): a held-out episode of the data's random policy and length (Wall 50 steps, the others 100) at a uniform offset, its 25 actions replayed; start = the segment's first state, goal = its last; no filter, no redraw (the paper's `goal_source: dset`, `goal_H: 25`). *Crossing pairs* (`eval --pairs crossing`): each env's own harder sampler — Wall's are 25-step walks that pass through the door, the mazes' and PushT's 25-step walks from a fresh start — with pairs whose start already meets the goal redrawn.\n")?;
@@ -398,7 +479,10 @@ fn run_all(a: &EvalArgs, seeds: &[u64], salt: u64) -> Result<()> {
     writeln!(text, "| env | model | failures | the model's | the optimiser's | mean cost: plan / the pair's actions |\n|---|---|---|---|---|---|\n{cause_md}")?;
     writeln!(text, "## Heatmaps (latent vs geodesic distance; scene of reset seed 0, goal seeds {goals_s})\n")?;
     writeln!(text, "Per model: Spearman ρ of the squared latent distance from the goal's embedding to every free cell's (agent at rest there) against the 8-connected A* geodesic distance, as `straightedge heatmap --env ENV --goal-seed S`; mean and range over the goals, and the mean Pearson r. Goals inside the scene's walls are skipped (the `goals` column counts the rest). *Straight-line distance*: what a latent that is the agent's position would score (the squared straight-line distance from each cell's centre to the goal, against the same geodesic); walls, obstacles and Teleport's jump from the right wall to the left keep it below 1, and a latent above it has learned some of the scene's shortest paths, not only where the agent is.\n")?;
-    writeln!(text, "| env | model | Spearman ρ mean | ρ range | Pearson r mean | goals |\n|---|---|---|---|---|---|\n{heat_md}")?;
+    writeln!(
+        text,
+        "| env | model | Spearman ρ mean | ρ range | Pearson r mean | goals |\n|---|---|---|---|---|---|\n{heat_md}"
+    )?;
     std::fs::write(&a.out, text).with_context(|| format!("cannot write {}", a.out.display()))?;
     let json_path = a.out.with_extension("json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&json)?)?;
@@ -483,14 +567,25 @@ pub fn run_heatmap(a: HeatmapArgs, goal_xy: impl Fn(&str) -> Result<[f32; 2]>) -
     let geo = geo.context("no model")?;
     panels.push(geo.distances.clone());
     if let Some(out) = &a.out {
-        std::fs::write(out, figure::heatmap_panels(&geo.grid, &panels, [gx, gy])?).with_context(|| format!("cannot write {}", out.display()))?;
-        eprintln!("wrote {} (panels: {}, geodesic)", out.display(), paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
+        std::fs::write(out, figure::heatmap_panels(&geo.grid, &panels, [gx, gy])?)
+            .with_context(|| format!("cannot write {}", out.display()))?;
+        eprintln!(
+            "wrote {} (panels: {}, geodesic)",
+            out.display(),
+            paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+        );
     }
     if a.json {
         let out = serde_json::json!({"env": a.env.name(), "goal": [gx, gy], "models": models, "position": position});
         println!("{out}");
     } else {
-        let line = |name: &str, m: &serde_json::Value| println!("{name}: Spearman ρ {:.3}, Pearson r {:.3}", m["spearman"].as_f64().unwrap_or(f64::NAN), m["pearson"].as_f64().unwrap_or(f64::NAN));
+        let line = |name: &str, m: &serde_json::Value| {
+            println!(
+                "{name}: Spearman ρ {:.3}, Pearson r {:.3}",
+                m["spearman"].as_f64().unwrap_or(f64::NAN),
+                m["pearson"].as_f64().unwrap_or(f64::NAN)
+            )
+        };
         for m in &models {
             line(m["model"].as_str().unwrap_or_default(), m);
         }
@@ -550,23 +645,35 @@ pub fn run_bench(a: BenchArgs) -> Result<()> {
                 eprintln!("{:<40} {ms:>10.2} ms", format!("{}/{case}", m.name));
                 cases.push(serde_json::json!({"name": format!("{}/{case}", m.name), "median_ms": ms}));
             };
-            push("encode_frame", median_ms(a.reps, || Ok(plan::observe(&m.model, sim.as_ref(), &[&pair.start]).map(|_| ())?))?);
+            push(
+                "encode_frame",
+                median_ms(a.reps, || Ok(plan::observe(&m.model, sim.as_ref(), &[&pair.start]).map(|_| ())?))?,
+            );
             let fast = plan::fast::FastRollout::new(&m.model)?;
             push("gd_plan", median_ms(a.reps, || Ok(gd.plan(&fast, &z0, &zg, &bounds).map(|_| ())?))?);
             push("gd_plan_reference", median_ms(a.reps, || Ok(gd.plan(&m.model, &z0, &zg, &bounds).map(|_| ())?))?);
             let (z64, g64) = (z0.repeat((64, 1))?, zg.repeat((64, 1))?);
-            push("gd_plan_batched_64_per_plan", median_ms(a.reps, || Ok(gd.plan(&fast, &z64, &g64, &bounds).map(|_| ())?))? / 64.0);
+            push(
+                "gd_plan_batched_64_per_plan",
+                median_ms(a.reps, || Ok(gd.plan(&fast, &z64, &g64, &bounds).map(|_| ())?))? / 64.0,
+            );
             push("cem_plan", median_ms(a.reps, || Ok(cem.plan(&fast, &z0, &zg, &bounds).map(|_| ())?))?);
             push("cem_plan_reference", median_ms(a.reps, || Ok(cem.plan(&m.model, &z0, &zg, &bounds).map(|_| ())?))?);
             let context = sim.reset(0);
             let mut emb = None;
-            push("grid_encode", median_ms(a.reps.min(3), || {
-                emb = Some(heatmap::GridEmbedding::new(&m.model, sim.as_ref(), &context)?);
-                Ok(())
-            })?);
+            push(
+                "grid_encode",
+                median_ms(a.reps.min(3), || {
+                    emb = Some(heatmap::GridEmbedding::new(&m.model, sim.as_ref(), &context)?);
+                    Ok(())
+                })?,
+            );
             let emb = emb.context("grid")?;
             let goal = sim.place_agent(&context, pair.goal[0], pair.goal[1]).unwrap_or_else(|_| pair.goal.clone());
-            push("heatmap_new_goal", median_ms(a.reps, || Ok(heatmap::heatmap(&m.model, sim.as_ref(), &emb, &goal).map(|_| ())?))?);
+            push(
+                "heatmap_new_goal",
+                median_ms(a.reps, || Ok(heatmap::heatmap(&m.model, sim.as_ref(), &emb, &goal).map(|_| ())?))?,
+            );
         }
     }
     // The thread count candle's matmuls use (main.rs's `set_threads`).
@@ -684,7 +791,12 @@ pub fn run_rollout(a: RolloutArgs) -> Result<()> {
         let m = load(p, a.env)?;
         let r = eval::rollout::rollout_error(&m.model, sim.as_mut(), a.seed, a.trajectories, a.horizon)?;
         let ratios: Vec<String> = r.steps.iter().map(|s| format!("{:.2}", s.ratio)).collect();
-        eprintln!("{}: error / stay-put by step {} (other trajectories' actions: {:.2})", m.name, ratios.join(" "), r.shuffled_ratio);
+        eprintln!(
+            "{}: error / stay-put by step {} (other trajectories' actions: {:.2})",
+            m.name,
+            ratios.join(" "),
+            r.shuffled_ratio
+        );
         let mut v = serde_json::to_value(&r)?;
         v["model"] = m.name.into();
         v["variant"] = m.variant.into();
@@ -731,7 +843,13 @@ pub fn run_landscape(a: LandscapeArgs) -> Result<()> {
     let pair = &pairs[a.pair];
     let sim = env::make(a.env);
     let space = sim.action_space();
-    let grid = env::Grid { x0: space.low[0], y0: space.low[1], cell: (space.high[0] - space.low[0]) / a.side as f32, width: a.side, height: a.side };
+    let grid = env::Grid {
+        x0: space.low[0],
+        y0: space.low[1],
+        cell: (space.high[0] - space.low[0]) / a.side as f32,
+        width: a.side,
+        height: a.side,
+    };
     let mut panels = Vec::new();
     let mut models = Vec::new();
     let mut star = [f32::NAN, f32::NAN];
@@ -743,7 +861,18 @@ pub fn run_landscape(a: LandscapeArgs) -> Result<()> {
         let zg = plan::observe(&m.model, sim.as_ref(), &[&pair.goal])?;
         let t = Instant::now();
         let fs = m.model.cfg.frameskip;
-        let values = plan::landscape::landscape(&fast, &z0, &zg, &bounds, a.side, 0..a.side, |ax, ay| m.model.normalize_actions(&[ax, ay].repeat(fs)), space.low, space.high, &GdOptions::default())?;
+        let values = plan::landscape::landscape(
+            &fast,
+            &z0,
+            &zg,
+            &bounds,
+            a.side,
+            0..a.side,
+            |ax, ay| m.model.normalize_actions(&[ax, ay].repeat(fs)),
+            space.low,
+            space.high,
+            &GdOptions::default(),
+        )?;
         let ms = t.elapsed().as_secs_f64() * 1e3;
         let free = &GdOptions::default();
         let best = Planner::Gd(free.clone()).plan(&fast, &z0, &zg, &bounds)?;
@@ -758,7 +887,8 @@ pub fn run_landscape(a: LandscapeArgs) -> Result<()> {
         panels.push(values.into_iter().map(Some).collect::<Vec<_>>());
     }
     if let Some(out) = &a.out {
-        std::fs::write(out, figure::heatmap_panels(&grid, &panels, star)?).with_context(|| format!("cannot write {}", out.display()))?;
+        std::fs::write(out, figure::heatmap_panels(&grid, &panels, star)?)
+            .with_context(|| format!("cannot write {}", out.display()))?;
         eprintln!("wrote {}", out.display());
     }
     let out = serde_json::json!({"env": a.env.name(), "pair": pair, "side": a.side, "action_low": space.low, "action_high": space.high, "models": models});

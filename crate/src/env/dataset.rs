@@ -133,7 +133,11 @@ impl Dataset {
         let state_names: Vec<String> = get("state_names")?.split(',').map(str::to_string).collect();
         let cross_rate = match meta.get("cross_rate") {
             None => 0.0,
-            Some(v) => v.parse::<f32>().ok().filter(|r| (0.0..=1.0).contains(r)).ok_or_else(|| bad(format!("cross_rate '{v}' is not a fraction")))?,
+            Some(v) => v
+                .parse::<f32>()
+                .ok()
+                .filter(|r| (0.0..=1.0).contains(r))
+                .ok_or_else(|| bad(format!("cross_rate '{v}' is not a fraction")))?,
         };
         let tensor = |name: &str, dtype: Dtype, shape: Vec<usize>| {
             let t = st.tensor(name).map_err(|e| bad(format!("{name}: {e}")))?;
@@ -204,8 +208,13 @@ pub fn generate_with_crossings(
     let mut states = Vec::with_capacity(episodes * (steps + 1) * state_names.len());
     for e in 0..episodes {
         let episode_seed = rng::derive_seed(seed, e as u64);
-        let crosses = cross_rate > 0.0 && rng::uniform(&mut rng::rng(rng::derive_seed(episode_seed, 2)), 0.0, 1.0) < cross_rate;
-        let traj = if crosses { sim.crossing_trajectory(episode_seed, steps)? } else { sim.random_trajectory(episode_seed, steps)? };
+        let crosses =
+            cross_rate > 0.0 && rng::uniform(&mut rng::rng(rng::derive_seed(episode_seed, 2)), 0.0, 1.0) < cross_rate;
+        let traj = if crosses {
+            sim.crossing_trajectory(episode_seed, steps)?
+        } else {
+            sim.random_trajectory(episode_seed, steps)?
+        };
         for s in &traj.states {
             obs.extend(rgba_to_rgb(&sim.render_state(s, image_size)));
             states.extend_from_slice(s);

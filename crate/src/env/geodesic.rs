@@ -89,7 +89,12 @@ impl Ord for Item {
 
 /// Shortest-path distances to `goal` from every free cell of the env's grid; `context` fixes
 /// the non-agent parts of the state (door, block). A goal inside a wall is an error.
-pub fn distance_map(env: &dyn Environment, context: &[f32], goal: [f32; 2], neighbors: Neighbors) -> Result<GeodesicMap> {
+pub fn distance_map(
+    env: &dyn Environment,
+    context: &[f32],
+    goal: [f32; 2],
+    neighbors: Neighbors,
+) -> Result<GeodesicMap> {
     distance_map_on(env, context, env.grid(), goal, neighbors)
 }
 
@@ -104,7 +109,8 @@ pub fn distance_map_on(
     if !goal.iter().all(|v| v.is_finite()) {
         return Err(Error::InvalidArgument(format!("goal ({}, {}) is not finite", goal[0], goal[1])));
     }
-    let inside_wall = || Error::Blocked(format!("goal ({}, {}) is inside a wall or outside the arena", goal[0], goal[1]));
+    let inside_wall =
+        || Error::Blocked(format!("goal ({}, {}) is inside a wall or outside the arena", goal[0], goal[1]));
     if !env.is_free(context, goal[0], goal[1]) {
         return Err(inside_wall());
     }
@@ -161,7 +167,9 @@ pub fn distance_map_on(
             continue;
         }
         let (ui, uj) = ((u % w) as i64, (u / w) as i64);
-        let is_free = |i: i64, j: i64| i >= 0 && j >= 0 && (i as usize) < w && (j as usize) < h && free[j as usize * w + i as usize];
+        let is_free = |i: i64, j: i64| {
+            i >= 0 && j >= 0 && (i as usize) < w && (j as usize) < h && free[j as usize * w + i as usize]
+        };
         let mut relax = |v: usize, cost: f32, heap: &mut BinaryHeap<Item>| {
             if d + cost < dist[v] {
                 dist[v] = d + cost;

@@ -153,7 +153,8 @@ impl MazeEnv {
                 if !self.is_wall_cell(r, c) {
                     continue;
                 }
-                let q = Vector::new(p.x.clamp(r as f32 - 0.5, r as f32 + 0.5), p.y.clamp(c as f32 - 0.5, c as f32 + 0.5));
+                let q =
+                    Vector::new(p.x.clamp(r as f32 - 0.5, r as f32 + 0.5), p.y.clamp(c as f32 - 0.5, c as f32 + 0.5));
                 let d = p - q;
                 let len = d.length();
                 if len < RADIUS && len > 1e-9 {
@@ -280,7 +281,8 @@ impl Environment for MazeEnv {
         // The paper's step clips the velocity once, then runs its physics steps unclipped, so a
         // state's speed can exceed the clip by what one env step of full force adds.
         let v = self.body().linvel();
-        self.world.bodies[self.ball].set_linvel(Vector::new(v.x.clamp(-MAX_SPEED, MAX_SPEED), v.y.clamp(-MAX_SPEED, MAX_SPEED)), true);
+        self.world.bodies[self.ball]
+            .set_linvel(Vector::new(v.x.clamp(-MAX_SPEED, MAX_SPEED), v.y.clamp(-MAX_SPEED, MAX_SPEED)), true);
         for _ in 0..SUBSTEPS {
             {
                 let body = &mut self.world.bodies[self.ball];
@@ -310,7 +312,10 @@ impl Environment for MazeEnv {
     fn set_state(&mut self, state: &[f32]) -> Result<()> {
         check_state_shape(self.state_names(), state)?;
         if !self.position_free(state[0], state[1]) {
-            return Err(Error::Blocked(format!("position ({}, {}) is inside a wall or outside the maze", state[0], state[1])));
+            return Err(Error::Blocked(format!(
+                "position ({}, {}) is inside a wall or outside the maze",
+                state[0], state[1]
+            )));
         }
         if !(state[2].abs() <= STATE_SPEED && state[3].abs() <= STATE_SPEED) {
             return Err(Error::InvalidState(format!(

@@ -217,7 +217,8 @@ impl Grid {
     pub fn cell_of(&self, x: f32, y: f32) -> Option<(usize, usize)> {
         let i = ((x - self.x0) / self.cell).floor();
         let j = ((y - self.y0) / self.cell).floor();
-        (i >= 0.0 && j >= 0.0 && (i as usize) < self.width && (j as usize) < self.height).then(|| (i as usize, j as usize))
+        (i >= 0.0 && j >= 0.0 && (i as usize) < self.width && (j as usize) < self.height)
+            .then(|| (i as usize, j as usize))
     }
 }
 
@@ -253,7 +254,10 @@ pub trait Environment {
     /// A random trajectory steered through the environment's bottleneck (Wall: the door), for
     /// datasets that need more crossings than random walks make. Only Wall has one.
     fn crossing_trajectory(&mut self, _seed: u64, _steps: usize) -> Result<Trajectory> {
-        Err(Error::InvalidArgument(format!("{} has no crossing trajectories (only wall has a door)", self.kind().name())))
+        Err(Error::InvalidArgument(format!(
+            "{} has no crossing trajectories (only wall has a door)",
+            self.kind().name()
+        )))
     }
     /// Whether the agent could stand at (x, y), with the rest of `context` (door, block) fixed.
     fn is_free(&self, context: &[f32], x: f32, y: f32) -> bool;

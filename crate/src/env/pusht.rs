@@ -97,7 +97,10 @@ fn block_in_arena(bx: f32, by: f32, angle: f32) -> bool {
     t_boxes(bx, by, angle).iter().all(|b| {
         let ex = (b.hx * b.cos).abs() + (b.hy * b.sin).abs();
         let ey = (b.hx * b.sin).abs() + (b.hy * b.cos).abs();
-        b.cx - ex >= WALL - 1.0 && b.cx + ex <= ARENA - WALL + 1.0 && b.cy - ey >= WALL - 1.0 && b.cy + ey <= ARENA - WALL + 1.0
+        b.cx - ex >= WALL - 1.0
+            && b.cx + ex <= ARENA - WALL + 1.0
+            && b.cy - ey >= WALL - 1.0
+            && b.cy + ey <= ARENA - WALL + 1.0
     })
 }
 
@@ -246,7 +249,10 @@ impl Environment for PushTEnv {
     fn set_state(&mut self, state: &[f32]) -> Result<()> {
         check_state_shape(self.state_names(), state)?;
         if !block_in_arena(state[2], state[3], state[4]) {
-            return Err(Error::Blocked(format!("the block at ({}, {}) does not fit inside the arena", state[2], state[3])));
+            return Err(Error::Blocked(format!(
+                "the block at ({}, {}) does not fit inside the arena",
+                state[2], state[3]
+            )));
         }
         if !self.is_free(state, state[0], state[1]) {
             return Err(Error::Blocked(format!(

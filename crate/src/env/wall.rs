@@ -111,7 +111,13 @@ impl WallEnv {
     /// `steps` of the data's random walk from the current state: each heading is drawn (von
     /// Mises, κ = 5) around `mean(self, previous heading)`, each step length from N(1, 0.4)
     /// truncated to [0.2, 1.8].
-    fn walk(&mut self, r: &mut Rng, steps: usize, mut heading: f64, mut mean: impl FnMut(&Self, f64) -> f64) -> Result<Trajectory> {
+    fn walk(
+        &mut self,
+        r: &mut Rng,
+        steps: usize,
+        mut heading: f64,
+        mut mean: impl FnMut(&Self, f64) -> f64,
+    ) -> Result<Trajectory> {
         let mut states = vec![self.state()];
         let mut actions = Vec::with_capacity(steps);
         for _ in 0..steps {
@@ -171,7 +177,10 @@ impl Environment for WallEnv {
             )));
         }
         if !Self::free(door_y, state[0], state[1]) {
-            return Err(Error::Blocked(format!("position ({}, {}) is inside a wall or outside the arena", state[0], state[1])));
+            return Err(Error::Blocked(format!(
+                "position ({}, {}) is inside a wall or outside the arena",
+                state[0], state[1]
+            )));
         }
         (self.x, self.y, self.door_y) = (state[0], state[1], door_y);
         Ok(())
@@ -246,7 +255,9 @@ impl Environment for WallEnv {
         let waypoints = [[near, self.door_y], [far, self.door_y], target];
         let mut next = 0;
         self.walk(&mut r, steps, 0.0, |env, heading| {
-            while next < waypoints.len() && (waypoints[next][0] - env.x).hypot(waypoints[next][1] - env.y) < WAYPOINT_RADIUS {
+            while next < waypoints.len()
+                && (waypoints[next][0] - env.x).hypot(waypoints[next][1] - env.y) < WAYPOINT_RADIUS
+            {
                 next += 1;
             }
             match waypoints.get(next) {

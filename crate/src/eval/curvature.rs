@@ -49,8 +49,15 @@ pub const HELD_OUT_SALT: u64 = 0x6865_6c64_6f75_7421;
 /// steps of the data's policy, the i-th drawn from `derive_seed(seed ^ HELD_OUT_SALT, i)`, so no
 /// training set (whose seeds are unsalted) contains them and the first `m` of a larger set are
 /// the set of `m`.
-pub fn held_out_trajectories(sim: &mut dyn Environment, seed: u64, n: usize, steps: usize) -> Result<Vec<Vec<Vec<f32>>>> {
-    (0..n).map(|i| Ok(sim.random_trajectory(erng::derive_seed(seed ^ HELD_OUT_SALT, i as u64), steps)?.states)).collect()
+pub fn held_out_trajectories(
+    sim: &mut dyn Environment,
+    seed: u64,
+    n: usize,
+    steps: usize,
+) -> Result<Vec<Vec<Vec<f32>>>> {
+    (0..n)
+        .map(|i| Ok(sim.random_trajectory(erng::derive_seed(seed ^ HELD_OUT_SALT, i as u64), steps)?.states))
+        .collect()
 }
 
 /// Cosine similarity of successive latent velocities along trajectories of states (the paper's
@@ -58,7 +65,12 @@ pub fn held_out_trajectories(sim: &mut dyn Environment, seed: u64, n: usize, ste
 /// rendered at the model's image size and encoded with its proprio (only those frames are
 /// drawn), and each consecutive velocity pair (per token, for `patch`) with both norms above
 /// 1e-6 contributes one cosine. Trajectories with fewer than 3 encoded frames add none.
-pub fn trajectory_cosines(model: &WorldModel, sim: &dyn Environment, trajectories: &[Vec<Vec<f32>>], kind: CurvKind) -> Result<Vec<f32>> {
+pub fn trajectory_cosines(
+    model: &WorldModel,
+    sim: &dyn Environment,
+    trajectories: &[Vec<Vec<f32>>],
+    kind: CurvKind,
+) -> Result<Vec<f32>> {
     let (size, fs) = (model.cfg.image_size, model.cfg.frameskip.max(1));
     let mut out = Vec::new();
     for states in trajectories {

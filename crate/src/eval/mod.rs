@@ -87,7 +87,13 @@ pub fn pairs(kind: EnvKind, seed: u64, episodes: usize, salt: u64) -> Result<Vec
 
 /// The evaluation start/goal pairs of one seed (reproducible; the goal is reachable within
 /// [`env::PAIR_STEPS`] env steps) under `protocol`.
-pub fn pairs_of(protocol: PairProtocol, kind: EnvKind, seed: u64, episodes: usize, salt: u64) -> Result<Vec<StartGoal>> {
+pub fn pairs_of(
+    protocol: PairProtocol,
+    kind: EnvKind,
+    seed: u64,
+    episodes: usize,
+    salt: u64,
+) -> Result<Vec<StartGoal>> {
     let mut sim = env::make(kind);
     let mut out = Vec::with_capacity(episodes);
     let mut k = 0u64;
@@ -100,7 +106,11 @@ pub fn pairs_of(protocol: PairProtocol, kind: EnvKind, seed: u64, episodes: usiz
                 let t = sim.random_trajectory(s, len)?;
                 let off = rng::index(&mut rng::rng(rng::derive_seed(s, 3)), len - env::PAIR_STEPS + 1);
                 let actions = t.actions[off..off + env::PAIR_STEPS].to_vec();
-                out.push(StartGoal { start: t.states[off].clone(), goal: t.states[off + env::PAIR_STEPS].clone(), actions });
+                out.push(StartGoal {
+                    start: t.states[off].clone(),
+                    goal: t.states[off + env::PAIR_STEPS].clone(),
+                    actions,
+                });
             }
             PairProtocol::Crossing => {
                 let p = sim.sample_start_goal(s)?;
@@ -182,7 +192,15 @@ impl SeedRun {
 
 /// Runs one model on `pairs` with a planner and mode, all episodes batched; an MPC episode
 /// makes at most `budget` replans ([`MPC_BUDGET`] in reported results).
-pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner: &Planner, mode: Mode, budget: usize, seed: u64) -> Result<SeedRun> {
+pub fn run_pairs(
+    model: &WorldModel,
+    kind: EnvKind,
+    pairs: &[StartGoal],
+    planner: &Planner,
+    mode: Mode,
+    budget: usize,
+    seed: u64,
+) -> Result<SeedRun> {
     if model.cfg.env != kind {
         return Err(Error::InvalidArgument(format!("the model was trained on {}, not {kind}", model.cfg.env)));
     }
@@ -212,26 +230,41 @@ pub fn run_pairs(model: &WorldModel, kind: EnvKind, pairs: &[StartGoal], planner
         }
         Mode::Mpc | Mode::MpcCold => {
             let cost = if kind == EnvKind::Pusht { Cost::Terminal } else { Cost::Weighted };
-            let eps = plan::mpc(model, &mut envs, &starts, &goals, &planner.with_cost(cost), budget, mode == Mode::Mpc)?;
+            let eps =
+                plan::mpc(model, &mut envs, &starts, &goals, &planner.with_cost(cost), budget, mode == Mode::Mpc)?;
             replans = eps.iter().map(|e| e.replans).collect();
             let ms: f64 = eps.iter().map(|e| e.plan_ms).sum();
             let finals = eps.iter().map(|e| e.states.last().cloned().unwrap_or_default()).collect();
-            (finals, eps.iter().map(|e| e.success).collect(), ms / replans.iter().sum::<usize>().max(1) as f64, Vec::new())
+            (
+                finals,
+                eps.iter().map(|e| e.success).collect(),
+                ms / replans.iter().sum::<usize>().max(1) as f64,
+                Vec::new(),
+            )
         }
     };
-    let final_distance = finals.iter().zip(&goals).map(|(s, g)| ((s[0] - g[0]).powi(2) + (s[1] - g[1]).powi(2)).sqrt()).collect();
+    let final_distance =
+        finals.iter().zip(&goals).map(|(s, g)| ((s[0] - g[0]).powi(2) + (s[1] - g[1]).powi(2)).sqrt()).collect();
     Ok(SeedRun { seed, success, final_distance, plan_cost, reference_cost, replans, plan_ms_mean: plan_ms })
 }
 
 /// The model's cost, under `planner`'s objective, of the actions that made each pair (empty
 /// unless every pair carries exactly the plan's `horizon · frameskip` actions).
-pub fn reference_costs(dynamics: &dyn plan::Dynamics, model: &WorldModel, pairs: &[StartGoal], z0: &Tensor, zg: &Tensor, planner: &Planner) -> Result<Vec<f32>> {
+pub fn reference_costs(
+    dynamics: &dyn plan::Dynamics,
+    model: &WorldModel,
+    pairs: &[StartGoal],
+    z0: &Tensor,
+    zg: &Tensor,
+    planner: &Planner,
+) -> Result<Vec<f32>> {
     let (h, fs) = (planner.horizon(), model.cfg.frameskip);
     if pairs.is_empty() || pairs.iter().any(|p| p.actions.len() != h * fs) {
         return Ok(Vec::new());
     }
     let raw: Vec<f32> = pairs.iter().flat_map(|p| p.actions.iter().flatten().copied()).collect();
-    let chunks = Tensor::from_vec(model.normalize_actions(&raw), (pairs.len(), h, model.cfg.chunk_dim()), &Device::Cpu)?;
+    let chunks =
+        Tensor::from_vec(model.normalize_actions(&raw), (pairs.len(), h, model.cfg.chunk_dim()), &Device::Cpu)?;
     let (cost, agg_weight) = planner.objective();
     Ok(plan::objective(dynamics, &dynamics.rollout(z0, &chunks)?, zg, cost, agg_weight)?.to_vec1()?)
 }

@@ -53,7 +53,13 @@ fn mse(a: &Tensor, b: &Tensor) -> Result<f32> {
 
 /// Rolls `model` out over `horizon` model steps on `n` random trajectories of `env` drawn from
 /// `seed` (each starts at rest, as [`Environment::random_trajectory`] does).
-pub fn rollout_error(model: &WorldModel, env: &mut dyn Environment, seed: u64, n: usize, horizon: usize) -> Result<RolloutError> {
+pub fn rollout_error(
+    model: &WorldModel,
+    env: &mut dyn Environment,
+    seed: u64,
+    n: usize,
+    horizon: usize,
+) -> Result<RolloutError> {
     if n < 2 || horizon == 0 {
         return Err(Error::InvalidArgument(format!("need at least 2 trajectories and 1 step, got {n} and {horizon}")));
     }
@@ -83,5 +89,10 @@ pub fn rollout_error(model: &WorldModel, env: &mut dyn Environment, seed: u64, n
     let shuffled = model.rollout(&z0.squeeze(1)?, &chunks.index_select(&next, 0)?)?;
     let shuffled_mse = mse(&shuffled.narrow(1, horizon, 1)?, &z.narrow(1, horizon, 1)?)?;
     let last_stay = steps[horizon - 1].stay;
-    Ok(RolloutError { steps, shuffled_mse, shuffled_ratio: shuffled_mse / last_stay.max(f32::MIN_POSITIVE), trajectories: n })
+    Ok(RolloutError {
+        steps,
+        shuffled_mse,
+        shuffled_ratio: shuffled_mse / last_stay.max(f32::MIN_POSITIVE),
+        trajectories: n,
+    })
 }

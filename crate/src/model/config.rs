@@ -152,7 +152,9 @@ impl std::str::FromStr for CurvKind {
             "patch" => Ok(CurvKind::Patch),
             "mean" => Ok(CurvKind::Mean),
             "agg" => Ok(CurvKind::Agg),
-            other => Err(Error::InvalidArgument(format!("curvature variant must be agg, patch, mean or flatten, got '{other}'"))),
+            other => Err(Error::InvalidArgument(format!(
+                "curvature variant must be agg, patch, mean or flatten, got '{other}'"
+            ))),
         }
     }
 }
@@ -202,7 +204,8 @@ impl Config {
         let n = self.env.proprio_dim();
         let emb = if n > 0 { 10 } else { 0 };
         self.latent_dim = self.visual_dim() + emb;
-        (self.proprio_dim, self.proprio_emb, self.proprio_mean, self.proprio_std) = (n, emb, vec![0.0; n], vec![1.0; n]);
+        (self.proprio_dim, self.proprio_emb, self.proprio_mean, self.proprio_std) =
+            (n, emb, vec![0.0; n], vec![1.0; n]);
         self
     }
 
@@ -280,7 +283,9 @@ impl Config {
         match kind {
             "global" => Ok(Self::global(env)),
             "spatial" => Ok(Self::spatial(env)),
-            _ => Err(Error::InvalidArgument(format!("unknown latent kind '{kind}' in preset '{name}' (available: global, spatial)"))),
+            _ => Err(Error::InvalidArgument(format!(
+                "unknown latent kind '{kind}' in preset '{name}' (available: global, spatial)"
+            ))),
         }
     }
 
@@ -318,7 +323,13 @@ impl Config {
         if let Some((name, v, max)) = limits.iter().find(|(_, v, max)| v > max) {
             return bad(format!("{name} is {v}, more than {max}"));
         }
-        if self.channels.contains(&0) || self.head_hidden == 0 || self.pred_dim == 0 || self.pred_mlp == 0 || self.action_emb == 0 || self.decoder_channels == 0 {
+        if self.channels.contains(&0)
+            || self.head_hidden == 0
+            || self.pred_dim == 0
+            || self.pred_mlp == 0
+            || self.action_emb == 0
+            || self.decoder_channels == 0
+        {
             return bad("layer widths must be positive".into());
         }
         if self.action_dim != 2 {
@@ -336,24 +347,40 @@ impl Config {
         if self.action_mean.len() != self.action_dim || self.action_std.len() != self.action_dim {
             return bad("action_mean/action_std must have action_dim entries".into());
         }
-        if self.action_std.iter().any(|s| !(s.is_finite() && *s > 0.0)) || self.action_mean.iter().any(|m| !m.is_finite()) {
+        if self.action_std.iter().any(|s| !(s.is_finite() && *s > 0.0))
+            || self.action_mean.iter().any(|m| !m.is_finite())
+        {
             return bad("action statistics must be finite, std > 0".into());
         }
         if self.history == 0 || self.latent_dim == 0 || self.frameskip == 0 {
             return bad("history, latent_dim and frameskip must be positive".into());
         }
         if self.agg_dim > 1024 || self.token_channels > 512 {
-            return bad(format!("agg_dim {} / token_channels {} too large (≤ 1024 / 512)", self.agg_dim, self.token_channels));
+            return bad(format!(
+                "agg_dim {} / token_channels {} too large (≤ 1024 / 512)",
+                self.agg_dim, self.token_channels
+            ));
         }
         if (self.proprio_dim == 0) != (self.proprio_emb == 0) {
-            return bad(format!("proprio_dim {} and proprio_emb {} must both be 0 or both positive", self.proprio_dim, self.proprio_emb));
+            return bad(format!(
+                "proprio_dim {} and proprio_emb {} must both be 0 or both positive",
+                self.proprio_dim, self.proprio_emb
+            ));
         }
         if self.proprio_dim > 0 {
             if self.proprio_dim != self.env.proprio_dim() {
-                return bad(format!("proprio_dim is {}, {} has {} proprio inputs", self.proprio_dim, self.env, self.env.proprio_dim()));
+                return bad(format!(
+                    "proprio_dim is {}, {} has {} proprio inputs",
+                    self.proprio_dim,
+                    self.env,
+                    self.env.proprio_dim()
+                ));
             }
             if self.proprio_emb > 256 || self.proprio_emb >= self.latent_dim {
-                return bad(format!("proprio_emb {} must be at most 256 and less than latent_dim {}", self.proprio_emb, self.latent_dim));
+                return bad(format!(
+                    "proprio_emb {} must be at most 256 and less than latent_dim {}",
+                    self.proprio_emb, self.latent_dim
+                ));
             }
             if self.latent != LatentKind::Global {
                 return bad("a proprio encoder is supported for global latents only".into());
@@ -362,13 +389,17 @@ impl Config {
         if self.proprio_mean.len() != self.proprio_dim || self.proprio_std.len() != self.proprio_dim {
             return bad("proprio_mean/proprio_std must have proprio_dim entries".into());
         }
-        if self.proprio_std.iter().any(|s| !(s.is_finite() && *s > 0.0)) || self.proprio_mean.iter().any(|m| !m.is_finite()) {
+        if self.proprio_std.iter().any(|s| !(s.is_finite() && *s > 0.0))
+            || self.proprio_mean.iter().any(|m| !m.is_finite())
+        {
             return bad("proprio statistics must be finite, std > 0".into());
         }
         match self.latent {
             LatentKind::Global => {
                 if self.token_channels != 0 || self.agg_dim != 0 {
-                    return bad("token_channels and agg_dim are for spatial latents; global latents have neither".into());
+                    return bad(
+                        "token_channels and agg_dim are for spatial latents; global latents have neither".into()
+                    );
                 }
                 if self.curv == CurvKind::Agg {
                     return bad("the agg curvature needs spatial latents (an aggregation head over tokens)".into());

@@ -83,7 +83,15 @@ impl Im2Col {
     /// row `oy` whose input row `y` lies inside, with `col` the first of its `W'` columns in a
     /// patch row, `row` the input row's start in the `[B, C, H, W]` buffer (channel `ci`), and
     /// `lo..hi` the output columns whose input column `ox · stride + kw − padding` is inside.
-    fn for_rows(&self, geom: &Geometry, bi: usize, ci: usize, kh: usize, kw: usize, mut f: impl FnMut(usize, usize, usize, usize)) {
+    fn for_rows(
+        &self,
+        geom: &Geometry,
+        bi: usize,
+        ci: usize,
+        kh: usize,
+        kw: usize,
+        mut f: impl FnMut(usize, usize, usize, usize),
+    ) {
         let Geometry { c, h, w, oh, ow } = *geom;
         let (s, p) = (self.stride, self.padding);
         let lo = if kw < p { (p - kw).div_ceil(s) } else { 0 };
@@ -284,7 +292,15 @@ mod tests {
     #[cfg_attr(not(target_arch = "wasm32"), test)]
     fn gemm_path_matches_candle_conv2d_and_its_gradients() -> Result<()> {
         let dev = Device::Cpu;
-        for (c_in, c_out, k, stride, padding, side) in [(3, 5, 4, 2, 1, 12), (3, 4, 4, 2, 1, 9), (4, 6, 3, 1, 1, 7), (2, 3, 3, 1, 0, 6), (5, 2, 1, 1, 0, 4), (2, 3, 3, 3, 1, 10), (2, 3, 5, 1, 2, 7)] {
+        for (c_in, c_out, k, stride, padding, side) in [
+            (3, 5, 4, 2, 1, 12),
+            (3, 4, 4, 2, 1, 9),
+            (4, 6, 3, 1, 1, 7),
+            (2, 3, 3, 1, 0, 6),
+            (5, 2, 1, 1, 0, 4),
+            (2, 3, 3, 3, 1, 10),
+            (2, 3, 5, 1, 2, 7),
+        ] {
             let map = VarMap::new();
             let conv = Conv::new(c_in, c_out, k, stride, padding, VarBuilder::from_varmap(&map, DType::F32, &dev))?;
             let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (2, c_in, side, side), &dev)?)?;
@@ -318,7 +334,8 @@ mod tests {
         let dev = Device::Cpu;
         let w = Tensor::randn(0f32, 1.0, (4, 3, 4, 4), &dev)?;
         let b = Tensor::randn(0f32, 1.0, 4, &dev)?;
-        let vb = VarBuilder::from_tensors([("weight".to_string(), w), ("bias".to_string(), b)].into(), DType::F32, &dev);
+        let vb =
+            VarBuilder::from_tensors([("weight".to_string(), w), ("bias".to_string(), b)].into(), DType::F32, &dev);
         let conv = Conv::new(3, 4, 4, 2, 1, vb)?;
         let x = Tensor::randn(0f32, 1.0, (3, 3, 9, 9), &dev)?;
         let ours = conv.forward(&x)?;
@@ -350,7 +367,11 @@ mod tests {
     fn too_small_an_input_is_refused() -> Result<()> {
         let dev = Device::Cpu;
         let vb = VarBuilder::from_tensors(
-            [("weight".to_string(), Tensor::zeros((2, 1, 4, 4), DType::F32, &dev)?), ("bias".to_string(), Tensor::zeros(2, DType::F32, &dev)?)].into(),
+            [
+                ("weight".to_string(), Tensor::zeros((2, 1, 4, 4), DType::F32, &dev)?),
+                ("bias".to_string(), Tensor::zeros(2, DType::F32, &dev)?),
+            ]
+            .into(),
             DType::F32,
             &dev,
         );

@@ -31,7 +31,12 @@ impl Decoder {
                 Ok(conv)
             })
             .collect::<Result<Vec<_>>>()?;
-        Ok(Decoder { fc: linear(cfg.latent_dim, c0 * 16, vb.pp("fc"))?, convs, out: Conv::new(c, 3, 3, 1, 1, vb.pp("out"))?, c0 })
+        Ok(Decoder {
+            fc: linear(cfg.latent_dim, c0 * 16, vb.pp("fc"))?,
+            convs,
+            out: Conv::new(c, 3, 3, 1, 1, vb.pp("out"))?,
+            c0,
+        })
     }
 }
 

@@ -105,7 +105,10 @@ impl Encoder {
             LatentKind::Spatial => Head::Spatial {
                 tokens: Conv::new(c_in, cfg.token_channels, 1, 1, 0, vb.pp("tokens"))?,
                 norm: layer_norm(cfg.token_channels, 1e-5, vb.pp("norm_tokens"))?,
-                agg: AggHead { l1: linear(cfg.latent_dim, cfg.head_hidden, vb.pp("agg1"))?, l2: linear(cfg.head_hidden, cfg.agg_dim, vb.pp("agg2"))? },
+                agg: AggHead {
+                    l1: linear(cfg.latent_dim, cfg.head_hidden, vb.pp("agg1"))?,
+                    l2: linear(cfg.head_hidden, cfg.agg_dim, vb.pp("agg2"))?,
+                },
             },
         };
         Ok(Encoder { stages, head })

@@ -50,7 +50,10 @@ pub struct ActionEncoder {
 impl ActionEncoder {
     /// Builds (or loads) the action encoder.
     pub fn new(cfg: &Config, vb: VarBuilder) -> CResult<Self> {
-        Ok(ActionEncoder { fc: linear(cfg.chunk_dim(), cfg.action_emb, vb.pp("fc"))?, norm: layer_norm(cfg.action_emb, 1e-5, vb.pp("norm"))? })
+        Ok(ActionEncoder {
+            fc: linear(cfg.chunk_dim(), cfg.action_emb, vb.pp("fc"))?,
+            norm: layer_norm(cfg.action_emb, 1e-5, vb.pp("norm"))?,
+        })
     }
 }
 
@@ -70,7 +73,10 @@ pub struct ProprioEncoder {
 impl ProprioEncoder {
     /// Builds (or loads) the proprio encoder.
     pub fn new(cfg: &Config, vb: VarBuilder) -> CResult<Self> {
-        Ok(ProprioEncoder { fc: linear(cfg.proprio_dim, cfg.proprio_emb, vb.pp("fc"))?, norm: layer_norm(cfg.proprio_emb, 1e-5, vb.pp("norm"))? })
+        Ok(ProprioEncoder {
+            fc: linear(cfg.proprio_dim, cfg.proprio_emb, vb.pp("fc"))?,
+            norm: layer_norm(cfg.proprio_emb, 1e-5, vb.pp("norm"))?,
+        })
     }
 }
 
@@ -122,7 +128,11 @@ impl WorldModel {
             action_encoder: ActionEncoder::new(&cfg, vb_for("action_encoder"))?,
             predictor: Predictor::new(&cfg, vb_for("predictor"))?,
             decoder: Decoder::new(&cfg, vb_for("decoder"))?,
-            proprio_encoder: if cfg.proprio_dim > 0 { Some(ProprioEncoder::new(&cfg, vb_for(PROPRIO_GROUP))?) } else { None },
+            proprio_encoder: if cfg.proprio_dim > 0 {
+                Some(ProprioEncoder::new(&cfg, vb_for(PROPRIO_GROUP))?)
+            } else {
+                None
+            },
             cfg,
         })
     }
@@ -162,7 +172,11 @@ impl WorldModel {
             return Err(crate::Error::InvalidArgument(if p == 0 {
                 format!("this {} model sees frames only, but {} proprio values were given", self.cfg.env, proprio.len())
             } else {
-                format!("expected {n} × {p} proprio values (the agent's {}), got {}", self.cfg.env.proprio_names(), proprio.len())
+                format!(
+                    "expected {n} × {p} proprio values (the agent's {}), got {}",
+                    self.cfg.env.proprio_names(),
+                    proprio.len()
+                )
             }));
         }
         if proprio.iter().any(|v| !v.is_finite()) {
@@ -196,7 +210,10 @@ impl WorldModel {
                 self.cfg.env,
                 self.cfg.env.proprio_names()
             ))),
-            (None, Some(_)) => Err(crate::Error::InvalidArgument(format!("this {} model sees frames only, but proprio inputs were given", self.cfg.env))),
+            (None, Some(_)) => Err(crate::Error::InvalidArgument(format!(
+                "this {} model sees frames only, but proprio inputs were given",
+                self.cfg.env
+            ))),
         }
     }
 
@@ -257,7 +274,10 @@ impl WorldModel {
     /// The aggregation head's output `[.., agg_dim]` for spatial latents `[.., D]` (an error for a
     /// global-latent model, which has none).
     pub fn aggregate(&self, z: &Tensor) -> Result<Tensor> {
-        let head = self.encoder.agg_head().ok_or_else(|| crate::Error::InvalidArgument("a global-latent model has no aggregation head".into()))?;
+        let head = self
+            .encoder
+            .agg_head()
+            .ok_or_else(|| crate::Error::InvalidArgument("a global-latent model has no aggregation head".into()))?;
         Ok(head.forward(z)?)
     }
 
@@ -275,7 +295,9 @@ impl WorldModel {
         }
         match kind {
             CurvKind::Flatten => velocity_cosines(z),
-            CurvKind::Patch => velocity_cosines(&z.reshape((b, t, n, c))?.transpose(1, 2)?.contiguous()?.reshape((b * n, t, c))?),
+            CurvKind::Patch => {
+                velocity_cosines(&z.reshape((b, t, n, c))?.transpose(1, 2)?.contiguous()?.reshape((b * n, t, c))?)
+            }
             CurvKind::Mean => velocity_cosines(&z.reshape((b, t, n, c))?.mean(2)?),
             CurvKind::Agg => velocity_cosines(&self.aggregate(z)?),
         }

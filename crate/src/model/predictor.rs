@@ -75,7 +75,9 @@ impl Predictor {
         Ok(Predictor {
             input: linear(cfg.latent_dim + cfg.action_emb, d, vb.pp("input"))?,
             pos,
-            blocks: (0..cfg.pred_layers).map(|i| Block::new(cfg, vb.pp(format!("block{i}")))).collect::<Result<Vec<_>>>()?,
+            blocks: (0..cfg.pred_layers)
+                .map(|i| Block::new(cfg, vb.pp(format!("block{i}"))))
+                .collect::<Result<Vec<_>>>()?,
             norm: layer_norm(d, 1e-5, vb.pp("norm"))?,
             out: linear(d, cfg.latent_dim, vb.pp("out"))?,
             residual: cfg.residual,

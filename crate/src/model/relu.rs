@@ -18,7 +18,8 @@ impl CustomOp1 for Relu {
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
         let CpuStorage::F32(v) = s else { candle_core::bail!("relu: the input must be f32") };
-        let plane = plane_len(l).ok_or_else(|| candle_core::Error::Msg("relu: the input's planes must be contiguous".into()))?;
+        let plane = plane_len(l)
+            .ok_or_else(|| candle_core::Error::Msg("relu: the input's planes must be contiguous".into()))?;
         let dims = l.dims();
         let (outer, stride) = (&dims[..dims.len().saturating_sub(2)], &l.stride()[..dims.len().saturating_sub(2)]);
         let mut out = Vec::with_capacity(l.shape().elem_count());
@@ -47,7 +48,8 @@ fn plane_len(l: &Layout) -> Option<usize> {
     match dims.len() {
         0 => Some(1),
         1 => (stride[0] == 1 || dims[0] <= 1).then_some(dims[0]),
-        n => ((stride[n - 1] == 1 || dims[n - 1] <= 1) && (stride[n - 2] == dims[n - 1] || dims[n - 2] <= 1)).then_some(dims[n - 2] * dims[n - 1]),
+        n => ((stride[n - 1] == 1 || dims[n - 1] <= 1) && (stride[n - 2] == dims[n - 1] || dims[n - 2] <= 1))
+            .then_some(dims[n - 2] * dims[n - 1]),
     }
 }
 
@@ -75,7 +77,12 @@ mod tests {
         let base = Tensor::randn(0f32, 1.0, (3, 2, 4, 5), &dev)?;
         let mask = base.abs()?.ge(0.2f32)?.to_dtype(DType::F32)?;
         let x = Var::from_tensor(&(base * mask)?)?; // some exact zeros
-        let views = [x.as_tensor().clone(), x.as_tensor().transpose(0, 1)?, x.as_tensor().transpose(2, 3)?, x.as_tensor().narrow(3, 1, 3)?];
+        let views = [
+            x.as_tensor().clone(),
+            x.as_tensor().transpose(0, 1)?,
+            x.as_tensor().transpose(2, 3)?,
+            x.as_tensor().narrow(3, 1, 3)?,
+        ];
         for (i, view) in views.iter().enumerate() {
             let w = Tensor::randn(0f32, 1.0, view.dims(), &dev)?;
             let ours = relu(view)?;

@@ -94,7 +94,12 @@ pub fn verify_sha256(name: &str, bytes: &[u8], expected: &str) -> Result<()> {
 
 /// Serialises named tensors and the config as a model file, in `dtype` (F16 or F32), with
 /// extra metadata entries (e.g. the training summary).
-pub fn to_safetensors(tensors: &HashMap<String, Tensor>, cfg: &Config, dtype: DType, extra: &[(&str, String)]) -> Result<Vec<u8>> {
+pub fn to_safetensors(
+    tensors: &HashMap<String, Tensor>,
+    cfg: &Config,
+    dtype: DType,
+    extra: &[(&str, String)],
+) -> Result<Vec<u8>> {
     let mut names: Vec<&String> = tensors.keys().collect();
     names.sort();
     let converted = names
@@ -106,7 +111,8 @@ pub fn to_safetensors(tensors: &HashMap<String, Tensor>, cfg: &Config, dtype: DT
         ("config".to_string(), serde_json::to_string(cfg).map_err(|e| Error::InvalidArgument(e.to_string()))?),
     ]);
     meta.extend(extra.iter().map(|(k, v)| (k.to_string(), v.clone())));
-    safetensors::serialize(converted.iter().map(|(n, t)| (n.as_str(), t)), Some(meta)).map_err(|e| Error::InvalidFile(e.to_string()))
+    safetensors::serialize(converted.iter().map(|(n, t)| (n.as_str(), t)), Some(meta))
+        .map_err(|e| Error::InvalidFile(e.to_string()))
 }
 
 /// A metadata entry of a model file (e.g. `training`), if present.
@@ -155,7 +161,8 @@ pub fn load(bytes: &[u8], expect_env: Option<EnvKind>) -> Result<WorldModel> {
         return Err(Error::InvalidFile(format!("weights: unexpected tensor {extra} for this config")));
     }
     let vb = VarBuilder::from_tensors(tensors, DType::F32, &Device::Cpu);
-    WorldModel::new(cfg, |g| vb.pp(g)).map_err(|e| Error::InvalidFile(format!("weights do not match their config: {e}")))
+    WorldModel::new(cfg, |g| vb.pp(g))
+        .map_err(|e| Error::InvalidFile(format!("weights do not match their config: {e}")))
 }
 
 /// Loads a shipped model as the manifest lists it: the bytes must have the listed sha256 and
@@ -163,7 +170,12 @@ pub fn load(bytes: &[u8], expect_env: Option<EnvKind>) -> Result<WorldModel> {
 pub fn load_listed(bytes: &[u8], entry: &ManifestEntry) -> Result<WorldModel> {
     verify_sha256(&entry.file, bytes, &entry.sha256)?;
     if bytes.len() != entry.bytes {
-        return Err(Error::InvalidFile(format!("{}: {} bytes, the manifest says {}", entry.file, bytes.len(), entry.bytes)));
+        return Err(Error::InvalidFile(format!(
+            "{}: {} bytes, the manifest says {}",
+            entry.file,
+            bytes.len(),
+            entry.bytes
+        )));
     }
     let model = load(bytes, Some(entry.env)).map_err(|e| Error::InvalidFile(format!("{}: {e}", entry.file)))?;
     if model.cfg != entry.config {

@@ -42,7 +42,10 @@ pub fn jacobian(dynamics: &dyn Dynamics, z0: &Tensor, chunks: &Tensor) -> Result
     let (b, h, c) = chunks.dims3()?;
     let d = dynamics.latent_dim();
     if b != 1 || z0.dims2()? != (1, d) || c != dynamics.chunk_dim() {
-        return Err(Error::InvalidArgument(format!("jacobian needs z0 [1, {d}] and chunks [1, H, {}]", dynamics.chunk_dim())));
+        return Err(Error::InvalidArgument(format!(
+            "jacobian needs z0 [1, {d}] and chunks [1, H, {}]",
+            dynamics.chunk_dim()
+        )));
     }
     let var = Var::from_tensor(&chunks.detach())?;
     let z = dynamics.rollout(&z0.detach(), var.as_tensor())?;
@@ -68,7 +71,11 @@ pub fn condition(jac: &[f32], rows: usize, cols: usize) -> Result<Conditioning> 
 /// directions (capped at its numerical rank).
 pub fn condition_within(jac: &[f32], rows: usize, cols: usize, reach: usize) -> Result<Conditioning> {
     if jac.len() != rows * cols || rows == 0 || cols == 0 {
-        return Err(Error::InvalidArgument(format!("a {rows}×{cols} Jacobian needs {} values, got {}", rows * cols, jac.len())));
+        return Err(Error::InvalidArgument(format!(
+            "a {rows}×{cols} Jacobian needs {} values, got {}",
+            rows * cols,
+            jac.len()
+        )));
     }
     if jac.iter().any(|v| !v.is_finite()) {
         return Err(Error::InvalidArgument("the Jacobian has non-finite entries".into()));
@@ -93,7 +100,13 @@ pub fn condition_within(jac: &[f32], rows: usize, cols: usize, reach: usize) -> 
 /// Conditioning at the normalised zero plan of horizon `horizon` (the start of GD planning), J's
 /// rows weighted as the planning cost weighs the latent, the reachable condition over `reach`
 /// directions.
-pub fn at_start(dynamics: &dyn Dynamics, z0: &Tensor, zero: &[f32], horizon: usize, reach: usize) -> Result<Conditioning> {
+pub fn at_start(
+    dynamics: &dyn Dynamics,
+    z0: &Tensor,
+    zero: &[f32],
+    horizon: usize,
+    reach: usize,
+) -> Result<Conditioning> {
     let c = dynamics.chunk_dim();
     if zero.len() != c || horizon == 0 || horizon > 64 {
         return Err(Error::InvalidArgument(format!("need a zero chunk of {c} values and a horizon of 1..=64")));

@@ -184,7 +184,9 @@ impl Norm {
     /// Normalises every row of `x` into `y`, keeping x̂ and 1/σ for the backward pass.
     fn fwd(&self, x: &[f32], xhat: &mut [f32], rstd: &mut [f32], y: &mut [f32]) {
         let d = self.g.len();
-        for (r, ((xr, hr), yr)) in x.chunks_exact(d).zip(xhat.chunks_exact_mut(d)).zip(y.chunks_exact_mut(d)).enumerate() {
+        for (r, ((xr, hr), yr)) in
+            x.chunks_exact(d).zip(xhat.chunks_exact_mut(d)).zip(y.chunks_exact_mut(d)).enumerate()
+        {
             let mean = xr.iter().sum::<f32>() / d as f32;
             let var = xr.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / d as f32;
             let rs = 1.0 / (var + self.eps).sqrt();
@@ -201,7 +203,9 @@ impl Norm {
     fn bwd_acc(&self, dy: &[f32], xhat: &[f32], rstd: &[f32], dx: &mut [f32]) {
         let d = self.g.len();
         let mut dh = vec![0f32; d];
-        for (r, ((dyr, hr), dxr)) in dy.chunks_exact(d).zip(xhat.chunks_exact(d)).zip(dx.chunks_exact_mut(d)).enumerate() {
+        for (r, ((dyr, hr), dxr)) in
+            dy.chunks_exact(d).zip(xhat.chunks_exact(d)).zip(dx.chunks_exact_mut(d)).enumerate()
+        {
             let (mut m1, mut m2) = (0f32, 0f32);
             for c in 0..d {
                 dh[c] = dyr[c] * self.g[c];
@@ -350,7 +354,9 @@ impl Weights {
         if input.i != d + a || input.o != p {
             return Err(Error::InvalidArgument("predictor input layer does not match the config".into()));
         }
-        let cols = |lo: usize, n: usize| -> Vec<f32> { (0..p).flat_map(|r| input.w[r * (d + a) + lo..r * (d + a) + lo + n].to_vec()).collect() };
+        let cols = |lo: usize, n: usize| -> Vec<f32> {
+            (0..p).flat_map(|r| input.w[r * (d + a) + lo..r * (d + a) + lo + n].to_vec()).collect()
+        };
         let heads = pr.blocks.first().map(|b| b.heads).unwrap_or(cfg.pred_heads);
         let w = Weights {
             d,
@@ -414,7 +420,8 @@ impl Weights {
                     let s = lo + j;
                     for bi in 0..b {
                         let row = &mut x[((j - j0) * b + bi) * p..][..p];
-                        let (zr, er, pr) = (&zin[s][bi * p..][..p], &ea[(bi * h + s) * p..][..p], &self.pos[j * p..][..p]);
+                        let (zr, er, pr) =
+                            (&zin[s][bi * p..][..p], &ea[(bi * h + s) * p..][..p], &self.pos[j * p..][..p]);
                         for c in 0..p {
                             row[c] = zr[c] + er[c] + pr[c];
                         }
@@ -482,7 +489,12 @@ impl Weights {
             let lc = &mut seg.blocks[l];
             let rows = j0 * b..j1 * b;
             let mut n1 = vec![0f32; rows.len() * p];
-            blk.n1.fwd(&x[(j0 - base) * b * p..], &mut lc.xh1[rows.start * p..rows.end * p], &mut lc.r1[rows.clone()], &mut n1);
+            blk.n1.fwd(
+                &x[(j0 - base) * b * p..],
+                &mut lc.xh1[rows.start * p..rows.end * p],
+                &mut lc.r1[rows.clone()],
+                &mut n1,
+            );
             blk.qkv.fwd(&n1, &mut lc.qkv[rows.start * 3 * p..rows.end * 3 * p]);
             // Attention of the queries f0..j1 over keys ≤ each query.
             let nf = (j1 - f0) * b;
@@ -587,7 +599,12 @@ impl Weights {
                         }
                     }
                     let rows = j * b..(j + 1) * b;
-                    self.norm.bwd_acc(&dnf, &seg.xhf[rows.start * p..rows.end * p], &seg.rf[rows.clone()], &mut dx[(j - j0) * b * p..(j + 1 - j0) * b * p]);
+                    self.norm.bwd_acc(
+                        &dnf,
+                        &seg.xhf[rows.start * p..rows.end * p],
+                        &seg.rf[rows.clone()],
+                        &mut dx[(j - j0) * b * p..(j + 1 - j0) * b * p],
+                    );
                 }
                 self.block_backward(seg, j0, j1, &mut dx, &mut dkv, b);
                 for j in j0..j1 {
@@ -633,7 +650,9 @@ impl Weights {
             // MLP branch.
             let dg = blk.fc2.bwd(dxf);
             let mut du = vec![0f32; nf * m];
-            for (((o, &g), &u), &t) in du.iter_mut().zip(&dg).zip(&lc.u[fr.start * m..fr.end * m]).zip(&lc.th[fr.start * m..fr.end * m]) {
+            for (((o, &g), &u), &t) in
+                du.iter_mut().zip(&dg).zip(&lc.u[fr.start * m..fr.end * m]).zip(&lc.th[fr.start * m..fr.end * m])
+            {
                 let dt = GELU_C * (1.0 + 3.0 * GELU_A * u * u);
                 *o = g * (0.5 * (1.0 + t) + 0.5 * u * (1.0 - t * t) * dt);
             }
@@ -707,7 +726,13 @@ impl CustomOp2 for RolloutOp {
         "fast-rollout"
     }
 
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (b, d) = l1.shape().dims2()?;
         let (b2, h, c) = l2.shape().dims3()?;
         if b != b2 || d != self.w.d || c != self.w.c || h == 0 {
@@ -719,12 +744,22 @@ impl CustomOp2 for RolloutOp {
         Ok((CpuStorage::F32(out), Shape::from((b, h + 1, d))))
     }
 
-    fn bwd(&self, z0: &Tensor, chunks: &Tensor, _res: &Tensor, grad_res: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        z0: &Tensor,
+        chunks: &Tensor,
+        _res: &Tensor,
+        grad_res: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
         let g: Vec<f32> = grad_res.to_dtype(DType::F32)?.flatten_all()?.to_vec1()?;
         let guard = self.cache.lock().map_err(|_| candle_core::Error::Msg("fast rollout: cache poisoned".into()))?;
-        let cache = guard.as_ref().ok_or_else(|| candle_core::Error::Msg("fast rollout: backward before forward".into()))?;
+        let cache =
+            guard.as_ref().ok_or_else(|| candle_core::Error::Msg("fast rollout: backward before forward".into()))?;
         let (dz0, dchunks) = self.w.backward(cache, &g);
-        Ok((Some(Tensor::from_vec(dz0, z0.shape(), z0.device())?), Some(Tensor::from_vec(dchunks, chunks.shape(), chunks.device())?)))
+        Ok((
+            Some(Tensor::from_vec(dz0, z0.shape(), z0.device())?),
+            Some(Tensor::from_vec(dchunks, chunks.shape(), chunks.device())?),
+        ))
     }
 }
 
@@ -741,7 +776,11 @@ impl FastRollout {
     /// Copies the action encoder and predictor weights of `model` (and shares its aggregation
     /// head, for the combined cost).
     pub fn new(model: &WorldModel) -> Result<FastRollout> {
-        Ok(FastRollout { w: Arc::new(Weights::new(model)?), agg: model.encoder.agg_head().cloned(), cost_weights: model.cfg.cost_weights() })
+        Ok(FastRollout {
+            w: Arc::new(Weights::new(model)?),
+            agg: model.encoder.agg_head().cloned(),
+            cost_weights: model.cfg.cost_weights(),
+        })
     }
 }
 

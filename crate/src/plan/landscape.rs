@@ -51,10 +51,16 @@ pub fn landscape(
     opts: &GdOptions,
 ) -> Result<Vec<f32>> {
     if !(2..=64).contains(&side) || opts.horizon < 2 {
-        return Err(Error::InvalidArgument(format!("landscape needs a grid side of 2..=64 and a horizon ≥ 2 (got {side}, {})", opts.horizon)));
+        return Err(Error::InvalidArgument(format!(
+            "landscape needs a grid side of 2..=64 and a horizon ≥ 2 (got {side}, {})",
+            opts.horizon
+        )));
     }
     if rows.start >= rows.end || rows.end > side {
-        return Err(Error::InvalidArgument(format!("landscape rows {}..{} are not a non-empty range within 0..{side}", rows.start, rows.end)));
+        return Err(Error::InvalidArgument(format!(
+            "landscape rows {}..{} are not a non-empty range within 0..{side}",
+            rows.start, rows.end
+        )));
     }
     let (n, c, d) = (side * rows.len(), dynamics.chunk_dim(), dynamics.latent_dim());
     let mut prefix = Vec::with_capacity(n * c);
@@ -64,7 +70,10 @@ pub fn landscape(
             let ay = low[1] + (j as f32 + 0.5) / side as f32 * (high[1] - low[1]);
             let chunk = first(ax, ay);
             if chunk.len() != c {
-                return Err(Error::InvalidArgument(format!("first chunk has {} values, the model's have {c}", chunk.len())));
+                return Err(Error::InvalidArgument(format!(
+                    "first chunk has {} values, the model's have {c}",
+                    chunk.len()
+                )));
             }
             prefix.extend(chunk);
         }
@@ -72,6 +81,12 @@ pub fn landscape(
     let wrapped = WithPrefix { inner: dynamics, prefix: Tensor::from_vec(prefix, (n, 1, c), &Device::Cpu)? };
     let z0 = z0.broadcast_as((n, d))?.contiguous()?;
     let goal = goal.broadcast_as((n, d))?.contiguous()?;
-    let plans = gd(&wrapped, &z0, &goal, bounds, &GdOptions { horizon: opts.horizon - 1, record_iterates: false, ..opts.clone() })?;
+    let plans = gd(
+        &wrapped,
+        &z0,
+        &goal,
+        bounds,
+        &GdOptions { horizon: opts.horizon - 1, record_iterates: false, ..opts.clone() },
+    )?;
     Ok(plans.plans.iter().map(|p| p.losses.iter().copied().fold(p.final_loss, f32::min)).collect())
 }

@@ -6,8 +6,8 @@
 //! values (one chunk per model step); [`Bounds`] maps the env's action box into those units.
 
 pub mod conditioning;
-pub mod landscape;
 pub mod fast;
+pub mod landscape;
 mod linear;
 
 pub use linear::LinearDynamics;
@@ -83,7 +83,11 @@ impl Bounds {
 
     /// No bounds (a toy model): zero initialisation.
     pub fn unbounded(chunk_dim: usize) -> Self {
-        Bounds { low: vec![f32::NEG_INFINITY; chunk_dim], high: vec![f32::INFINITY; chunk_dim], zero: vec![0.0; chunk_dim] }
+        Bounds {
+            low: vec![f32::NEG_INFINITY; chunk_dim],
+            high: vec![f32::INFINITY; chunk_dim],
+            zero: vec![0.0; chunk_dim],
+        }
     }
 
     fn tensors(&self) -> Result<(Tensor, Tensor)> {
@@ -182,7 +186,17 @@ pub struct CemOptions {
 
 impl Default for CemOptions {
     fn default() -> Self {
-        CemOptions { horizon: 5, samples: 200, elites: 30, iterations: 10, init_std: 1.0, cost: Cost::Terminal, seed: 0, record_iterates: false, agg_weight: 0.0 }
+        CemOptions {
+            horizon: 5,
+            samples: 200,
+            elites: 30,
+            iterations: 10,
+            init_std: 1.0,
+            cost: Cost::Terminal,
+            seed: 0,
+            record_iterates: false,
+            agg_weight: 0.0,
+        }
     }
 }
 
@@ -265,7 +279,9 @@ impl<'a> Objective<'a> {
             None
         } else {
             let head = dynamics.agg_head().ok_or_else(|| {
-                Error::InvalidArgument("aggWeight needs a spatial-latent model (this one has no aggregation head)".into())
+                Error::InvalidArgument(
+                    "aggWeight needs a spatial-latent model (this one has no aggregation head)".into(),
+                )
             })?;
             Some((head, head.forward(goal)?, f64::from(agg_weight)))
         };
@@ -351,11 +367,12 @@ fn base_plans(init: Option<&[f32]>, b: usize, horizon: usize, bounds: &Bounds) -
     let c = bounds.zero.len();
     match init {
         None => Ok((0..b * horizon * c).map(|i| bounds.zero[i % c]).collect()),
-        Some(v) if v.len() != b * horizon * c => Err(Error::InvalidArgument(format!(
-            "an initial plan needs {b} × {horizon} × {c} values, got {}",
-            v.len()
-        ))),
-        Some(v) if v.iter().any(|x| !x.is_finite()) => Err(Error::InvalidArgument("the initial plan has a NaN or infinite value".into())),
+        Some(v) if v.len() != b * horizon * c => {
+            Err(Error::InvalidArgument(format!("an initial plan needs {b} × {horizon} × {c} values, got {}", v.len())))
+        }
+        Some(v) if v.iter().any(|x| !x.is_finite()) => {
+            Err(Error::InvalidArgument("the initial plan has a NaN or infinite value".into()))
+        }
         Some(v) => Ok(v.iter().enumerate().map(|(i, x)| x.clamp(bounds.low[i % c], bounds.high[i % c])).collect()),
     }
 }
@@ -373,16 +390,29 @@ pub fn gd(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, 
 /// [`gd`] from a given initialisation instead of the zero action: `init` holds every plan's
 /// chunks, normalised (`B × horizon × chunk_dim` values, clipped to `bounds`); restarts add
 /// their noise around it. MPC warm-starts this way from the previous plan, shifted.
-pub fn gd_from(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, opts: &GdOptions, init: Option<&[f32]>) -> Result<Plans> {
+pub fn gd_from(
+    dynamics: &dyn Dynamics,
+    z0: &Tensor,
+    goal: &Tensor,
+    bounds: &Bounds,
+    opts: &GdOptions,
+    init: Option<&[f32]>,
+) -> Result<Plans> {
     let start = Instant::now();
     let b = check_pair(dynamics, z0, goal, opts.horizon)?;
     let c = dynamics.chunk_dim();
     if bounds.zero.len() != c {
-        return Err(Error::InvalidArgument(format!("bounds are for chunks of {}, the model's are {c}", bounds.zero.len())));
+        return Err(Error::InvalidArgument(format!(
+            "bounds are for chunks of {}, the model's are {c}",
+            bounds.zero.len()
+        )));
     }
     let base = base_plans(init, b, opts.horizon, bounds)?;
     if opts.steps > 10_000 || !(opts.lr.is_finite() && opts.lr > 0.0) {
-        return Err(Error::InvalidArgument(format!("steps must be ≤ 10000 and lr a positive number (got {}, {})", opts.steps, opts.lr)));
+        return Err(Error::InvalidArgument(format!(
+            "steps must be ≤ 10000 and lr a positive number (got {}, {})",
+            opts.steps, opts.lr
+        )));
     }
     let r = opts.restarts;
     if r == 0 || r > 256 || !(opts.restart_std.is_finite() && opts.restart_std >= 0.0) {
@@ -410,7 +440,8 @@ pub fn gd_from(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bou
             if row % r == 0 {
                 centre
             } else {
-                (centre + opts.restart_std * rng::normal(&mut noise) as f32).clamp(bounds.low[i % c], bounds.high[i % c])
+                (centre + opts.restart_std * rng::normal(&mut noise) as f32)
+                    .clamp(bounds.low[i % c], bounds.high[i % c])
             }
         })
         .collect();
@@ -446,9 +477,8 @@ pub fn gd_from(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bou
         var.set(&var.as_tensor().broadcast_maximum(&lo)?.broadcast_minimum(&hi)?)?;
     }
     // Each plan keeps its cheapest start (ties: the earliest, so R = 1 is the plain descent).
-    let chosen: Vec<usize> = (0..b)
-        .map(|p| (p * r..(p + 1) * r).fold(p * r, |m, k| if best[k].0 < best[m].0 { k } else { m }))
-        .collect();
+    let chosen: Vec<usize> =
+        (0..b).map(|p| (p * r..(p + 1) * r).fold(p * r, |m, k| if best[k].0 < best[m].0 { k } else { m })).collect();
     let pick = |v: &Vec<Vec<f32>>| chosen.iter().map(|&k| v[k].clone()).collect::<Vec<_>>();
     let losses = losses.iter().map(|l| chosen.iter().map(|&k| l[k]).collect()).collect();
     let iterates = iterates.iter().map(pick).collect();
@@ -466,12 +496,22 @@ pub fn cem(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds,
 
 /// [`cem`] with the Gaussian's starting mean given (`B × horizon × chunk_dim` normalised
 /// values, clipped to `bounds`) instead of the zero action.
-pub fn cem_from(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, opts: &CemOptions, init: Option<&[f32]>) -> Result<Plans> {
+pub fn cem_from(
+    dynamics: &dyn Dynamics,
+    z0: &Tensor,
+    goal: &Tensor,
+    bounds: &Bounds,
+    opts: &CemOptions,
+    init: Option<&[f32]>,
+) -> Result<Plans> {
     let start = Instant::now();
     let b = check_pair(dynamics, z0, goal, opts.horizon)?;
     let (c, h, n, k) = (dynamics.chunk_dim(), opts.horizon, opts.samples, opts.elites);
     if bounds.zero.len() != c {
-        return Err(Error::InvalidArgument(format!("bounds are for chunks of {}, the model's are {c}", bounds.zero.len())));
+        return Err(Error::InvalidArgument(format!(
+            "bounds are for chunks of {}, the model's are {c}",
+            bounds.zero.len()
+        )));
     }
     if k == 0 || k > n || n > 100_000 || opts.iterations > 1000 || !(opts.init_std.is_finite() && opts.init_std > 0.0) {
         return Err(Error::InvalidArgument(format!(
@@ -543,7 +583,14 @@ impl Planner {
     }
 
     /// Runs this planner from given initial chunks (see [`gd_from`], [`cem_from`]).
-    pub fn plan_from(&self, dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, init: Option<&[f32]>) -> Result<Plans> {
+    pub fn plan_from(
+        &self,
+        dynamics: &dyn Dynamics,
+        z0: &Tensor,
+        goal: &Tensor,
+        bounds: &Bounds,
+        init: Option<&[f32]>,
+    ) -> Result<Plans> {
         match self {
             Planner::Gd(o) => gd_from(dynamics, z0, goal, bounds, o, init),
             Planner::Cem(o) => cem_from(dynamics, z0, goal, bounds, o, init),
@@ -669,8 +716,8 @@ pub fn mpc(
         e.success = envs[i].is_success(&e.states[0], &goals[i]);
     }
     let c = bounds.zero.len(); // one chunk: frameskip actions
-    // With `warm_start`, each episode's next initial plan (an episode still live at a replan was
-    // live at the one before, so after the first replan every live episode has one).
+                               // With `warm_start`, each episode's next initial plan (an episode still live at a replan was
+                               // live at the one before, so after the first replan every live episode has one).
     let mut next: Vec<Vec<f32>> = vec![Vec::new(); eps.len()];
     for replan in 0..budget {
         let live: Vec<usize> = (0..eps.len()).filter(|&i| !eps[i].success).collect();
@@ -681,7 +728,8 @@ pub fn mpc(
         let z0 = observe(model, envs[0].as_ref(), &cur)?;
         let idx = Tensor::from_vec(live.iter().map(|&i| i as u32).collect::<Vec<_>>(), live.len(), &Device::Cpu)?;
         let zg = zg_all.index_select(&idx, 0)?;
-        let init: Option<Vec<f32>> = (warm_start && replan > 0).then(|| live.iter().flat_map(|&i| next[i].iter().copied()).collect());
+        let init: Option<Vec<f32>> =
+            (warm_start && replan > 0).then(|| live.iter().flat_map(|&i| next[i].iter().copied()).collect());
         let plans = planner.plan_from(&dynamics, &z0, &zg, &bounds, init.as_deref())?;
         let share = plans.ms / live.len() as f64;
         for (p, &i) in plans.plans.iter().zip(&live) {

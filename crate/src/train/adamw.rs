@@ -90,7 +90,11 @@ impl AdamW {
                 let key = format!("{prefix}.{kind}.{name}");
                 let saved = tensors.get(&key).ok_or_else(|| Error::InvalidFile(format!("checkpoint has no {key}")))?;
                 if saved.dims() != var.dims() {
-                    return Err(Error::InvalidFile(format!("checkpoint {key} has shape {:?}, expected {:?}", saved.dims(), var.dims())));
+                    return Err(Error::InvalidFile(format!(
+                        "checkpoint {key} has shape {:?}, expected {:?}",
+                        saved.dims(),
+                        var.dims()
+                    )));
                 }
                 *slot = saved.clone();
             }

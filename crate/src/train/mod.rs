@@ -129,7 +129,9 @@ impl std::str::FromStr for VarKind {
             "per-dim" => Ok(VarKind::PerDim),
             "total" => Ok(VarKind::Total),
             "temporal" => Ok(VarKind::Temporal),
-            other => Err(Error::InvalidArgument(format!("variance hinge must be per-dim, total or temporal, got '{other}'"))),
+            other => {
+                Err(Error::InvalidArgument(format!("variance hinge must be per-dim, total or temporal, got '{other}'")))
+            }
         }
     }
 }
@@ -236,7 +238,9 @@ impl std::str::FromStr for LrSchedule {
         match s {
             "constant" => Ok(LrSchedule::Constant),
             "cosine" => Ok(LrSchedule::Cosine),
-            other => Err(Error::InvalidArgument(format!("learning-rate schedule must be constant or cosine, got '{other}'"))),
+            other => {
+                Err(Error::InvalidArgument(format!("learning-rate schedule must be constant or cosine, got '{other}'")))
+            }
         }
     }
 }
@@ -494,7 +498,10 @@ fn action_stats(data: &Dataset, eps: &[usize]) -> (Vec<f32>, Vec<f32>) {
 /// Mean and std of the proprio inputs ([`EnvKind::proprio`]) over every frame of the training
 /// episodes (empty for an env without them).
 fn proprio_stats(data: &Dataset, eps: &[usize]) -> (Vec<f32>, Vec<f32>) {
-    component_stats(eps.iter().flat_map(|&e| (0..=data.steps).map(move |t| data.env.proprio(data.state(e, t)))), data.env.proprio_dim())
+    component_stats(
+        eps.iter().flat_map(|&e| (0..=data.steps).map(move |t| data.env.proprio(data.state(e, t)))),
+        data.env.proprio_dim(),
+    )
 }
 
 impl<'a> Trainer<'a> {
@@ -504,25 +511,46 @@ impl<'a> Trainer<'a> {
             return Err(Error::InvalidArgument(format!("dataset is for {}, the model for {}", data.env, cfg.env)));
         }
         if data.image_size != cfg.image_size {
-            return Err(Error::InvalidArgument(format!("dataset frames are {} px, the model takes {}", data.image_size, cfg.image_size)));
+            return Err(Error::InvalidArgument(format!(
+                "dataset frames are {} px, the model takes {}",
+                data.image_size, cfg.image_size
+            )));
         }
         if data.steps < span(&cfg) {
-            return Err(Error::InvalidArgument(format!("episodes of {} steps are shorter than a window ({})", data.steps, span(&cfg))));
+            return Err(Error::InvalidArgument(format!(
+                "episodes of {} steps are shorter than a window ({})",
+                data.steps,
+                span(&cfg)
+            )));
         }
         if options.batch == 0 || options.windows == 0 || options.predictor_batch == 0 {
-            return Err(Error::InvalidArgument("batch, windows and the predictor phase's batch must be at least 1".into()));
+            return Err(Error::InvalidArgument(
+                "batch, windows and the predictor phase's batch must be at least 1".into(),
+            ));
         }
         if !(options.idm >= 0.0 && options.idm.is_finite()) {
-            return Err(Error::InvalidArgument(format!("the inverse-dynamics loss weight must be a finite number ≥ 0, got {}", options.idm)));
+            return Err(Error::InvalidArgument(format!(
+                "the inverse-dynamics loss weight must be a finite number ≥ 0, got {}",
+                options.idm
+            )));
         }
         if !(options.rollout >= 0.0 && options.rollout.is_finite()) {
-            return Err(Error::InvalidArgument(format!("the rollout loss weight must be a finite number ≥ 0, got {}", options.rollout)));
+            return Err(Error::InvalidArgument(format!(
+                "the rollout loss weight must be a finite number ≥ 0, got {}",
+                options.rollout
+            )));
         }
         if !(0.0..=1.0).contains(&options.curv_warmup) {
-            return Err(Error::InvalidArgument(format!("the curvature warm-up must be a fraction from 0 to 1, got {}", options.curv_warmup)));
+            return Err(Error::InvalidArgument(format!(
+                "the curvature warm-up must be a fraction from 0 to 1, got {}",
+                options.curv_warmup
+            )));
         }
         if !(0.0..=1.0).contains(&options.rollout_warmup) {
-            return Err(Error::InvalidArgument(format!("the rollout warm-up must be a fraction from 0 to 1, got {}", options.rollout_warmup)));
+            return Err(Error::InvalidArgument(format!(
+                "the rollout warm-up must be a fraction from 0 to 1, got {}",
+                options.rollout_warmup
+            )));
         }
         let n_val = (data.episodes / 10).max(1);
         if data.episodes < n_val + 1 {
@@ -551,16 +579,20 @@ impl<'a> Trainer<'a> {
         let opts = maps
             .iter()
             .map(|(g, m)| {
-                let vars: Vec<(String, Var)> =
-                    m.data().lock().map_err(|_| Error::Candle("lock".into()))?.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+                let vars: Vec<(String, Var)> = m
+                    .data()
+                    .lock()
+                    .map_err(|_| Error::Candle("lock".into()))?
+                    .iter()
+                    .map(|(k, v)| (k.clone(), v.clone()))
+                    .collect();
                 AdamW::new(vars, AdamWParams::with_lr(options.lr.of(g)))
             })
             .collect::<Result<Vec<_>>>()?;
         let cfg = &model.cfg;
         let last = data.steps - span(cfg);
-        let val_windows = (data.episodes - n_val..data.episodes)
-            .flat_map(|e| (0..4).map(move |k| (e, k * last / 3)))
-            .collect();
+        let val_windows =
+            (data.episodes - n_val..data.episodes).flat_map(|e| (0..4).map(move |k| (e, k * last / 3))).collect();
         Ok(Trainer {
             data,
             rng: ChaCha8Rng::seed_from_u64(erng::derive_seed(options.seed, 0x5a3)),
@@ -636,7 +668,11 @@ impl<'a> Trainer<'a> {
             }
         }
         let frames = self.model.observation(&rgb, &proprio, windows.len() * WINDOW)?;
-        let chunks = Tensor::from_vec(self.model.normalize_actions(&raw), (windows.len(), WINDOW - 1, cfg.chunk_dim()), &Device::Cpu)?;
+        let chunks = Tensor::from_vec(
+            self.model.normalize_actions(&raw),
+            (windows.len(), WINDOW - 1, cfg.chunk_dim()),
+            &Device::Cpu,
+        )?;
         Ok((frames, chunks))
     }
 
@@ -648,7 +684,12 @@ impl<'a> Trainer<'a> {
     /// Teacher-forced L_pred of windows of latents `z` `[B, 4, D]` against their own
     /// stop-gradient next latents and, with `with_roll`, L_roll and its stay-put baseline (the
     /// rollout sees only z_0, so its gradient reaches the encoder through z_0 alone).
-    fn prediction_losses(&self, z: &Tensor, chunks: &Tensor, with_roll: bool) -> Result<(Tensor, Option<(Tensor, Tensor)>)> {
+    fn prediction_losses(
+        &self,
+        z: &Tensor,
+        chunks: &Tensor,
+        with_roll: bool,
+    ) -> Result<(Tensor, Option<(Tensor, Tensor)>)> {
         let next = z.narrow(1, 1, WINDOW - 1)?.detach();
         let pred = (self.model.predict(&z.narrow(1, 0, WINDOW - 1)?, chunks)? - &next)?.sqr()?.mean_all()?;
         if !with_roll {
@@ -753,7 +794,8 @@ impl<'a> Trainer<'a> {
             }
         }
         windows.shuffle(&mut self.rng);
-        let batches: Vec<&[(usize, usize)]> = windows.chunks(self.options.batch).filter(|c| c.len() == self.options.batch).collect();
+        let batches: Vec<&[(usize, usize)]> =
+            windows.chunks(self.options.batch).filter(|c| c.len() == self.options.batch).collect();
         let mut sum = BatchLosses::default();
         for (i, w) in batches.iter().enumerate() {
             let (frames, chunks) = self.batch(w)?;
@@ -773,7 +815,14 @@ impl<'a> Trainer<'a> {
             on_step(i + 1, batches.len(), &l);
         }
         let n = batches.len().max(1) as f32;
-        let means = BatchLosses { pred: sum.pred / n, curv: sum.curv / n, var: sum.var / n, dec: sum.dec / n, idm: sum.idm / n, ..BatchLosses::default() };
+        let means = BatchLosses {
+            pred: sum.pred / n,
+            curv: sum.curv / n,
+            var: sum.var / n,
+            dec: sum.dec / n,
+            idm: sum.idm / n,
+            ..BatchLosses::default()
+        };
         self.finish_epoch(&means, false)
     }
 
@@ -860,15 +909,24 @@ impl<'a> Trainer<'a> {
         let done_before = (self.epoch - self.options.epochs) * per;
         let mut sum = 0f32;
         for (i, w) in windows.chunks_exact(self.options.predictor_batch).enumerate() {
-            let idx: Vec<u32> = w.iter().flat_map(|&(e, t0)| (0..WINDOW).map(move |k| (e * t_len + t0 + k * fs) as u32)).collect();
-            let z = latents.index_select(&Tensor::from_vec(idx, w.len() * WINDOW, &Device::Cpu)?, 0)?.reshape((w.len(), WINDOW, cfg.latent_dim))?;
+            let idx: Vec<u32> =
+                w.iter().flat_map(|&(e, t0)| (0..WINDOW).map(move |k| (e * t_len + t0 + k * fs) as u32)).collect();
+            let z = latents.index_select(&Tensor::from_vec(idx, w.len() * WINDOW, &Device::Cpu)?, 0)?.reshape((
+                w.len(),
+                WINDOW,
+                cfg.latent_dim,
+            ))?;
             let mut raw = Vec::with_capacity(w.len() * (WINDOW - 1) * cfg.chunk_dim());
             for &(e, t0) in w {
                 for t in t0..t0 + (WINDOW - 1) * fs {
                     raw.extend(self.data.action(self.train_eps[e], t));
                 }
             }
-            let chunks = Tensor::from_vec(self.model.normalize_actions(&raw), (w.len(), WINDOW - 1, cfg.chunk_dim()), &Device::Cpu)?;
+            let chunks = Tensor::from_vec(
+                self.model.normalize_actions(&raw),
+                (w.len(), WINDOW - 1, cfg.chunk_dim()),
+                &Device::Cpu,
+            )?;
             let (pred, rollout) = self.prediction_losses(&z, &chunks, self.options.rollout > 0.0)?;
             let mut total_loss = pred.clone();
             let mut roll_v = 0f32;
@@ -965,8 +1023,12 @@ impl<'a> Trainer<'a> {
             "logs": self.logs,
         });
         let st: Vec<(String, Tensor)> = tensors.into_iter().collect();
-        let m = HashMap::from([("format".to_string(), CHECKPOINT_FORMAT.to_string()), ("state".to_string(), meta.to_string())]);
-        safetensors::serialize(st.iter().map(|(n, t)| (n.as_str(), t)), Some(m)).map_err(|e| Error::InvalidFile(e.to_string()))
+        let m = HashMap::from([
+            ("format".to_string(), CHECKPOINT_FORMAT.to_string()),
+            ("state".to_string(), meta.to_string()),
+        ]);
+        safetensors::serialize(st.iter().map(|(n, t)| (n.as_str(), t)), Some(m))
+            .map_err(|e| Error::InvalidFile(e.to_string()))
     }
 
     /// Continues a run from [`checkpoint`](Self::checkpoint) bytes on the same dataset.
@@ -985,7 +1047,9 @@ impl<'a> Trainer<'a> {
         let options: TrainOptions = serde_json::from_value(from("options")?).map_err(|e| bad(e.to_string()))?;
         let mut t = Trainer::new(cfg.clone(), data, options)?;
         if t.model.cfg != cfg {
-            return Err(bad("the dataset's action statistics differ from the checkpoint's: not the same dataset".into()));
+            return Err(bad(
+                "the dataset's action statistics differ from the checkpoint's: not the same dataset".into()
+            ));
         }
         let tensors: HashMap<String, Tensor> = candle_core::safetensors::load_buffer(bytes, &Device::Cpu)?;
         if !tensors.keys().any(|k| k.starts_with(&format!("{IDM_GROUP}."))) {
@@ -995,13 +1059,18 @@ impl<'a> Trainer<'a> {
         t.set_vars(&tensors, bad)?;
         let opt_t: Vec<usize> = serde_json::from_value(from("opt_t")?).map_err(|e| bad(e.to_string()))?;
         for (i, (g, _)) in t.maps.iter().enumerate() {
-            t.opts[i].load_state(&tensors, &format!("adam.{g}"), *opt_t.get(i).ok_or_else(|| bad("opt_t too short".into()))?)?;
+            t.opts[i].load_state(
+                &tensors,
+                &format!("adam.{g}"),
+                *opt_t.get(i).ok_or_else(|| bad("opt_t too short".into()))?,
+            )?;
         }
         let seed: Vec<u8> = serde_json::from_value(from("rng_seed")?).map_err(|e| bad(e.to_string()))?;
         let seed: [u8; 32] = seed.try_into().map_err(|_| bad("rng seed is not 32 bytes".into()))?;
         let mut rng = ChaCha8Rng::from_seed(seed);
         rng.set_stream(from("rng_stream")?.as_u64().ok_or_else(|| bad("rng_stream".into()))?);
-        let pos: u128 = from("rng_word_pos")?.as_str().and_then(|s| s.parse().ok()).ok_or_else(|| bad("rng_word_pos".into()))?;
+        let pos: u128 =
+            from("rng_word_pos")?.as_str().and_then(|s| s.parse().ok()).ok_or_else(|| bad("rng_word_pos".into()))?;
         rng.set_word_pos(pos);
         t.rng = rng;
         t.epoch = from("epoch")?.as_u64().ok_or_else(|| bad("epoch".into()))? as usize;
@@ -1015,14 +1084,23 @@ impl<'a> Trainer<'a> {
     /// of `predictor_epochs` epochs: the run's options are the file's own (`training.options`)
     /// with the predictor phase's settings replaced. Unlike a run that trains both phases, the
     /// optimiser starts with zero moments and the weights as stored (f16).
-    pub fn from_weights(bytes: &[u8], data: &'a Dataset, predictor_epochs: usize, predictor_batch: usize, predictor_windows: usize, rollout: f32) -> Result<Self> {
+    pub fn from_weights(
+        bytes: &[u8],
+        data: &'a Dataset,
+        predictor_epochs: usize,
+        predictor_batch: usize,
+        predictor_windows: usize,
+        rollout: f32,
+    ) -> Result<Self> {
         let bad = |m: String| Error::InvalidFile(format!("weights: {m}"));
         let model = weights::load(bytes, Some(data.env))?;
         let summary: serde_json::Value = weights::metadata_entry(bytes, "training")?
             .and_then(|t| serde_json::from_str(&t).ok())
             .ok_or_else(|| bad("no training summary (`training` metadata)".into()))?;
-        let mut options: TrainOptions = serde_json::from_value(summary.get("options").cloned().ok_or_else(|| bad("the training summary has no options".into()))?)
-            .map_err(|e| bad(e.to_string()))?;
+        let mut options: TrainOptions = serde_json::from_value(
+            summary.get("options").cloned().ok_or_else(|| bad("the training summary has no options".into()))?,
+        )
+        .map_err(|e| bad(e.to_string()))?;
         if options.predictor_epochs > 0 {
             return Err(bad("this model already had a predictor-only phase".into()));
         }
@@ -1082,4 +1160,3 @@ impl<'a> Trainer<'a> {
 
 /// The `format` metadata value of checkpoints.
 pub const CHECKPOINT_FORMAT: &str = "straightedge-checkpoint-v1";
-
