@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Installs what the demo and the tests need, idempotently: the wasm32 target, wasm-pack, the
-# wasm-bindgen CLI matching Cargo.lock, and (with --browser) Debian's Chromium and the pinned
-# playwright-core. A second run takes seconds. Sourced by demo.sh and test.sh.
+# Installs what the demo and the tests need, idempotently: rustfmt and clippy (the test
+# command's style gates), the wasm32 target, wasm-pack, the wasm-bindgen CLI matching
+# Cargo.lock, and (with --browser) Debian's Chromium and the pinned playwright-core. A second run takes seconds. Sourced by demo.sh and test.sh.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export PATH="$HOME/.cargo/bin:$PATH"
@@ -9,6 +9,17 @@ export PATH="$HOME/.cargo/bin:$PATH"
 WASM_PACK_VERSION=0.15.1
 
 say() { printf '\033[1m[setup]\033[0m %s\n' "$*" >&2; }
+
+setup_style() {
+  local have
+  have=$(rustup component list --installed)
+  for c in rustfmt clippy; do
+    if ! grep -q "^$c" <<<"$have"; then
+      say "adding the $c component"
+      rustup component add "$c"
+    fi
+  done
+}
 
 setup_wasm() {
   if ! rustup target list --installed | grep -qx wasm32-unknown-unknown; then

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Every test: native cargo test (core and CLI), the same core tests in wasm under Node
-# (wasm-pack test --node), and the end-to-end tests in tests/ (Node over the nodejs package,
-# headless Chromium over the served page). Installs whatever is missing first. Each stage
+# Every test: the style gates (cargo fmt --check; clippy -D warnings, native and wasm), native
+# cargo test (core and CLI), the core tests in wasm under Node (wasm-pack test --node), and the
+# end-to-end tests in tests/ (Node over the nodejs package, headless Chromium over the page). Installs whatever is missing first. Each stage
 # reports its time, so a CI log shows where the 90 minutes go.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/setup.sh"
@@ -12,10 +12,16 @@ stage_done() {
   say "$1 took $(( now - mark )) s"
   mark=$now
 }
+setup_style
 setup_wasm
 setup_browser
 stage_done "set-up"
 cd "$ROOT"
+say "style gates (cargo fmt --check, clippy -D warnings, native and wasm)"
+cargo fmt --all --check
+cargo clippy --workspace --all-targets --features cli -- -D warnings
+cargo clippy --workspace --target wasm32-unknown-unknown --lib --tests -- -D warnings
+stage_done "style gates"
 say "native tests (cargo test)"
 cargo test --workspace --features cli
 stage_done "native tests"

@@ -184,7 +184,7 @@ impl Env {
     /// Executes a flat `[ax, ay, …]` action array from `start` in a copy of this simulator (this
     /// one is left as it was): the visited states, flat, `(n + 1) × stateLen`.
     pub fn rollout(&self, start: Vec<f32>, actions: Vec<f32>) -> Result<Vec<f32>, JsError> {
-        if actions.len() % 2 != 0 || actions.len() > 2 * 100_000 {
+        if !actions.len().is_multiple_of(2) || actions.len() > 2 * 100_000 {
             return Err(JsError::new(&format!(
                 "actions must be a flat [ax, ay, …] array of at most 100000 pairs, got {} numbers",
                 actions.len()
@@ -623,6 +623,8 @@ impl Model {
     /// can report progress between calls. Returns `{ side, rowStart, rowEnd, low, high (the action
     /// box: cell (i, j) has first action low + (i + ½, j + ½)/side · (high − low)), values (per
     /// cell, row-major within the rows), ms }`. Options as for `plan` (GD only; `horizon` ≥ 2).
+    // The JS signature: positional arguments as the worker calls them.
+    #[allow(clippy::too_many_arguments)]
     pub fn landscape(
         &self,
         env: &Env,
@@ -650,11 +652,8 @@ impl Model {
             &narrow(0)?,
             &narrow(1)?,
             &bounds,
-            side,
-            r0..r1,
+            &plan::landscape::Grid { side, rows: r0..r1, low: space.low, high: space.high },
             |ax, ay| self.model.normalize_actions(&[ax, ay].repeat(fs)),
-            space.low,
-            space.high,
             &gd,
         )
         .map_err(err)?;

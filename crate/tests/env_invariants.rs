@@ -142,7 +142,7 @@ fn teleport_fires_exactly_when_the_right_wall_is_reached() {
         let s = umaze.step([1.0, 0.3]).unwrap();
         assert!(!s.teleported);
     }
-    assert!(TELEPORT_LANDING_X < 1.0);
+    const { assert!(TELEPORT_LANDING_X < 1.0) };
 }
 
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]

@@ -301,9 +301,7 @@ fn the_schedule_scales_the_steps_actually_taken() {
         t.run_epoch(|_, _, _| {}).unwrap();
         let v = t.vars().unwrap();
         let w = &v["predictor.out.weight"];
-        let d =
-            (w - &init["predictor.out.weight"]).unwrap().abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap();
-        d
+        (w - &init["predictor.out.weight"]).unwrap().abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap()
     };
     let (c, k) = (moved(LrSchedule::Constant), moved(LrSchedule::Cosine));
     assert!(k > 0.0 && c > 1.3 * k, "constant moved {c}, cosine (warming up) {k}");
@@ -526,7 +524,7 @@ fn pose_cosines_follow_their_definition() {
     // the frameskip is a straight line, sampled at every step it is not.
     let zig: Vec<Vec<f32>> =
         (0..11).map(|k| vec![k as f32, if k % 2 == 1 { 1.0 } else { 0.0 }, 30.0 + k as f32]).collect();
-    let every = pose_cosines(EnvKind::Wall, &[zig.clone()], 1).unwrap();
+    let every = pose_cosines(EnvKind::Wall, std::slice::from_ref(&zig), 1).unwrap();
     assert_eq!(every.len(), 9);
     assert!(every.iter().all(|c| (c - 0.0).abs() < 1e-6), "{every:?}");
     let skipped = pose_cosines(EnvKind::Wall, &[zig.clone(), zig], 2).unwrap();

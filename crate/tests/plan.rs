@@ -81,7 +81,7 @@ fn a_straighter_linear_model_is_better_conditioned_and_converges_faster() {
         let j = conditioning::jacobian(&m, &z0, &zero).unwrap();
         let smax = conditioning::condition(&j, D, 5 * C).unwrap().singular_values[0];
         let r = [0.7f32, -0.4, 0.9];
-        let mut a = vec![0f32; 5 * C];
+        let mut a = [0f32; 5 * C];
         for _ in 0..50 {
             let e: Vec<f32> = (0..D).map(|i| (0..5 * C).map(|k| j[i * 5 * C + k] * a[k]).sum::<f32>() - r[i]).collect();
             for k in 0..5 * C {
@@ -376,10 +376,10 @@ fn plans_are_identical_natively_and_in_wasm() {
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 fn the_landscape_is_lowest_where_the_first_action_must_be_and_rows_compose() {
-    use straightedge::plan::landscape::landscape;
+    use straightedge::plan::landscape::{landscape, Grid};
     let m = linear(true);
     let z0 = [0.2, -0.1, 0.4];
-    let all_right = vec![1.0f32, 0.0].repeat(5);
+    let all_right = [1.0f32, 0.0].repeat(5);
     let z = m.rollout(&t(&z0, 1), &Tensor::from_vec(all_right, (1, 5, C), &Device::Cpu).unwrap()).unwrap();
     let goal: Vec<f32> = z.narrow(1, 5, 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
     let bounds = Bounds { low: vec![-1.0; C], high: vec![1.0; C], zero: vec![0.0; C] };
@@ -390,11 +390,8 @@ fn the_landscape_is_lowest_where_the_first_action_must_be_and_rows_compose() {
             &t(&z0, 1),
             &t(&goal, 1),
             &bounds,
-            side,
-            rows,
+            &Grid { side, rows, low: [-1.0; 2], high: [1.0; 2] },
             |ax, ay| vec![ax, ay],
-            [-1.0; 2],
-            [1.0; 2],
             &GdOptions::default(),
         )
         .unwrap()
@@ -424,11 +421,8 @@ fn the_landscape_is_lowest_where_the_first_action_must_be_and_rows_compose() {
         &t(&z0, 1),
         &t(&goal, 1),
         &bounds,
-        side,
-        3..7,
+        &Grid { side, rows: 3..7, low: [-1.0; 2], high: [1.0; 2] },
         |ax, ay| vec![ax, ay],
-        [-1.0; 2],
-        [1.0; 2],
         &GdOptions::default(),
     );
     assert!(bad.unwrap_err().to_string().contains("rows 3..7"));

@@ -866,11 +866,8 @@ pub fn run_landscape(a: LandscapeArgs) -> Result<()> {
             &z0,
             &zg,
             &bounds,
-            a.side,
-            0..a.side,
+            &plan::landscape::Grid { side: a.side, rows: 0..a.side, low: space.low, high: space.high },
             |ax, ay| m.model.normalize_actions(&[ax, ay].repeat(fs)),
-            space.low,
-            space.high,
             &GdOptions::default(),
         )?;
         let ms = t.elapsed().as_secs_f64() * 1e3;

@@ -218,7 +218,7 @@ impl Grid {
         let i = ((x - self.x0) / self.cell).floor();
         let j = ((y - self.y0) / self.cell).floor();
         (i >= 0.0 && j >= 0.0 && (i as usize) < self.width && (j as usize) < self.height)
-            .then(|| (i as usize, j as usize))
+            .then_some((i as usize, j as usize))
     }
 }
 

@@ -335,13 +335,13 @@ impl Config {
         if self.action_dim != 2 {
             return bad(format!("action_dim is {}, the environments' actions are 2-d", self.action_dim));
         }
-        if self.image_size % (1 << self.channels.len()) != 0 || self.final_side() < 1 {
+        if !self.image_size.is_multiple_of(1 << self.channels.len()) || self.final_side() < 1 {
             return bad(format!("image_size {} is not divisible by 2^{}", self.image_size, self.channels.len()));
         }
         if self.image_size != 64 {
             return bad(format!("image_size {} is not supported by the decoder (64 only)", self.image_size));
         }
-        if self.pred_heads == 0 || self.pred_dim % self.pred_heads != 0 {
+        if self.pred_heads == 0 || !self.pred_dim.is_multiple_of(self.pred_heads) {
             return bad(format!("pred_dim {} is not divisible by pred_heads {}", self.pred_dim, self.pred_heads));
         }
         if self.action_mean.len() != self.action_dim || self.action_std.len() != self.action_dim {

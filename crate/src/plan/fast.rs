@@ -506,10 +506,10 @@ impl Weights {
                     for hh in 0..heads {
                         let qh = &q[hh * hd..][..hd];
                         let mut mx = f32::NEG_INFINITY;
-                        for i in 0..=j {
+                        for (i, score) in scores[..=j].iter_mut().enumerate() {
                             let kh = &lc.qkv[(i * b + bi) * 3 * p + p + hh * hd..][..hd];
                             let s = qh.iter().zip(kh).map(|(u, v)| u * v).sum::<f32>() * scale;
-                            scores[i] = s;
+                            *score = s;
                             mx = mx.max(s);
                         }
                         let mut tot = 0f32;

@@ -34,22 +34,33 @@ impl Dynamics for WithPrefix<'_> {
     }
 }
 
-/// The landscape on a `side × side` grid of first chunks. `first(ax, ay)` gives the normalised
-/// chunk for grid cell (i, j), whose raw action is `low + (i + ½)/side · (high − low)` per axis
-/// (i along x, j along y). Only the grid rows `rows` (values of j) are computed. Returns their
-/// per-cell minimum cost, row-major (`(j − rows.start) · side + i`).
+/// A `side × side` grid of first chunks, of which the rows `rows` (values of j) are computed.
+/// Cell (i, j) holds the raw action `low + (i + ½)/side · (high − low)` per axis (i along x, j
+/// along y).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grid {
+    /// Cells per axis (2..=64).
+    pub side: usize,
+    /// The grid rows to compute.
+    pub rows: Range<usize>,
+    /// The raw action at the grid's low corner.
+    pub low: [f32; 2],
+    /// The raw action at the grid's high corner.
+    pub high: [f32; 2],
+}
+
+/// The landscape on `grid`: `first(ax, ay)` gives the normalised chunk of a cell's raw action.
+/// Returns the computed rows' per-cell minimum cost, row-major (`(j − rows.start) · side + i`).
 pub fn landscape(
     dynamics: &dyn Dynamics,
     z0: &Tensor,
     goal: &Tensor,
     bounds: &Bounds,
-    side: usize,
-    rows: Range<usize>,
+    grid: &Grid,
     first: impl Fn(f32, f32) -> Vec<f32>,
-    low: [f32; 2],
-    high: [f32; 2],
     opts: &GdOptions,
 ) -> Result<Vec<f32>> {
+    let Grid { side, ref rows, low, high } = *grid;
     if !(2..=64).contains(&side) || opts.horizon < 2 {
         return Err(Error::InvalidArgument(format!(
             "landscape needs a grid side of 2..=64 and a horizon ≥ 2 (got {side}, {})",
@@ -64,7 +75,7 @@ pub fn landscape(
     }
     let (n, c, d) = (side * rows.len(), dynamics.chunk_dim(), dynamics.latent_dim());
     let mut prefix = Vec::with_capacity(n * c);
-    for j in rows {
+    for j in rows.clone() {
         for i in 0..side {
             let ax = low[0] + (i as f32 + 0.5) / side as f32 * (high[0] - low[0]);
             let ay = low[1] + (j as f32 + 0.5) / side as f32 * (high[1] - low[1]);
