@@ -1,30 +1,14 @@
 // The module Worker that hosts the wasm package, the environments and the models. Every
 // simulation, plan and heatmap runs here so the page stays responsive.
 //
-// Protocol (as in candle's workers): messages in are `{ id, command, ...args }`; messages out
-// are `{ id, status, ... }` for progress, `{ id, error, code }` on failure and
-// `{ id, status: "complete", output }` when done. Big arrays travel as transferables.
-//
-// Every message is checked before anything runs: its shape, the command (an own entry of a
-// table without a prototype), and each argument against the command's list, so a bad request
-// is refused without touching the loaded models or the environments. `code` is stable and
-// meant for callers to match (the message is for people):
-//   bad-message      not an object, no usable id (then `id` is null) or no command string
-//   unknown-command  not one of the commands below
-//   bad-argument     a missing, mistyped, unknown or out-of-list argument (the message names it)
-//   not-loaded       a model the request needs is not loaded
-//   no-plan          `details` before a plan of that model
-//   download-failed  the manifest or a weights file cannot be fetched
-//   integrity        a weights file's sha256 differs from the manifest's
-//   trap             the wasm module trapped (the page restarts the worker)
-//   refused          the wasm package refused the input (its message says why), unless the
-//                    error carries its own `code`, which is passed on
-//   internal         anything else: a bug in this file
+// The messages in and out, the commands and the error codes are defined in worker-protocol.js.
+// Every message is checked before anything runs: its shape, the command (one of COMMANDS, then
+// an entry of a table without a prototype), and each argument against the command's list, so a
+// bad request is refused without touching the loaded models or the environments.
 import init, * as se from "./pkg/straightedge.js";
+import { CODE, COMMANDS, LATENTS, MODES, PLANNERS, VARIANTS, WorkerError, completeReply, errorReply, progressReply, requestId, resourceTimings } from "./worker-protocol.js";
 
 const ready = init({ module_or_path: new URL("./pkg/straightedge_bg.wasm", import.meta.url) });
-let wasm = null;
-ready.then((w) => (wasm = w));
 const envs = new Map(); // name → Env
 const models = new Map(); // `${env}/${variant}` → { model, entry }
 const manifests = new Map(); // weights base URL → manifest
@@ -36,20 +20,7 @@ const MAX_FRAMES = 240;
 /** Most optimisation iterates turned into simulated paths for the iteration slider. */
 const MAX_ITERATES = 60;
 
-/** An error with a stable machine-readable `code` next to its message (see the list above). */
-class WorkerError extends Error {
-  constructor(code, message) {
-    super(message);
-    this.code = code;
-  }
-}
-const badArgument = (message) => new WorkerError("bad-argument", message);
-
-/** The model variants a manifest lists, the plan modes and the planners (the wasm's `planner`). */
-const VARIANTS = ["straight", "plain"];
-const MODES = ["open", "mpc", "mpc-cold"];
-const PLANNERS = ["gd", "cem"];
-const LATENTS = ["global", "spatial"];
+const badArgument = (message) => new WorkerError(CODE.badArgument, message);
 
 function env(name) {
   if (!envs.has(name)) envs.set(name, new se.Env(name));
@@ -58,7 +29,7 @@ function env(name) {
 
 function model(envName, variant) {
   const m = models.get(`${envName}/${variant}`);
-  if (!m) throw new WorkerError("not-loaded", `the ${variant === "straight" ? "straightened" : "unstraightened"} ${envName} model is not loaded`);
+  if (!m) throw new WorkerError(CODE.notLoaded, `the ${variant === "straight" ? "straightened" : "unstraightened"} ${envName} model is not loaded`);
   return m.model;
 }
 
@@ -74,7 +45,7 @@ function manifest(base) {
   if (!manifests.has(base)) {
     const url = new URL("manifest.json", base);
     const p = fetch(url, { cache: "no-cache" }).then((res) => {
-      if (!res.ok) throw new WorkerError("download-failed", `cannot read ${url}: HTTP ${res.status}`);
+      if (!res.ok) throw new WorkerError(CODE.downloadFailed, `cannot read ${url}: HTTP ${res.status}`);
       return res.json();
     });
     p.catch(() => manifests.delete(base)); // a failure is retried next time
@@ -114,7 +85,7 @@ async function weightBytes(base, entry, progress) {
     progress({ file: entry.file, loaded: bytes.length, total: bytes.length, cached });
   } else {
     const res = await fetch(url);
-    if (!res.ok) throw new WorkerError("download-failed", `cannot download ${entry.file}: HTTP ${res.status}`);
+    if (!res.ok) throw new WorkerError(CODE.downloadFailed, `cannot download ${entry.file}: HTTP ${res.status}`);
     // The manifest's size, not Content-Length: that one counts compressed bytes under gzip.
     const total = entry.bytes || Number(res.headers.get("content-length")) || 0;
     const chunks = [];
@@ -138,7 +109,7 @@ async function weightBytes(base, entry, progress) {
   if (digest !== entry.sha256) {
     if (cached) await cache.delete(key);
     throw new WorkerError(
-      "integrity",
+      CODE.integrity,
       `${entry.file}: sha256 ${digest.slice(0, 12)}… does not match the manifest's ${String(entry.sha256).slice(0, 12)}… — refusing to load it`,
     );
   }
@@ -347,51 +318,10 @@ function detailsOne(envName, variant) {
   return { variant, iteratePaths, iterateIndex, pca, conditioning };
 }
 
-/**
- * The goal moved to the nearest grid-cell centre the agent can occupy: the heatmap is computed
- * on cell centres, so a goal near a wall (whose own cell centre is blocked) is refused otherwise.
- */
-function snapToFreeCell(e, goal) {
-  const g = e.grid();
-  const before = e.state();
-  e.setState(Float32Array.from(goal));
-  try {
-    const ci = Math.floor((goal[0] - g.x0) / g.cell);
-    const cj = Math.floor((goal[1] - g.y0) / g.cell);
-    let best = null;
-    for (let r = 0; r <= 3 && !best; r++) {
-      for (let i = ci - r; i <= ci + r; i++) {
-        for (let j = cj - r; j <= cj + r; j++) {
-          if (i < 0 || j < 0 || i >= g.width || j >= g.height) continue;
-          const [x, y] = [g.x0 + (i + 0.5) * g.cell, g.y0 + (j + 0.5) * g.cell];
-          const d = Math.hypot(x - goal[0], y - goal[1]);
-          if (e.isFree(x, y) && (!best || d < best.d)) best = { x, y, d };
-        }
-      }
-    }
-    if (!best) return null;
-    const snapped = Float32Array.from(goal);
-    [snapped[0], snapped[1]] = [best.x, best.y];
-    return snapped;
-  } finally {
-    e.setState(before);
-  }
-}
-
 function heatmapOne(envName, variant, goal) {
   const e = env(envName);
-  const m = model(envName, variant);
-  let h;
-  let snapped = null;
-  try {
-    h = m.heatmap(e, goal);
-  } catch (err) {
-    snapped = isBlocked(err) ? snapToFreeCell(e, goal) : null;
-    if (!snapped) throw err;
-    h = m.heatmap(e, snapped);
-  }
+  const h = model(envName, variant).heatmap(e, goal);
   return {
-    snapped: snapped && Array.from(snapped),
     variant,
     width: h.width,
     height: h.height,
@@ -487,13 +417,18 @@ function checkArgs(command, spec, given) {
   return out;
 }
 
-/**
- * Whether a wasm error says the point is inside a wall or too close to one. The one place that
- * reads a wasm message's text: the wasm errors carry no code to match yet.
- */
-const isBlocked = (err) => /blocked|too close/i.test(err?.message ?? "");
+/** Runs `fn` with `e` in `state`, then puts `e` back as it was. */
+function inState(e, state, fn) {
+  const before = e.state();
+  try {
+    e.setState(state);
+    return fn();
+  } finally {
+    e.setState(before);
+  }
+}
 
-// ── Commands: a table without a prototype, so "toString" or "__proto__" name nothing ──
+// ── Commands (COMMANDS in worker-protocol.js): a table without a prototype ──
 
 const commands = Object.assign(Object.create(null), {
   init: {
@@ -521,13 +456,7 @@ const commands = Object.assign(Object.create(null), {
     args: { env: arg.env, state: arg.state },
     run({ env: name, state }) {
       const e = env(name);
-      const before = e.state();
-      try {
-        e.setState(state);
-        return { state: Float32Array.from(e.state()) };
-      } finally {
-        e.setState(before);
-      }
+      return inState(e, state, () => ({ state: e.state() }));
     },
   },
   /** The agent of `context` moved to (x, y) at rest. */
@@ -535,13 +464,7 @@ const commands = Object.assign(Object.create(null), {
     args: { env: arg.env, context: arg.state, x: arg.number(), y: arg.number() },
     run({ env: name, context, x, y }) {
       const e = env(name);
-      const before = e.state();
-      try {
-        e.setState(context);
-        return { state: Float32Array.from(e.placeAgent(x, y)) };
-      } finally {
-        e.setState(before);
-      }
+      return inState(e, context, () => ({ state: e.placeAgent(x, y) }));
     },
   },
   sample: {
@@ -593,7 +516,7 @@ const commands = Object.assign(Object.create(null), {
     run({ env: name, variants }) {
       requireModels(name, variants);
       for (const v of variants) {
-        if (!lastPlans.has(`${name}/${v}`)) throw new WorkerError("no-plan", `no ${v} ${name} plan to describe: plan first`);
+        if (!lastPlans.has(`${name}/${v}`)) throw new WorkerError(CODE.noPlan, `no ${v} ${name} plan to describe: plan first`);
       }
       return { details: variants.map((v) => detailsOne(name, v)) };
     },
@@ -610,38 +533,16 @@ const commands = Object.assign(Object.create(null), {
     run({ env: name, goal, neighbors }) {
       const e = env(name);
       // The door (Wall) and the block (PushT) of the goal shape the free space.
-      const before = e.state();
-      e.setState(goal);
-      let g;
-      try {
-        g = e.geodesic(goal[0], goal[1], neighbors);
-      } catch (err) {
-        const snapped = isBlocked(err) ? snapToFreeCell(e, goal) : null;
-        if (!snapped) throw err;
-        g = e.geodesic(snapped[0], snapped[1], neighbors);
-      } finally {
-        e.setState(before);
-      }
+      const g = inState(e, goal, () => e.geodesic(goal[0], goal[1], neighbors));
       return { grid: g.grid, distances: Float32Array.from(g.distances, (d) => (d == null ? NaN : d)) };
     },
   },
   /** Resource timings seen by the worker (the wasm and weights downloads happen here). */
   perf: {
     args: { timeOrigin: arg.number(performance.timeOrigin) },
-    run({ timeOrigin: timeOriginOfPage }) {
-      return {
-        resources: performance.getEntriesByType("resource").map((r) => ({
-          name: r.name,
-          transferSize: r.transferSize,
-          encodedBodySize: r.encodedBodySize,
-          duration: r.duration,
-          // On the page's clock, so the two lists line up.
-          start: r.startTime + performance.timeOrigin - timeOriginOfPage,
-          end: r.responseEnd + performance.timeOrigin - timeOriginOfPage,
-        })),
-        timeOrigin: performance.timeOrigin,
-        memoryBytes: wasm ? wasm.memory.buffer.byteLength : null,
-      };
+    run({ timeOrigin }) {
+      // On the page's clock, so the two lists line up.
+      return { resources: resourceTimings(timeOrigin), timeOrigin: performance.timeOrigin, memoryBytes: se.memoryBytes() };
     },
   },
   crash: {
@@ -655,6 +556,7 @@ const commands = Object.assign(Object.create(null), {
     },
   },
 });
+if (Object.keys(commands).join() !== COMMANDS.join()) throw new Error("worker.js: the command table differs from COMMANDS in worker-protocol.js");
 
 function transferables(value, out = new Set()) {
   if (ArrayBuffer.isView(value)) out.add(value.buffer);
@@ -663,42 +565,42 @@ function transferables(value, out = new Set()) {
   return [...out];
 }
 
-/** The stable code of an error thrown while a command ran (see the list at the top). */
+/** The stable code of an error thrown while a command ran (CODE in worker-protocol.js). */
 function codeOf(err) {
   if (err instanceof WorkerError) return err.code;
-  if (err instanceof WebAssembly.RuntimeError) return "trap";
+  if (err instanceof WebAssembly.RuntimeError) return CODE.trap;
   if (typeof err?.code === "string" && err.code) return err.code;
   // wasm-bindgen turns a JsError into a plain Error; TypeError and the like are this file's bugs.
-  return err?.constructor === Error ? "refused" : "internal";
+  return err?.constructor === Error ? CODE.refused : CODE.internal;
 }
 
 /** The request a message carries, or a WorkerError saying why there is none. */
 function parse(data) {
   if (data === null || typeof data !== "object" || Array.isArray(data) || ArrayBuffer.isView(data)) {
-    throw new WorkerError("bad-message", `a message must be an object { id, command, ...args }, got ${show(data)}`);
+    throw new WorkerError(CODE.badMessage, `a message must be an object { id, command, ...args }, got ${show(data)}`);
   }
   const { id, command, ...given } = data;
-  if (!(typeof id === "string" && id) && !Number.isFinite(id)) {
-    throw new WorkerError("bad-message", `a message needs an id (a number or a non-empty string), got ${show(id)}`);
+  if (requestId(data) === null) {
+    throw new WorkerError(CODE.badMessage, `a message needs an id (a number or a non-empty string), got ${show(id)}`);
   }
-  if (typeof command !== "string") throw new WorkerError("bad-message", `a message needs a command name (a string), got ${show(command)}`);
-  if (!Object.hasOwn(commands, command)) {
-    throw new WorkerError("unknown-command", `unknown worker command ${show(command)}: expected one of ${Object.keys(commands).join(", ")}`);
+  if (typeof command !== "string") throw new WorkerError(CODE.badMessage, `a message needs a command name (a string), got ${show(command)}`);
+  if (!COMMANDS.includes(command)) {
+    throw new WorkerError(CODE.unknownCommand, `unknown worker command ${show(command)}: expected one of ${COMMANDS.join(", ")}`);
   }
   return { id, command, given };
 }
 
 self.onmessage = async ({ data }) => {
-  const id = Number.isFinite(data?.id) || (typeof data?.id === "string" && data.id) ? data.id : null;
+  const id = requestId(data);
   try {
     const request = parse(data);
     await ready;
     const { args, run } = commands[request.command];
     const checked = checkArgs(request.command, args, request.given);
-    const output = await run(checked, (status) => self.postMessage({ id, status: "progress", ...status }));
-    self.postMessage({ id, status: "complete", output }, transferables(output));
+    const output = await run(checked, (status) => self.postMessage(progressReply(id, status)));
+    self.postMessage(completeReply(id, output), transferables(output));
   } catch (err) {
-    self.postMessage({ id, error: String(err?.message ?? err), code: codeOf(err) });
+    self.postMessage(errorReply(id, err, codeOf(err)));
   }
 };
 

@@ -1,0 +1,221 @@
+// The messages between the page and worker.js, defined once for both sides: the command names,
+// the shapes of requests and replies, the error codes, and `errorKind`, which tells what went
+// wrong from an error's code (or, until the wasm errors carry codes, its message).
+//
+// As in candle's workers: a request is `{ id, command, ...args }`; the worker answers it with
+// any number of `{ id, status: "progress", ... }`, then one `{ id, status: "complete", output }`
+// or one `{ id, error, code }`. A message without a usable id is answered with `id: null`. Big
+// arrays in an output travel as transferables.
+
+/**
+ * The commands the worker answers, in the order its refusals list them.
+ * @typedef {"init" | "envInfo" | "render" | "check" | "place" | "sample" | "manifest" | "load" | "plan" | "landscape" | "details" | "heatmap" | "geodesic" | "perf" | "crash"} Command
+ */
+/** @type {readonly Command[]} */
+export const COMMANDS = Object.freeze(["init", "envInfo", "render", "check", "place", "sample", "manifest", "load", "plan", "landscape", "details", "heatmap", "geodesic", "perf", "crash"]);
+
+/** @typedef {"straight" | "plain"} Variant  a model: straightened, or its unstraightened twin */
+/** @type {readonly Variant[]} the variants, in display order */
+export const VARIANTS = Object.freeze(["straight", "plain"]);
+/** @typedef {"open" | "mpc" | "mpc-cold"} Mode  open loop, MPC warm-started from the previous plan, MPC from the zero action */
+/** @type {readonly Mode[]} */
+export const MODES = Object.freeze(["open", "mpc", "mpc-cold"]);
+/** @typedef {"gd" | "cem"} Planner  the wasm package's `planner` option */
+/** @type {readonly Planner[]} */
+export const PLANNERS = Object.freeze(["gd", "cem"]);
+/** @typedef {"global" | "spatial"} Latent  a manifest entry's `latent` */
+/** @type {readonly Latent[]} */
+export const LATENTS = Object.freeze(["global", "spatial"]);
+
+/**
+ * The stable codes of error replies, for callers to match (the message is for people).
+ * `workerStopped` is the page's own: it never comes from the worker.
+ */
+export const CODE = Object.freeze({
+  /** not an object, no usable id (then `id` is null) or no command string */
+  badMessage: "bad-message",
+  /** not one of COMMANDS */
+  unknownCommand: "unknown-command",
+  /** a missing, mistyped, unknown or out-of-list argument (the message names it) */
+  badArgument: "bad-argument",
+  /** a model the request needs is not loaded */
+  notLoaded: "not-loaded",
+  /** `details` before a plan of that model */
+  noPlan: "no-plan",
+  /** the manifest or a weights file cannot be fetched */
+  downloadFailed: "download-failed",
+  /** a weights file's sha256 differs from the manifest's */
+  integrity: "integrity",
+  /** the wasm module trapped (the page restarts the worker) */
+  trap: "trap",
+  /** the wasm package refused the input (its message says why), unless its error has a code of its own, which is sent instead */
+  refused: "refused",
+  /** anything else: a bug in worker.js */
+  internal: "internal",
+  /** the page's: the worker died with the request in flight (it has been restarted) */
+  workerStopped: "worker-stopped",
+});
+/** @typedef {string} ErrorCode  one of CODE's values, or a code the wasm package's error carried */
+
+// ── Messages ──
+
+/** @typedef {number | string} RequestId  a finite number or a non-empty string, echoed in every reply */
+/**
+ * A request: the command's arguments (see Commands) are the message's other own properties.
+ * @typedef {{ id: RequestId, command: Command } & Record<string, unknown>} Request
+ */
+/** @typedef {{ id: RequestId | null, status: "progress" } & Record<string, unknown>} ProgressReply  any number of these before the last reply */
+/** @typedef {{ id: RequestId, status: "complete", output: unknown }} CompleteReply  the last reply of a request that worked */
+/** @typedef {{ id: RequestId | null, error: string, code: ErrorCode }} ErrorReply  the last reply of a request that failed */
+/** @typedef {ProgressReply | CompleteReply | ErrorReply} Reply */
+
+/** The id of a message if it has a usable one, else null (the id its refusal carries). */
+export function requestId(data) {
+  const id = data?.id;
+  return Number.isFinite(id) || (typeof id === "string" && id !== "") ? id : null;
+}
+
+/** @returns {Request} */
+export const request = (id, command, args) => ({ id, command, ...args });
+/** @returns {ProgressReply} */
+export const progressReply = (id, status) => ({ id, status: "progress", ...status });
+/** @returns {CompleteReply} */
+export const completeReply = (id, output) => ({ id, status: "complete", output });
+/** @returns {ErrorReply} */
+export const errorReply = (id, err, code) => ({ id, error: String(err?.message ?? err), code });
+
+/** Whether a reply is a request's last: its error or its output. */
+export const isError = (reply) => reply.error !== undefined;
+export const isComplete = (reply) => reply.status === "complete";
+
+/** An error with a stable machine-readable `code` (CODE) next to its message. */
+export class WorkerError extends Error {
+  constructor(code, message) {
+    super(message);
+    this.code = code;
+  }
+  /** The error an ErrorReply stands for. */
+  static of(reply) {
+    return new WorkerError(reply.code, reply.error);
+  }
+}
+
+// ── What went wrong ──
+
+/** What a wasm trap's message says: a panic's `unreachable`, a bad memory access, wasm-bindgen's aliasing check. */
+const TRAP_TEXT = /unreachable|RuntimeError|out of bounds|recursive use/i;
+
+/**
+ * The kind of a failure (a CODE value): its `code` where that says what went wrong. The wasm
+ * package's errors carry no code yet, so the worker sends them as "refused" (and a bug as
+ * "internal"); for those, and for errors without a code, the message is read instead. The one
+ * place in JS that recognises an error by its text; it goes once the wasm errors have codes.
+ * @param {unknown} err  an Error, with or without `code`, or an ErrorReply
+ * @returns {ErrorCode | null}
+ */
+export function errorKind(err) {
+  const code = typeof err?.code === "string" && err.code ? err.code : null;
+  if (code && code !== CODE.refused && code !== CODE.internal) return code;
+  if (TRAP_TEXT.test(String(err?.error ?? err?.message ?? err))) return CODE.trap;
+  return code;
+}
+
+// ── Resource timings (the `perf` command's and the page's) ──
+
+/**
+ * @typedef {{ name: string, transferSize: number, encodedBodySize: number, duration: number, start: number, end: number }} ResourceTiming
+ * bytes and times of one download; `start` and `end` on the clock of the page whose
+ * `performance.timeOrigin` is `timeOrigin`
+ */
+/** @returns {ResourceTiming[]} this global's downloads so far */
+export function resourceTimings(timeOrigin = performance.timeOrigin) {
+  const shift = performance.timeOrigin - timeOrigin;
+  return performance.getEntriesByType("resource").map((r) => ({
+    name: r.name,
+    transferSize: r.transferSize,
+    encodedBodySize: r.encodedBodySize,
+    duration: r.duration,
+    start: r.startTime + shift,
+    end: r.responseEnd + shift,
+  }));
+}
+
+// ── The commands: arguments and outputs ──
+
+/** @typedef {string} EnvName  one of the wasm package's `envNames()` */
+/** @typedef {Float32Array | number[]} State  a full state of the env: its `stateNames()`, in order */
+/** @typedef {{ x0: number, y0: number, cell: number, width: number, height: number }} Grid  the heatmap grid */
+/**
+ * Planner options, checked by the wasm package (docs/js-api.md); `cost: ""` means each planner's default.
+ * @typedef {{ planner?: Planner } & Record<string, unknown>} PlanOptions
+ */
+/** @typedef {{ file: string, loaded: number, total: number, cached: boolean, variant: Variant }} LoadProgress */
+/** @typedef {{ variant: Variant, latentDim: number, lambda: number, file: string, cached: boolean }} LoadedModel */
+/**
+ * Phase 1 of a plan of one model: the plan, the simulator executing it, playback frames.
+ * @typedef {object} PlanResult
+ * @property {Variant} variant
+ * @property {"open" | "mpc"} mode  `cold` says which MPC
+ * @property {boolean} cold  MPC with every replan from the zero action
+ * @property {Planner} planner
+ * @property {number} stateLen
+ * @property {Float32Array} path  the executed agent positions, flat [x, y, …]
+ * @property {Float32Array} actions  the executed actions, flat [ax, ay, …]
+ * @property {boolean} success  as the simulator judges it
+ * @property {number} firstSuccess  the first step at the goal, or -1
+ * @property {number} finalDistance
+ * @property {Float32Array} losses  the plan's cost per iteration
+ * @property {number} finalLoss
+ * @property {number} planMs  in wasm
+ * @property {number | null} mpcMs
+ * @property {number} wallMs
+ * @property {number} replans
+ * @property {Uint8Array} imagined  the decoded predicted frames, RGBA, `imaginedCount` of `imageSize`²
+ * @property {number} imaginedCount
+ * @property {number} imageSize
+ * @property {number} frameskip  env steps per model step
+ * @property {Uint8Array} frames  simulator frames, RGBA, of `frameSize`², at steps `frameIndex`
+ * @property {Int32Array} frameIndex
+ * @property {number} frameSize
+ */
+/**
+ * Phase 2: iterates executed (for the iteration slider), latent PCA, conditioning.
+ * @typedef {object} PlanDetails
+ * @property {Variant} variant
+ * @property {Float32Array[]} iteratePaths  agent positions of each kept iterate, executed
+ * @property {number[]} iterateIndex  the iteration of each
+ * @property {{ points: Float32Array, explained: number[], meanCosine: number | null }} pca  of the executed trajectory's latents
+ * @property {{ condition?: number, error?: string } & Record<string, unknown>} conditioning  Model.conditioning, or why not
+ */
+/**
+ * @typedef {object} Heatmap
+ * @property {Variant} variant
+ * @property {number} width
+ * @property {number} height
+ * @property {Float32Array} latent  squared latent distance to the goal per cell, NaN where blocked
+ * @property {Float32Array} geodesic  NaN where blocked or unreachable
+ * @property {number} spearman
+ * @property {number} pearson
+ * @property {number} positionSpearman  what the agent's position as the latent would score
+ * @property {number} ms
+ */
+
+/**
+ * Each command's arguments and output.
+ * @typedef {object} Commands
+ * @property {{ args: {}, output: { envNames: EnvName[] } }} init  waits for the wasm module
+ * @property {{ args: { env: EnvName }, output: { name: EnvName, stateNames: string[], actionSpace: { low: number[], high: number[] }, grid: Grid, state: Float32Array } }} envInfo
+ * @property {{ args: { env: EnvName, state: State, size: number }, output: { rgba: Uint8Array, size: number } }} render  `size`² RGBA
+ * @property {{ args: { env: EnvName, state: State }, output: { state: Float32Array } }} check  the state as the simulator takes it (refused inside walls, saying why)
+ * @property {{ args: { env: EnvName, context: State, x: number, y: number }, output: { state: Float32Array } }} place  the agent of `context` moved to (x, y) at rest
+ * @property {{ args: { env: EnvName, seed: number }, output: { start: Float32Array, goal: Float32Array } }} sample  a reachable pair
+ * @property {{ args: { weights: string }, output: { models: object[] } }} manifest  the manifest.json under the weights URL
+ * @property {{ args: { env: EnvName, variants: Variant[], weights: string, latent?: Latent }, progress: LoadProgress, output: { loaded: LoadedModel[], missing: string[] } }} load  fetches, checks and loads; frees other envs' models
+ * @property {{ args: { env: EnvName, variants: Variant[], start: State, goal: State, options?: PlanOptions, mode?: Mode }, progress: { phase: "planning", variant: Variant }, output: { results: PlanResult[] } }} plan
+ * @property {{ args: { env: EnvName, variant: Variant, start: State, goal: State, side: number, rowStart: number, rowEnd: number, options?: PlanOptions }, output: { side: number, rowStart: number, rowEnd: number, low: number[], high: number[], values: Float32Array, ms: number } }} landscape  rows of Model.landscape
+ * @property {{ args: { env: EnvName, variants: Variant[] }, output: { details: PlanDetails[] } }} details  of each variant's last plan
+ * @property {{ args: { env: EnvName, variants: Variant[], goal: State }, output: { heatmaps: Heatmap[] } }} heatmap
+ * @property {{ args: { env: EnvName, goal: State, neighbors?: number }, output: { grid: Grid, distances: Float32Array } }} geodesic  NaN where blocked
+ * @property {{ args: { timeOrigin?: number }, output: { resources: ResourceTiming[], timeOrigin: number, memoryBytes: number } }} perf  the worker's downloads, on the clock of `timeOrigin`
+ * @property {{ args: {}, output: {} }} crash  kills the worker from inside (to exercise recovery)
+ */
