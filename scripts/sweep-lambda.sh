@@ -14,7 +14,8 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 env=$1 epochs=$2 windows=$3
 shift 3
-BIN="$ROOT/target/release/straightedge"
+# STRAIGHTEDGE_BIN: a built binary to train and evaluate with (passed on to train-paper.sh).
+BIN="${STRAIGHTEDGE_BIN:-$ROOT/target/release/straightedge}"
 for lambda in "$@"; do
   RECIPE=paper-hinge "$ROOT/scripts/train-paper.sh" "$env" "$lambda" "$epochs" "$windows" "sweep-$env-l$lambda" \
     > "runs/sweep-$env-l$lambda.log" 2>&1

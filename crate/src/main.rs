@@ -9,8 +9,9 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use straightedge::env::dataset::{self, Policy};
 use straightedge::env::geodesic::{distance_map, Neighbors};
-use straightedge::env::{dataset, make, rng, state_from_json, EnvKind};
+use straightedge::env::{make, rng, state_from_json, EnvKind};
 use straightedge::eval::curvature;
 use straightedge::model::weights::{self, DatasetInfo, Manifest, ManifestEntry};
 use straightedge::model::{CurvKind, LatentKind};
@@ -68,7 +69,7 @@ enum Command {
         #[arg(long, default_value_t = 256)]
         size: usize,
     },
-    /// Generate random trajectories (frames, actions, true states) as a safetensors dataset.
+    /// Generate trajectories (frames, actions, true states) as a safetensors dataset.
     GenData {
         /// wall, umaze, medium, teleport or pusht.
         #[arg(long)]
@@ -88,6 +89,10 @@ enum Command {
         /// Fraction of trajectories steered through Wall's door (wall only; 0: all random walks).
         #[arg(long, default_value_t = 0.0)]
         cross_rate: f32,
+        /// Who acts: random (every env's exploration) or expert (pusht only: a scripted, noisy
+        /// pusher that keeps the block moving).
+        #[arg(long, value_enum, default_value_t = Policy::Random)]
+        policy: Policy,
         /// Output path (.safetensors).
         #[arg(long)]
         out: PathBuf,
@@ -316,7 +321,10 @@ fn run(cli: Cli) -> Result<()> {
                 .with_context(|| format!("cannot write {}", out.display()))?;
             eprintln!("wrote {}", out.display());
         }
-        Command::GenData { env, episodes, steps, seed, image_size, cross_rate, out } => {
+        Command::GenData { env, episodes, steps, seed, image_size, cross_rate, policy, out } => {
+            if policy == Policy::Expert && env != EnvKind::Pusht {
+                bail!("--policy expert is for --env pusht only (a scripted pusher); {env} has the random policy only");
+            }
             let bar = ProgressBar::new(episodes as u64);
             bar.set_style(
                 ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} episodes {elapsed_precise} eta {eta}")?
@@ -324,9 +332,10 @@ fn run(cli: Cli) -> Result<()> {
             );
             bar.set_prefix(format!("gen-data {env}"));
             let t0 = std::time::Instant::now();
-            let data = dataset::generate_with_crossings(env, episodes, steps, seed, image_size, cross_rate, |n| {
-                bar.set_position(n as u64)
-            })?;
+            let data =
+                dataset::generate_with_policy(env, policy, episodes, steps, seed, image_size, cross_rate, |n| {
+                    bar.set_position(n as u64)
+                })?;
             bar.finish();
             let gen_s = t0.elapsed().as_secs_f64();
             let bytes = data.to_safetensors()?;
@@ -340,6 +349,14 @@ fn run(cli: Cli) -> Result<()> {
                 gen_s,
                 t0.elapsed().as_secs_f64() - gen_s
             );
+            eprintln!("{policy} policy: {:.1} episodes/s at {image_size} px", episodes as f64 / gen_s);
+            if let Some(f) = data.block_moving_fraction() {
+                eprintln!(
+                    "the block moves in {:.1} % of the {} env steps (origin > 0.5 px or angle > 0.01 rad)",
+                    100.0 * f,
+                    episodes * steps
+                );
+            }
         }
         Command::Geodesic { env, goal, goal_seed, seed, neighbors, json: _ } => {
             let neighbors = Neighbors::from_count(neighbors)?;

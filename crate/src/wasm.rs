@@ -556,7 +556,7 @@ impl Model {
         self.check_env(env)?;
         let opts = PlanOptions::parse(options)?;
         let kind = env.0.kind();
-        let planner = opts.planner(if kind == EnvKind::Pusht { Cost::Terminal } else { Cost::Weighted })?;
+        let planner = opts.planner(Cost::mpc_for(kind))?;
         let budget = opts.budget.unwrap_or(crate::eval::MPC_BUDGET); // plan::mpc checks its range
         check_state_shape(env.0.state_names(), &goal).map_err(err)?;
         let t = Instant::now();

@@ -35,7 +35,7 @@ const FINGERPRINTS: [(EnvKind, &str); 5] = [
     (EnvKind::Umaze, "ba77eed4063da9b5d15efab99d6841aa5a6c4012b0e6d1994571b30ed6ea6b5d"),
     (EnvKind::Medium, "1b4383945345a1a73168698040bf83d05b20dfc70baa5b3b99d6ada82aed830e"),
     (EnvKind::Teleport, "10d2a9ffaa1a39b36ef51e38b3f2422ca8b902b51edcc69564ba9865958ba72e"),
-    (EnvKind::Pusht, "6c058e624f6aa9223165345ad7dadb939b90d336ff837aa7c8c5357db53a4555"),
+    (EnvKind::Pusht, "cde94ae086ed2e2c0ea1b2fbcd51b4866b251d4ca9c96b1a76d393a9d76e8a2a"),
 ];
 
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
@@ -146,7 +146,7 @@ fn native_and_wasm_datasets_are_identical() {
         // The episodes start moving, and one reaches the right wall: Teleport's data differs
         // from UMaze's.
         (EnvKind::Teleport, "7b1052c598dfec208f4bbaf4ad3d1b6131fd2d230ee4025f1f56bc4d6cf6d264"),
-        (EnvKind::Pusht, "0aa6e5e044fcf764637da3dbd394cbaae64fb2bde814f8c74df71452078c3df3"),
+        (EnvKind::Pusht, "82a9a159aec70a860bab0c01eb42156a6930b0e7b3132e2f4fbf2ab6a8523602"),
     ];
     let got: Vec<(EnvKind, String)> = EnvKind::ALL
         .iter()

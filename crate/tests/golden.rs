@@ -13,7 +13,9 @@ fn golden_state(kind: EnvKind) -> Vec<f32> {
         EnvKind::Wall => vec![15.3, 40.7, 26.0],
         EnvKind::Umaze | EnvKind::Teleport => vec![2.9, 2.6, 0.0, 0.0],
         EnvKind::Medium => vec![3.2, 4.1, 0.0, 0.0],
-        EnvKind::Pusht => vec![120.0, 380.0, 260.0, 240.0, 0.6, 0.0, 0.0],
+        // The T whose area centroid is at (260, 240): its body origin (the crossbar's outer
+        // edge) is 285/7 px from the centroid along its axis.
+        EnvKind::Pusht => vec![120.0, 380.0, 282.989, 206.397, 0.6, 0.0, 0.0],
     }
 }
 

@@ -9,24 +9,84 @@
 //! | `states` | F32 | `[episodes, steps + 1, state_dim]` | true simulator states |
 //!
 //! and string metadata `format`, `env`, `seed`, `episodes`, `steps`, `image_size`,
-//! `state_names` (comma-separated), `cross_rate`. Episode `e` is
+//! `state_names` (comma-separated), `cross_rate`, `policy`. Episode `e` is
 //! `random_trajectory(derive_seed(seed, e))`, or `crossing_trajectory` of the same seed if it is
 //! among the `cross_rate` fraction drawn to cross (Wall only; files without `cross_rate` have
-//! none), so any episode can be regenerated on its own.
+//! none), or, with `policy` `expert` (PushT only; files without `policy` are `random`),
+//! [`expert_trajectory`](super::pusht_expert::expert_trajectory) of that seed, so any episode
+//! can be regenerated on its own.
 
 use std::collections::HashMap;
+use std::fmt;
+use std::str::FromStr;
 
 use safetensors::tensor::{Dtype, TensorView};
 use safetensors::SafeTensors;
+use serde::{Deserialize, Serialize};
 
 use super::render::rgba_to_rgb;
-use super::{make, rng, EnvKind};
+use super::{make, pusht_expert, rng, EnvKind, Environment, Trajectory};
 use crate::{Error, Result};
 
 /// The `format` metadata value of files this module writes.
 pub const FORMAT: &str = "straightedge-dataset-v1";
 
-/// A dataset of random trajectories, held in memory.
+/// Which policy drives a dataset's episodes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Policy {
+    /// The env's random exploration (`random_trajectory`; Wall's `crossing_trajectory` too).
+    #[default]
+    Random,
+    /// PushT's scripted noisy expert (`pusht_expert`): the block is pushed in most frames.
+    Expert,
+}
+
+impl Policy {
+    /// The policy of an env's paper data, and so of its paper evaluation pairs: PushT's data are
+    /// expert pushes (DINO-WM's `pusht_noise`), every other env's random exploration.
+    pub fn paper(env: EnvKind) -> Policy {
+        match env {
+            EnvKind::Pusht => Policy::Expert,
+            _ => Policy::Random,
+        }
+    }
+
+    /// One episode of `steps` actions from the episode seed `seed`, driven by this policy.
+    pub fn trajectory(self, sim: &mut dyn Environment, seed: u64, steps: usize) -> Result<Trajectory> {
+        match self {
+            Policy::Expert => pusht_expert::expert_trajectory(sim, seed, steps),
+            Policy::Random => sim.random_trajectory(seed, steps),
+        }
+    }
+
+    /// The CLI / metadata spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Policy::Random => "random",
+            Policy::Expert => "expert",
+        }
+    }
+}
+
+impl fmt::Display for Policy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Policy {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        [Policy::Random, Policy::Expert]
+            .into_iter()
+            .find(|p| p.name() == s.trim().to_ascii_lowercase())
+            .ok_or_else(|| Error::InvalidArgument(format!("unknown policy '{s}' (random or expert)")))
+    }
+}
+
+/// A dataset of trajectories, held in memory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dataset {
     /// Environment the trajectories come from.
@@ -43,6 +103,8 @@ pub struct Dataset {
     pub state_names: Vec<String>,
     /// Fraction of episodes drawn to be crossing trajectories (0: all random walks).
     pub cross_rate: f32,
+    /// The policy that drove the episodes.
+    pub policy: Policy,
     /// `[episodes, steps + 1, size, size, 3]` RGB bytes.
     pub obs: Vec<u8>,
     /// `[episodes, steps, 2]`.
@@ -86,6 +148,21 @@ impl Dataset {
         [a[0], a[1]]
     }
 
+    /// PushT only: the fraction of env steps in which the block moves (its origin by more than
+    /// 0.5 px or its angle by more than 0.01 rad); `None` for the other environments.
+    pub fn block_moving_fraction(&self) -> Option<f32> {
+        (self.env == EnvKind::Pusht).then(|| {
+            let moved: usize = (0..self.episodes)
+                .map(|e| {
+                    (0..self.steps)
+                        .filter(|&t| pusht_expert::block_moved(self.state(e, t), self.state(e, t + 1)))
+                        .count()
+                })
+                .sum();
+            moved as f32 / (self.episodes * self.steps) as f32
+        })
+    }
+
     /// Serialises to safetensors bytes.
     pub fn to_safetensors(&self) -> Result<Vec<u8>> {
         let (n, t, s, d) = (self.episodes, self.steps, self.image_size, self.state_dim());
@@ -113,6 +190,7 @@ impl Dataset {
             ("image_size".into(), self.image_size.to_string()),
             ("state_names".into(), self.state_names.join(",")),
             ("cross_rate".into(), self.cross_rate.to_string()),
+            ("policy".into(), self.policy.name().into()),
         ])
     }
 
@@ -139,6 +217,10 @@ impl Dataset {
                 .filter(|r| (0.0..=1.0).contains(r))
                 .ok_or_else(|| bad(format!("cross_rate '{v}' is not a fraction")))?,
         };
+        let policy = match meta.get("policy") {
+            None => Policy::Random,
+            Some(v) => v.parse().map_err(|_| bad(format!("policy '{v}' is not random or expert")))?,
+        };
         let tensor = |name: &str, dtype: Dtype, shape: Vec<usize>| {
             let t = st.tensor(name).map_err(|e| bad(format!("{name}: {e}")))?;
             if t.dtype() != dtype || t.shape() != shape.as_slice() {
@@ -159,6 +241,7 @@ impl Dataset {
             image_size,
             state_names,
             cross_rate,
+            policy,
         })
     }
 }
@@ -186,8 +269,34 @@ pub fn generate_with_crossings(
     seed: u64,
     image_size: usize,
     cross_rate: f32,
+    progress: impl FnMut(usize),
+) -> Result<Dataset> {
+    generate_with_policy(env, Policy::Random, episodes, steps, seed, image_size, cross_rate, progress)
+}
+
+/// [`generate_with_crossings`] with a choice of policy: [`Policy::Expert`] is PushT's only (other
+/// environments refuse it) and draws no crossings.
+#[allow(clippy::too_many_arguments)]
+pub fn generate_with_policy(
+    env: EnvKind,
+    policy: Policy,
+    episodes: usize,
+    steps: usize,
+    seed: u64,
+    image_size: usize,
+    cross_rate: f32,
     mut progress: impl FnMut(usize),
 ) -> Result<Dataset> {
+    if policy == Policy::Expert && env != EnvKind::Pusht {
+        return Err(Error::InvalidArgument(format!(
+            "the expert policy exists only for pusht, not {env} (use the random policy)"
+        )));
+    }
+    if policy == Policy::Expert && cross_rate > 0.0 {
+        return Err(Error::InvalidArgument(
+            "crossing trajectories are random walks: a cross rate needs the random policy".into(),
+        ));
+    }
     if episodes == 0 || steps == 0 {
         return Err(Error::InvalidArgument("episodes and steps must be at least 1".into()));
     }
@@ -213,7 +322,7 @@ pub fn generate_with_crossings(
         let traj = if crosses {
             sim.crossing_trajectory(episode_seed, steps)?
         } else {
-            sim.random_trajectory(episode_seed, steps)?
+            policy.trajectory(sim.as_mut(), episode_seed, steps)?
         };
         for s in &traj.states {
             obs.extend(rgba_to_rgb(&sim.render_state(s, image_size)));
@@ -222,5 +331,5 @@ pub fn generate_with_crossings(
         actions.extend(traj.actions.iter().flatten());
         progress(e + 1);
     }
-    Ok(Dataset { env, seed, episodes, steps, image_size, state_names, cross_rate, obs, actions, states })
+    Ok(Dataset { env, seed, episodes, steps, image_size, state_names, cross_rate, policy, obs, actions, states })
 }

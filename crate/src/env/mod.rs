@@ -8,6 +8,7 @@ pub mod dataset;
 pub mod geodesic;
 pub mod maze;
 pub mod pusht;
+pub mod pusht_expert;
 pub mod render;
 pub mod rng;
 pub mod wall;

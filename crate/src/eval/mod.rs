@@ -10,6 +10,7 @@ pub mod rollout;
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
 
+use crate::env::dataset::Policy;
 use crate::env::{self, rng, EnvKind, StartGoal};
 use crate::model::WorldModel;
 use crate::plan::{self, Bounds, Cost, Planner};
@@ -103,7 +104,7 @@ pub fn pairs_of(
         match protocol {
             PairProtocol::Paper => {
                 let len = kind.episode_steps();
-                let t = sim.random_trajectory(s, len)?;
+                let t = Policy::paper(kind).trajectory(sim.as_mut(), s, len)?;
                 let off = rng::index(&mut rng::rng(rng::derive_seed(s, 3)), len - env::PAIR_STEPS + 1);
                 let actions = t.actions[off..off + env::PAIR_STEPS].to_vec();
                 out.push(StartGoal {
@@ -229,7 +230,7 @@ pub fn run_pairs(
             (finals, success, plans.ms / pairs.len().max(1) as f64, plan_cost)
         }
         Mode::Mpc | Mode::MpcCold => {
-            let cost = if kind == EnvKind::Pusht { Cost::Terminal } else { Cost::Weighted };
+            let cost = Cost::mpc_for(kind);
             let eps =
                 plan::mpc(model, &mut envs, &starts, &goals, &planner.with_cost(cost), budget, mode == Mode::Mpc)?;
             replans = eps.iter().map(|e| e.replans).collect();

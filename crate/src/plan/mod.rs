@@ -17,7 +17,7 @@ use candle_nn::optim::{AdamW, Optimizer, ParamsAdamW};
 use serde::{Deserialize, Serialize};
 use web_time::Instant;
 
-use crate::env::{render, rng, ActionSpace, Environment};
+use crate::env::{render, rng, ActionSpace, EnvKind, Environment};
 use crate::model::{AggHead, WorldModel, ENCODE_BATCH};
 use crate::{Error, Result};
 
@@ -109,6 +109,33 @@ pub enum Cost {
     Terminal,
     /// Σᵢ wᵢ · MSE(ẑᵢ, z_goal) over the predicted frames, wᵢ ∝ 2^i normalised (MPC).
     Weighted,
+    /// The paper's code's `staged` objective (PushT's MPC): [`Terminal`](Cost::Terminal) for an
+    /// MPC episode's first `horizon` replans, [`Weighted`](Cost::Weighted) from then on (and
+    /// outside MPC). See [`Cost::at_replan`].
+    Staged,
+}
+
+impl Cost {
+    /// The MPC objective of the paper's code for `env`: staged for PushT, weighted elsewhere.
+    pub fn mpc_for(env: EnvKind) -> Cost {
+        if env == EnvKind::Pusht {
+            Cost::Staged
+        } else {
+            Cost::Weighted
+        }
+    }
+
+    /// The objective of MPC replan `replan` (0-based) with a plan of `horizon` model steps:
+    /// [`Staged`](Cost::Staged) resolves to Terminal while `replan < horizon` (the paper's
+    /// `step < T − 1` over the rollout's T = horizon + 1 frames), Weighted after; the others
+    /// are themselves.
+    pub fn at_replan(self, replan: usize, horizon: usize) -> Cost {
+        match self {
+            Cost::Staged if replan < horizon => Cost::Terminal,
+            Cost::Staged => Cost::Weighted,
+            other => other,
+        }
+    }
 }
 
 /// Gradient-descent planner settings (defaults: the paper's).
@@ -243,7 +270,7 @@ pub fn cost_with(z: &Tensor, goal: &Tensor, cost: Cost, dim_weights: Option<&Ten
     };
     Ok(match cost {
         Cost::Terminal => reduce(z.narrow(1, h, 1)?.squeeze(1)?.sub(goal)?.sqr()?)?,
-        Cost::Weighted => {
+        Cost::Weighted | Cost::Staged => {
             let per = reduce(z.narrow(1, 1, h)?.broadcast_sub(&goal.unsqueeze(1)?)?.sqr()?)?; // [B, H]
             let total: f32 = (0..h).map(|i| 2f32.powi(i as i32)).sum();
             let w: Vec<f32> = (0..h).map(|i| 2f32.powi(i as i32) / total).collect();
@@ -687,7 +714,8 @@ pub struct MpcEpisode {
 /// env steps). An episode whose start already meets the goal makes no plan.
 /// With `warm_start` (the paper's code's MPC) every replan starts from the episode's previous
 /// plan without the chunk just executed, the zero action appended; without it, from the zero
-/// action. A budget outside 1..=200 is an error.
+/// action. The planner's [`Cost`] is resolved per replan ([`Cost::at_replan`]: PushT's staged
+/// objective). A budget outside 1..=200 is an error.
 pub fn mpc(
     model: &WorldModel,
     envs: &mut [Box<dyn Environment>],
@@ -730,6 +758,7 @@ pub fn mpc(
         let zg = zg_all.index_select(&idx, 0)?;
         let init: Option<Vec<f32>> =
             (warm_start && replan > 0).then(|| live.iter().flat_map(|&i| next[i].iter().copied()).collect());
+        let planner = planner.with_cost(planner.objective().0.at_replan(replan, planner.horizon()));
         let plans = planner.plan_from(&dynamics, &z0, &zg, &bounds, init.as_deref())?;
         let share = plans.ms / live.len() as f64;
         for (p, &i) in plans.plans.iter().zip(&live) {
@@ -752,6 +781,22 @@ pub fn mpc(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_staged_cost_is_terminal_for_the_first_horizon_replans_then_weighted() {
+        let at: Vec<Cost> = (0..7).map(|r| Cost::Staged.at_replan(r, 5)).collect();
+        assert_eq!(at[..5], [Cost::Terminal; 5]);
+        assert_eq!(at[5..], [Cost::Weighted; 2]);
+        assert_eq!(Cost::Weighted.at_replan(0, 5), Cost::Weighted);
+        assert_eq!(Cost::Terminal.at_replan(9, 5), Cost::Terminal);
+        // Outside MPC the staged cost is the weighted one.
+        let z = Tensor::from_vec(vec![0f32, 1.0, 3.0], (1, 3, 1), &Device::Cpu).unwrap();
+        let g = Tensor::zeros((1, 1), DType::F32, &Device::Cpu).unwrap();
+        let staged: Vec<f32> = cost(&z, &g, Cost::Staged).unwrap().to_vec1().unwrap();
+        let weighted: Vec<f32> = cost(&z, &g, Cost::Weighted).unwrap().to_vec1().unwrap();
+        assert_eq!(staged, weighted);
+        assert!((weighted[0] - (1.0 / 3.0 + 9.0 * 2.0 / 3.0)).abs() < 1e-5, "{weighted:?}");
+    }
 
     #[test]
     fn weighted_cost_weights_sum_to_one() {
