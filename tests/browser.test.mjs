@@ -14,7 +14,7 @@ import { ROOT, ARTIFACTS, serve, serveGzip, launchBrowser, writeTamperedWeights 
 const WWW = join(ROOT, "www");
 const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
 const hasWeights = (env) => ["straight", "plain"].every((v) => manifest.models.some((m) => m.env === env && m.variant === v));
-/** Views of the env frames (world x0 and extent of the square), as in www/straightedge-demo.js. */
+/** Views of the env frames (world x0 and extent of the square), as in www/demo/envs.js. */
 const VIEW = { wall: [0, 65], umaze: [-0.5, 5], teleport: [-0.5, 5], medium: [-0.5, 8], pusht: [0, 512] };
 /**
  * A UMaze pair (down the left arm) the straightened model solves with open-loop GD at the

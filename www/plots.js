@@ -1,9 +1,8 @@
 // Plain-canvas drawing helpers for the demo: a perceptual colour map, line charts, bar charts,
 // and 2-D paths. No libraries; every function draws into a 2-D context it is given.
 
-/** Colours of the two models, used everywhere (paths, lines, bars). */
+/** Colours of the two models (and the geodesic), used everywhere (paths, lines, bars). */
 export const COLORS = { straight: "#2563eb", plain: "#ea580c", geodesic: "#15803d" };
-export const LABELS = { straight: "straightened", plain: "unstraightened" };
 
 // Viridis, sampled at 9 points (matplotlib's table), interpolated linearly.
 const VIRIDIS = [
@@ -33,6 +32,14 @@ export function gridCanvas(values, width, height, unit, missing) {
   c.width = width;
   c.height = height;
   c.getContext("2d").putImageData(img, 0, 0);
+  return c;
+}
+
+/** A `size × size` canvas holding RGBA bytes (a rendered or decoded frame). */
+export function rgbaCanvas(rgba, size) {
+  const c = document.createElement("canvas");
+  c.width = c.height = size;
+  c.getContext("2d").putImageData(new ImageData(new Uint8ClampedArray(rgba.buffer, rgba.byteOffset, size * size * 4), size, size), 0, 0);
   return c;
 }
 

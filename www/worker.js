@@ -6,7 +6,7 @@
 // an entry of a table without a prototype), and each argument against the command's list, so a
 // bad request is refused without touching the loaded models or the environments.
 import init, * as se from "./pkg/straightedge.js";
-import { CODE, COMMANDS, LATENTS, MODES, PLANNERS, VARIANTS, WorkerError, completeReply, errorReply, progressReply, requestId, resourceTimings } from "./worker-protocol.js";
+import { CODE, COMMANDS, LABELS, LATENTS, MODES, PLANNERS, VARIANTS, WorkerError, completeReply, errorReply, progressReply, requestId, resourceTimings } from "./worker-protocol.js";
 
 const ready = init({ module_or_path: new URL("./pkg/straightedge_bg.wasm", import.meta.url) });
 const envs = new Map(); // name → Env
@@ -29,7 +29,7 @@ function env(name) {
 
 function model(envName, variant) {
   const m = models.get(`${envName}/${variant}`);
-  if (!m) throw new WorkerError(CODE.notLoaded, `the ${variant === "straight" ? "straightened" : "unstraightened"} ${envName} model is not loaded`);
+  if (!m) throw new WorkerError(CODE.notLoaded, `the ${LABELS[variant]} ${envName} model is not loaded`);
   return m.model;
 }
 

@@ -1,0 +1,170 @@
+// The heatmaps: distance to the goal from every cell, in each model's latent space and along
+// the shortest path (the geodesic), with Spearman ρ, a colour bar and a readout on hover. They
+// are background work: they wait while a plan runs, one model per worker request.
+import { fmt, gridCanvas, star, viridis } from "../plots.js";
+import { LABELS, VARIANTS } from "../worker-protocol.js";
+
+/** Side of each map's canvas (px). */
+const MAP = 240;
+const HOVER_HINT = "Hover a cell to read the three distances.";
+
+export class Heatmaps {
+  /** `demo` is the element: its state `s` (`env`, `goal`, `loaded`, `busy`, `info`), `$` and `client`. */
+  constructor(demo) {
+    this.demo = demo;
+    this.s = demo.s;
+    this.panel = demo.$(".heat");
+    this.figures = [...this.panel.querySelectorAll("figure")];
+    this.heat = null; // the maps on show: { grid, width, height, maps: { kind: values }, rho, ms }
+    this.seq = 0;
+    this.pending = false; // a goal changed while a plan ran: update after it
+  }
+
+  bind() {
+    // Every canvas of the panel, the colour bar's too (as the page always had it).
+    for (const c of this.panel.querySelectorAll("canvas")) c.addEventListener("pointermove", (e) => this.hover(e));
+    const img = new ImageData(256, 12);
+    for (let i = 0; i < 256; i++) for (let j = 0; j < 12; j++) img.data.set([...viridis(i / 255), 255], 4 * (j * 256 + i));
+    this.demo.$(".colorbar canvas").getContext("2d").putImageData(img, 0, 0);
+  }
+
+  /** A new env: drops maps still on their way and blanks the panels. */
+  reset() {
+    this.seq++;
+    this.clear("The maps appear once the models are loaded.", "computing…");
+  }
+
+  /**
+   * After the models loaded: the first maps of a scene encode the whole grid (about a second per
+   * model), so a Plan pressed right after loading goes first.
+   */
+  schedule(haveModels) {
+    clearTimeout(this.timer);
+    this.pending = true;
+    if (haveModels) this.demo.$(".hover").textContent = "Computing the distance maps (the first map of a scene encodes every cell)…";
+    this.timer = setTimeout(() => this.pending && this.update(), 500);
+  }
+
+  /** Updates the maps if a request for them waited for a plan. */
+  resume() {
+    if (this.pending) this.update();
+  }
+
+  async update() {
+    const { s, demo } = this;
+    if (this.panel.hidden || !s.goal) return;
+    if (s.busy) {
+      this.pending = true;
+      return;
+    }
+    this.pending = false;
+    const seq = ++this.seq;
+    const { env, goal } = s;
+    const variants = VARIANTS.filter((v) => s.loaded[v]);
+    try {
+      const heat = { grid: s.info.grid, maps: {}, rho: {}, ms: {} };
+      if (variants.length) {
+        const heatmaps = [];
+        for (const v of variants) {
+          if (s.busy) {
+            this.pending = true; // a plan jumped the queue; start over after it
+            return;
+          }
+          const out = await demo.client.call("heatmap", { env, variants: [v], goal });
+          if (seq !== this.seq) return;
+          heatmaps.push(...out.heatmaps);
+        }
+        for (const h of heatmaps) {
+          heat.maps[h.variant] = h.latent;
+          heat.rho[h.variant] = h.spearman;
+          heat.rho.position = h.positionSpearman;
+          heat.ms[h.variant] = h.ms;
+          heat.maps.geodesic = h.geodesic;
+          heat.width = h.width;
+          heat.height = h.height;
+        }
+      } else {
+        const g = await demo.client.call("geodesic", { env, goal });
+        heat.maps.geodesic = g.distances;
+        heat.width = g.grid.width;
+        heat.height = g.grid.height;
+      }
+      if (seq !== this.seq || env !== s.env) return;
+      this.heat = heat;
+      this.draw();
+      demo.$(".hover").textContent = HOVER_HINT;
+      const ms = Object.values(heat.ms);
+      demo.dataset.heatmapMs = ms.length ? String(Math.max(...ms)) : "";
+      demo.dataset.heatmaps = String(Number(demo.dataset.heatmaps || 0) + 1); // maps drawn so far
+    } catch (err) {
+      if (seq !== this.seq || env !== s.env) return;
+      this.clear(`No heatmap for this goal: ${err.message}`);
+    }
+  }
+
+  /** Blanks the three maps (a new scene, or a goal without a map) with a note under them. */
+  clear(note, label = "") {
+    this.heat = null;
+    for (const fig of this.figures) {
+      const ctx = blank(fig.querySelector("canvas"));
+      if (label) ctx.fillText(label, MAP / 2 - ctx.measureText(label).width / 2, 124);
+      delete fig.dataset.drawn;
+      if (fig.dataset.kind !== "geodesic") fig.querySelector(".rho").textContent = "";
+      else fig.querySelector(".ref").textContent = "";
+    }
+    this.demo.$(".hover").textContent = note;
+  }
+
+  draw() {
+    const h = this.heat;
+    if (!h) return;
+    const goal = this.s.goal;
+    for (const fig of this.figures) {
+      const kind = fig.dataset.kind;
+      const data = h.maps[kind];
+      const canvas = fig.querySelector("canvas");
+      const rho = fig.querySelector(".rho");
+      if (!data) {
+        blank(canvas).fillText("model not available", 50, 120);
+        if (kind !== "geodesic") rho.textContent = "";
+        continue;
+      }
+      canvas.width = canvas.height = MAP;
+      const ctx = canvas.getContext("2d");
+      let max = 0;
+      for (const v of data) if (Number.isFinite(v) && v > max) max = v;
+      ctx.imageSmoothingEnabled = false;
+      ctx.drawImage(gridCanvas(data, h.width, h.height, (v) => (max > 0 ? v / max : 0), [150, 150, 150]), 0, 0, MAP, MAP);
+      const g = h.grid;
+      star(ctx, ((goal[0] - g.x0) / (g.cell * h.width)) * MAP, ((goal[1] - g.y0) / (g.cell * h.height)) * MAP, 9);
+      if (kind !== "geodesic") rho.textContent = `ρ = ${fmt(h.rho[kind])}`;
+      else fig.querySelector(".ref").textContent = Number.isFinite(h.rho.position) ? `· straight line ρ = ${fmt(h.rho.position)}` : "";
+      fig.dataset.drawn = "true";
+    }
+  }
+
+  hover(ev) {
+    const h = this.heat;
+    if (!h) return;
+    const r = ev.target.getBoundingClientRect();
+    const i = Math.floor(((ev.clientX - r.left) / r.width) * h.width);
+    const j = Math.floor(((ev.clientY - r.top) / r.height) * h.height);
+    if (i < 0 || j < 0 || i >= h.width || j >= h.height) return;
+    const k = j * h.width + i;
+    const g = h.grid;
+    const [x, y] = [g.x0 + (i + 0.5) * g.cell, g.y0 + (j + 0.5) * g.cell];
+    const val = (kind) => (h.maps[kind] ? (Number.isFinite(h.maps[kind][k]) ? fmt(h.maps[kind][k]) : "wall") : "–");
+    this.demo.$(".hover").textContent = `cell (${fmt(x)}, ${fmt(y)}): ${LABELS.straight} ${val("straight")} · ${LABELS.plain} ${val("plain")} · geodesic ${val("geodesic")}`;
+  }
+}
+
+/** A map's canvas cleared to grey, its context set for a caption. */
+function blank(canvas) {
+  canvas.width = canvas.height = MAP;
+  const ctx = canvas.getContext("2d");
+  ctx.fillStyle = "#eee";
+  ctx.fillRect(0, 0, MAP, MAP);
+  ctx.fillStyle = "#666";
+  ctx.font = "13px system-ui, sans-serif";
+  return ctx;
+}

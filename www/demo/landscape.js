@@ -1,0 +1,158 @@
+// The action-space loss landscape, on request, for the current start and goal: a grid of fixed
+// first actions, the rest of each plan optimised by GD, a few grid rows per worker call so the
+// progress bar moves and other requests run in between. Moving the start or goal stops it and
+// marks the picture as belonging to the earlier pair.
+import { COLORS, fmt, gridCanvas, star } from "../plots.js";
+import { LABELS } from "../worker-protocol.js";
+
+/** Landscape grid: cells per action axis, and grid rows per worker call (progress between). */
+export const LAND_SIDE = 15;
+const LAND_ROWS = 3;
+/** Side of each model's picture (px). */
+const PICTURE = 180;
+
+export class Landscape {
+  /** `demo` is the element: its state `s`, `$`, `client`, `variants()`, `plannerOptions()` and messages. */
+  constructor(demo) {
+    this.demo = demo;
+    this.s = demo.s;
+    this.box = demo.$(".lpanels");
+    this.bar = demo.$(".lprog");
+    this.button = demo.$("[name=landscape]");
+    this.land = null; // { env, start, goal, side, low, high, maps: { variant: Float32Array }, pictures, ms, done }
+    this.seq = 0;
+  }
+
+  bind() {
+    this.button.addEventListener("click", () => this.compute());
+  }
+
+  /** A new env: stops a landscape in progress and drops the one on show. */
+  reset() {
+    this.seq++;
+    this.land = null;
+    this.bar.hidden = true;
+    this.demo.$(".ltext").textContent = "";
+    this.button.disabled = false;
+  }
+
+  /** Whether the landscape on show was computed for the current env, start and goal. */
+  current() {
+    const l = this.land;
+    const { env, start, goal } = this.s;
+    const same = (a, b) => a && b && a.length === b.length && a.every((v, i) => v === b[i]);
+    return !!l && l.env === env && same(l.start, start) && same(l.goal, goal);
+  }
+
+  async compute() {
+    const { demo, s, bar } = this;
+    const text = demo.$(".ltext");
+    const variants = demo.variants().filter((v) => s.loaded[v]);
+    if (!variants.length || !s.start || !s.goal) {
+      demo.error(new Error("Cannot compute the landscape: load a model and place a start and a goal first."));
+      return;
+    }
+    const seq = ++this.seq;
+    const { env, start, goal } = s;
+    const { horizon, steps, lr } = demo.plannerOptions();
+    const options = { horizon, steps, lr };
+    const land = { env, start: Array.from(start), goal: Array.from(goal), side: LAND_SIDE, low: null, high: null, maps: {}, pictures: {}, ms: {}, done: false };
+    this.land = land;
+    const total = variants.length * LAND_SIDE;
+    let rows = 0;
+    bar.hidden = false;
+    bar.value = 0;
+    this.button.disabled = true;
+    demo.dataset.landscape = "computing";
+    demo.clearError();
+    try {
+      for (const variant of variants) {
+        const values = new Float32Array(LAND_SIDE * LAND_SIDE).fill(NaN);
+        land.maps[variant] = values;
+        land.ms[variant] = 0;
+        for (let r0 = 0; r0 < LAND_SIDE; r0 += LAND_ROWS) {
+          const rowEnd = Math.min(LAND_SIDE, r0 + LAND_ROWS);
+          const out = await demo.client.call("landscape", { env, variant, start, goal, side: LAND_SIDE, rowStart: r0, rowEnd, options });
+          if (seq !== this.seq) return; // superseded by a newer request or an env switch
+          if (!this.current()) {
+            text.textContent = "Stopped: the start or goal moved (press again for the new pair).";
+            demo.dataset.landscape = "stale";
+            return;
+          }
+          values.set(out.values, r0 * LAND_SIDE);
+          land.pictures[variant] = picture(values, LAND_SIDE);
+          land.low = out.low;
+          land.high = out.high;
+          land.ms[variant] += out.ms;
+          rows += rowEnd - r0;
+          bar.value = rows / total;
+          text.textContent = `${LABELS[variant]}: ${rows % LAND_SIDE || LAND_SIDE} / ${LAND_SIDE} rows`;
+          this.draw();
+        }
+      }
+      land.done = true;
+      text.textContent = "Computed in " + variants.map((v) => `${LABELS[v]} ${fmt(land.ms[v] / 1000)} s`).join(", ") + ".";
+      demo.dataset.landscape = "done";
+    } catch (err) {
+      if (seq !== this.seq) return;
+      demo.dataset.landscape = "error";
+      text.textContent = "";
+      demo.error(new Error(`Landscape failed: ${err.message}`));
+    } finally {
+      if (seq === this.seq) {
+        bar.hidden = true;
+        this.button.disabled = false;
+      }
+      this.draw();
+    }
+  }
+
+  draw() {
+    const { box, s } = this;
+    const l = this.land;
+    if (!l || l.env !== s.env) {
+      box.innerHTML = "";
+      return;
+    }
+    const variants = Object.keys(l.maps);
+    if (box.dataset.key !== variants.join()) {
+      box.dataset.key = variants.join();
+      box.innerHTML = variants
+        .map((v) => `<figure data-kind="${v}"><canvas width="${PICTURE}" height="${PICTURE}" aria-label="${LABELS[v]} model: loss landscape"></canvas><figcaption><b style="color:${COLORS[v]}">${LABELS[v]}</b> <span class="lrange"></span></figcaption></figure>`)
+        .join("");
+    }
+    const current = this.current();
+    for (const v of variants) {
+      const fig = box.querySelector(`[data-kind=${v}]`);
+      if (!l.pictures[v]) continue; // its first rows are still on their way
+      const values = l.maps[v];
+      const { canvas, lo, hi } = l.pictures[v];
+      const ctx = fig.querySelector("canvas").getContext("2d");
+      ctx.imageSmoothingEnabled = false;
+      ctx.clearRect(0, 0, PICTURE, PICTURE);
+      ctx.globalAlpha = current ? 1 : 0.4;
+      ctx.drawImage(canvas, 0, 0, PICTURE, PICTURE);
+      ctx.globalAlpha = 1;
+      // ☆: the mean first action (over its chunk) of the model's last GD plan.
+      const r = s.results.find((x) => x.variant === v && x.planner === "gd");
+      if (current && r && l.low && r.actions.length >= 2 * r.frameskip) {
+        const mean = [0, 1].map((k) => {
+          let sum = 0;
+          for (let t = 0; t < r.frameskip; t++) sum += r.actions[2 * t + k];
+          return sum / r.frameskip;
+        });
+        star(ctx, ((mean[0] - l.low[0]) / (l.high[0] - l.low[0])) * PICTURE, ((mean[1] - l.low[1]) / (l.high[1] - l.low[1])) * PICTURE, 8);
+      }
+      fig.querySelector(".lrange").textContent = Number.isFinite(lo) ? `cost ${fmt(lo)} – ${fmt(hi)}${current ? "" : " (for an earlier start/goal)"}` : "";
+      fig.dataset.drawn = String(values.every(Number.isFinite));
+    }
+  }
+}
+
+/** The cells of a landscape as a picture, each model on its own scale (low → dark). */
+function picture(values, side) {
+  let lo = Infinity;
+  let hi = -Infinity;
+  for (const x of values) if (Number.isFinite(x)) (lo = Math.min(lo, x)), (hi = Math.max(hi, x));
+  return { canvas: gridCanvas(values, side, side, (x) => (hi > lo ? (x - lo) / (hi - lo) : 0), [235, 235, 235]), lo, hi };
+}

@@ -1,0 +1,63 @@
+// The page's side of worker.js: each request a Promise, progress to a callback, and a fresh
+// worker when the old one dies or its wasm traps (worker-protocol.js has the messages).
+import { CODE, WorkerError, errorKind, isComplete, isError, request } from "../worker-protocol.js";
+
+/** @typedef {import("../worker-protocol.js").Commands} Commands */
+
+export class WorkerClient {
+  /** `onDeath(err)` runs after a dead worker has been replaced (its requests failed with `err`). */
+  constructor(onDeath) {
+    this.onDeath = onDeath;
+    this.pending = new Map();
+    this.nextId = 1;
+    this.start();
+  }
+
+  start() {
+    this.worker = new Worker(new URL("../worker.js", import.meta.url), { type: "module" });
+    this.worker.onmessage = ({ data }) => {
+      const p = this.pending.get(data.id);
+      if (!p) return;
+      if (isError(data)) {
+        this.pending.delete(data.id);
+        p.reject(WorkerError.of(data));
+      } else if (isComplete(data)) {
+        this.pending.delete(data.id);
+        p.resolve(data.output);
+      } else p.progress?.(data);
+    };
+    this.worker.onerror = (ev) => {
+      ev.preventDefault();
+      this.die(ev.message || "the worker stopped");
+    };
+  }
+
+  die(reason) {
+    this.worker.terminate();
+    const err = new WorkerError(CODE.workerStopped, `The planning worker stopped (${reason}); it has been restarted.`);
+    for (const p of this.pending.values()) p.reject(err);
+    this.pending.clear();
+    this.start();
+    this.onDeath(err);
+  }
+
+  /**
+   * Sends a request; resolves with its output, rejects with a WorkerError.
+   * @template {keyof Commands} C
+   * @param {C} command
+   * @param {Commands[C]["args"]} [args]
+   * @param {((status: object) => void) | null} [progress]  called with each progress reply
+   * @returns {Promise<Commands[C]["output"]>}
+   */
+  call(command, args = {}, progress = null) {
+    const id = this.nextId++;
+    return new Promise((resolve, reject) => {
+      this.pending.set(id, { resolve, reject, progress });
+      this.worker.postMessage(request(id, command, args));
+    }).catch((err) => {
+      // A wasm trap leaves the module in an unknown state: start afresh.
+      if (errorKind(err) === CODE.trap) queueMicrotask(() => this.die(err.message));
+      throw err;
+    });
+  }
+}
