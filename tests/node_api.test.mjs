@@ -140,7 +140,10 @@ test("the planner, MPC, heatmap, decoder, conditioning and landscape work from J
   assert.throws(() => model.landscape(env, start, goal, 4, 0, 4, { planner: "cem" }), /GD planner only/);
 
   assert.throws(() => model.plan(env, [NaN, 1, 0, 0], goal), /NaN|finite/);
-  assert.throws(() => model.plan(env, start, goal, { planner: "magic" }), /planner must be "gd" or "cem"/);
+  assert.throws(
+    () => model.plan(env, start, goal, { planner: "magic" }),
+    (e) => e.code === "bad-option" && /`magic`/.test(e.message) && /`gd` or `cem`/.test(e.message),
+  );
   assert.throws(() => model.plan(env, start, goal, { stepz: 3 }), /plan options.*stepz/);
   assert.throws(() => model.plan(env, start, goal, { horizon: 0 }), /horizon/);
   // The combined cost needs a spatial model's aggregation head; the shipped models are global.
@@ -169,4 +172,56 @@ test("the TypeScript declarations name every parameter in camelCase, as the docs
   }
   assert.ok(params.includes("rowStart") && params.includes("envName") && params.includes("seed"), params.join(" "));
   assert.deepEqual(params.filter((p) => p.includes("_")), []);
+});
+
+test("errors carry a stable code next to the message, which callers match", () => {
+  const code = (fn) => {
+    try {
+      fn();
+    } catch (e) {
+      assert.ok(e instanceof Error, `${e} is an Error`);
+      return e.code;
+    }
+    assert.fail("expected a throw");
+  };
+  assert.equal(code(() => new se.Env("nope")), "unknown-env");
+  const env = new se.Env("umaze");
+  assert.equal(code(() => env.setState([2, 1, 0, 0])), "blocked");
+  assert.equal(code(() => env.setState([1, 1])), "bad-state");
+  assert.equal(code(() => env.step(NaN, 0)), "bad-action");
+  assert.equal(code(() => env.render(3)), "bad-argument");
+  const bytes = readFileSync(join(ROOT, "weights", "umaze-global-straight.safetensors"));
+  assert.equal(code(() => new se.Model(bytes.subarray(0, 100), "umaze")), "bad-file");
+  const model = new se.Model(bytes, "umaze");
+  const [start, goal] = [env.reset(1), env.reset(2)];
+  assert.equal(code(() => model.plan(env, start, goal, { stepz: 3 })), "bad-option");
+  const wall = new se.Env("wall");
+  assert.equal(code(() => model.plan(wall, [1, 1, 30], [2, 2, 30])), "wrong-env");
+  // After the errors the env and the model still work.
+  assert.ok(model.plan(env, start, goal, { steps: 5 }).actions.length > 0);
+  [model, env, wall].forEach((o) => o.free());
+});
+
+test("the planner defaults and each env's geometry are served from Rust", () => {
+  const d = se.planDefaults();
+  assert.deepEqual(
+    [d.planner, d.horizon, d.steps, d.lr, d.restarts, d.samples, d.elites, d.iterations],
+    ["gd", 5, 100, 0.1, 1, 200, 30, 10],
+  );
+  // The defaults are a valid options object: planning with them equals planning with none.
+  const env = new se.Env("umaze");
+  const model = new se.Model(readFileSync(join(ROOT, "weights", "umaze-global-straight.safetensors")), "umaze");
+  const [start, goal] = [env.reset(1), env.reset(2)];
+  assert.deepEqual(model.plan(env, start, goal, d).actions, model.plan(env, start, goal).actions);
+  const g = {};
+  for (const name of se.envNames()) {
+    const e = new se.Env(name);
+    g[name] = e.geometry();
+    e.free();
+  }
+  assert.deepEqual([g.umaze.x0, g.umaze.extent, g.medium.extent, g.wall.extent, g.pusht.extent], [-0.5, 5, 8, 65, 512]);
+  assert.deepEqual(g.wall.wall, { x0: 29, x1: 36, half: 4.5, lo: 16.5, hi: 48.5 });
+  assert.deepEqual(g.pusht.tParts, [[0, 15, 60, 15], [0, 75, 15, 45]]);
+  assert.equal(g.umaze.wall, undefined);
+  [model, env].forEach((o) => o.free());
 });

@@ -14,7 +14,7 @@
 import { fmt } from "./plots.js";
 import { LABELS, VARIANTS, resourceTimings } from "./worker-protocol.js";
 import { Editor, ROTATE_STEP } from "./demo/editor.js";
-import { ENV_LABEL } from "./demo/envs.js";
+import { ENV_LABEL, setGeometry } from "./demo/envs.js";
 import { Heatmaps } from "./demo/heatmaps.js";
 import { Landscape } from "./demo/landscape.js";
 import { Playback } from "./demo/playback.js";
@@ -78,8 +78,8 @@ class StraightedgeDemo extends HTMLElement {
 
   async boot() {
     try {
-      const { envNames } = await this.client.call("init");
-      this.envNames = envNames;
+      const { planDefaults } = await this.client.call("init");
+      this.showPlanDefaults(planDefaults);
       const want = this.getAttribute("env") || "umaze";
       await this.setEnv(ENV_LABEL[want] ? want : "umaze");
     } catch (err) {
@@ -137,6 +137,10 @@ class StraightedgeDemo extends HTMLElement {
     return m === "both" ? [...VARIANTS] : [m];
   }
   /** The planner settings as the worker's `options`. */
+  /** The planner inputs start at the wasm package's defaults (the paper's settings). */
+  showPlanDefaults(defaults) {
+    for (const k of ["horizon", "steps", "lr", "restarts", "samples", "elites", "iterations"]) this.$(`[name=${k}]`).value = defaults[k];
+  }
   plannerOptions() {
     const num = (n) => Number(this.$(`[name=${n}]`).value);
     const [planner, cost] = [this.$("[name=planner]").value, this.$("[name=cost]").value];
@@ -179,6 +183,7 @@ class StraightedgeDemo extends HTMLElement {
     this.showResults();
     const info = await this.client.call("envInfo", { env: name });
     if (this.s.env !== name) return;
+    setGeometry(name, info.geometry);
     this.s.info = info;
     const pair = await this.client.call("sample", { env: name, seed: OPENING_SEED[name] ?? 1 });
     this.s.start = Array.from(pair.start);

@@ -57,7 +57,27 @@ export const CODE = Object.freeze({
   /** the page's: the worker died with the request in flight (it has been restarted) */
   workerStopped: "worker-stopped",
 });
-/** @typedef {string} ErrorCode  one of CODE's values, or a code the wasm package's error carried */
+/**
+ * The codes of the wasm package's errors (`Error.code`, crate/src/wasm.rs and crate/src/error.rs),
+ * which the worker passes on unchanged.
+ */
+export const WASM_CODE = Object.freeze({
+  /** a start or goal inside a wall or outside the arena */
+  blocked: "blocked",
+  /** a state the env cannot take (length, values) */
+  badState: "bad-state",
+  /** an action with a non-finite component or of the wrong length */
+  badAction: "bad-action",
+  /** plan options that do not parse (an unknown or mistyped field) */
+  badOption: "bad-option",
+  /** weights bytes or a manifest entry that cannot be read */
+  badFile: "bad-file",
+  /** a model used with another env's simulator */
+  wrongEnv: "wrong-env",
+  /** an env name that is not one of the five */
+  unknownEnv: "unknown-env",
+});
+/** @typedef {string} ErrorCode  one of CODE's or WASM_CODE's values */
 
 // ── Messages ──
 
@@ -108,10 +128,10 @@ export class WorkerError extends Error {
 const TRAP_TEXT = /unreachable|RuntimeError|out of bounds|recursive use/i;
 
 /**
- * The kind of a failure (a CODE value): its `code` where that says what went wrong. The wasm
- * package's errors carry no code yet, so the worker sends them as "refused" (and a bug as
- * "internal"); for those, and for errors without a code, the message is read instead. The one
- * place in JS that recognises an error by its text; it goes once the wasm errors have codes.
+ * The kind of a failure (a CODE or WASM_CODE value): its `code` where that says what went wrong.
+ * The wasm package's own errors carry codes; only what wasm-bindgen's glue throws by itself (its
+ * aliasing check: a plain Error, sent as "refused") has none, and for those and errors without a
+ * code the message is read. The one place in JS that recognises an error by its text.
  * @param {unknown} err  an Error, with or without `code`, or an ErrorReply
  * @returns {ErrorCode | null}
  */

@@ -435,14 +435,21 @@ const commands = Object.assign(Object.create(null), {
     args: {},
     async run() {
       await ready;
-      return { envNames: se.envNames() };
+      return { envNames: se.envNames(), planDefaults: se.planDefaults() };
     },
   },
   envInfo: {
     args: { env: arg.env },
     run({ env: name }) {
       const e = env(name);
-      return { name, stateNames: e.stateNames(), actionSpace: e.actionSpace(), grid: e.grid(), state: Float32Array.from(e.state()) };
+      return {
+        name,
+        stateNames: e.stateNames(),
+        actionSpace: e.actionSpace(),
+        grid: e.grid(),
+        geometry: e.geometry(),
+        state: Float32Array.from(e.state()),
+      };
     },
   },
   render: {

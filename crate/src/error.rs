@@ -1,5 +1,5 @@
 //! The crate's one error type: every fallible core function returns it, and `wasm.rs` turns it
-//! into a JS `Error` whose message is this type's `Display`.
+//! into a JS `Error` whose message is this type's `Display` and whose `code` is [`Error::code`].
 
 /// Everything that can go wrong in the core, each variant naming the problem for a person.
 #[derive(Debug, thiserror::Error)]
@@ -25,6 +25,23 @@ pub enum Error {
     /// A failure inside candle (shapes, dtypes); wrapped so the message survives.
     #[error("tensor error: {0}")]
     Candle(String),
+}
+
+impl Error {
+    /// A stable, machine-readable name of the kind of error, for callers that act on it (the
+    /// wasm API puts it on the JS `Error` as `code`): `unknown-env`, `bad-action`, `bad-state`,
+    /// `blocked`, `bad-argument`, `bad-file` or `internal`.
+    pub fn code(&self) -> &'static str {
+        match self {
+            Error::UnknownEnv(_) => "unknown-env",
+            Error::InvalidAction(_) => "bad-action",
+            Error::InvalidState(_) => "bad-state",
+            Error::Blocked(_) => "blocked",
+            Error::InvalidArgument(_) => "bad-argument",
+            Error::InvalidFile(_) => "bad-file",
+            Error::Candle(_) => "internal",
+        }
+    }
 }
 
 impl From<candle_core::Error> for Error {

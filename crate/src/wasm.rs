@@ -1,10 +1,10 @@
 //! The whole JavaScript-facing API: thin newtypes over the core, every method returning
-//! `Result<_, JsError>` so bad input becomes a JS `Error` naming the problem, never a trap.
+//! `Result<_, ApiError>` so bad input becomes a JS `Error` naming the problem, never a trap.
 //! Bulk numbers cross as typed arrays (`Vec<f32>`, `Vec<u8>`), structured results through
 //! `serde_wasm_bindgen`.
 
 use candle_core::{Device, Tensor};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use wasm_bindgen::prelude::*;
 use web_time::Instant;
 
@@ -14,49 +14,97 @@ use crate::eval::heatmap::{self, GridEmbedding};
 use crate::model::weights::{self, ManifestEntry};
 use crate::model::WorldModel;
 use crate::plan::fast::FastRollout;
-use crate::plan::{self, conditioning, Bounds, CemOptions, Cost, GdOptions, Planner};
+use crate::plan::{self, conditioning, Bounds, Cost, PlanOptions, Planner};
 
-fn js<T: Serialize + ?Sized>(value: &T) -> Result<JsValue, JsError> {
-    value.serialize(&serde_wasm_bindgen::Serializer::json_compatible()).map_err(|e| JsError::new(&e.to_string()))
+/// An error thrown to JS: an `Error` whose message names the problem and whose `code` is a
+/// stable name of its kind, which callers match instead of the message: the core's
+/// ([`crate::Error::code`]), `bad-option` (plan options that do not parse) and `wrong-env` (a
+/// model used with another env's simulator).
+pub struct ApiError {
+    code: &'static str,
+    message: String,
+}
+
+impl ApiError {
+    /// A bad argument (`bad-argument`).
+    fn new(message: &str) -> ApiError {
+        ApiError { code: "bad-argument", message: message.to_string() }
+    }
+
+    /// An error of the given code.
+    fn coded(code: &'static str, message: &str) -> ApiError {
+        ApiError { code, message: message.to_string() }
+    }
+
+    /// A failure inside candle or serialisation: a bug, not the caller's input (`internal`).
+    fn internal(e: impl std::fmt::Display) -> ApiError {
+        ApiError::coded("internal", &e.to_string())
+    }
+}
+
+impl From<crate::Error> for ApiError {
+    fn from(e: crate::Error) -> ApiError {
+        ApiError { code: e.code(), message: e.to_string() }
+    }
+}
+
+impl From<ApiError> for JsValue {
+    fn from(e: ApiError) -> JsValue {
+        let error = js_sys::Error::new(&e.message);
+        // Setting a property on a fresh Error object cannot fail.
+        let _ = js_sys::Reflect::set(&error, &JsValue::from_str("code"), &JsValue::from_str(e.code));
+        error.into()
+    }
+}
+
+fn js<T: Serialize + ?Sized>(value: &T) -> Result<JsValue, ApiError> {
+    value.serialize(&serde_wasm_bindgen::Serializer::json_compatible()).map_err(ApiError::internal)
 }
 
 /// Like [`js`], but keeps NaN as NaN (JSON-compatible output would turn it into `null`).
-fn js_nan<T: Serialize + ?Sized>(value: &T) -> Result<JsValue, JsError> {
-    value.serialize(&serde_wasm_bindgen::Serializer::new()).map_err(|e| JsError::new(&e.to_string()))
+fn js_nan<T: Serialize + ?Sized>(value: &T) -> Result<JsValue, ApiError> {
+    value.serialize(&serde_wasm_bindgen::Serializer::new()).map_err(ApiError::internal)
 }
 
-fn err(e: crate::Error) -> JsError {
-    JsError::new(&e.to_string())
+fn err(e: crate::Error) -> ApiError {
+    e.into()
 }
 
 /// A JS number used as a seed: a non-negative integer below 2^53.
-fn seed(value: f64) -> Result<u64, JsError> {
+fn seed(value: f64) -> Result<u64, ApiError> {
     if value.is_finite() && value >= 0.0 && value.fract() == 0.0 && value <= 9_007_199_254_740_991.0 {
         Ok(value as u64)
     } else {
-        Err(JsError::new(&format!("seed must be a non-negative integer below 2^53, got {value}")))
+        Err(ApiError::new(&format!("seed must be a non-negative integer below 2^53, got {value}")))
     }
 }
 
 /// An environment name from JS, type-checked here: the release glue of a `&str` parameter does
 /// not check that JS passed a string, and a non-string corrupts the argument.
-fn env_kind(name: &JsValue) -> Result<EnvKind, JsError> {
+fn env_kind(name: &JsValue) -> Result<EnvKind, ApiError> {
     let name =
-        name.as_string().ok_or_else(|| JsError::new(&format!("environment name must be a string, got {name:?}")))?;
+        name.as_string().ok_or_else(|| ApiError::new(&format!("environment name must be a string, got {name:?}")))?;
     name.parse().map_err(err)
 }
 
 /// A JS number that must be a whole number in `lo..=hi` (`what` names it in the error).
-fn whole(value: f64, what: &str, lo: usize, hi: usize) -> Result<usize, JsError> {
+fn whole(value: f64, what: &str, lo: usize, hi: usize) -> Result<usize, ApiError> {
     if value.is_finite() && value.fract() == 0.0 && (lo as f64..=hi as f64).contains(&value) {
         Ok(value as usize)
     } else {
-        Err(JsError::new(&format!("{what} must be an integer from {lo} to {hi}, got {value}")))
+        Err(ApiError::new(&format!("{what} must be an integer from {lo} to {hi}, got {value}")))
     }
 }
 
+/// Square RGBA bytes as an `ImageData` (its side from the length).
+fn image_data(rgba: &[u8]) -> Result<web_sys::ImageData, ApiError> {
+    let side = ((rgba.len() / 4) as f64).sqrt() as u32;
+    web_sys::ImageData::new_with_u8_clamped_array_and_sh(wasm_bindgen::Clamped(rgba), side, side)
+        .map_err(|e| ApiError::internal(format!("ImageData: {e:?}")))
+}
+
 /// A frame size in pixels: an integer in 8..=2048.
-fn frame_size(value: f64) -> Result<usize, JsError> {
+fn frame_size(value: f64) -> Result<usize, ApiError> {
     whole(value, "size", 8, 2048)
 }
 
@@ -94,7 +142,7 @@ pub struct Env(Box<dyn Environment>);
 impl Env {
     /// A new environment by name (`wall`, `umaze`, `medium`, `teleport`, `pusht`).
     #[wasm_bindgen(constructor)]
-    pub fn new(#[wasm_bindgen(unchecked_param_type = "string")] name: JsValue) -> Result<Env, JsError> {
+    pub fn new(#[wasm_bindgen(unchecked_param_type = "string")] name: JsValue) -> Result<Env, ApiError> {
         console_error_panic_hook::set_once();
         Ok(Env(env::make(env_kind(&name)?)))
     }
@@ -112,12 +160,12 @@ impl Env {
     }
 
     /// Starts a new episode from a seed; returns the state.
-    pub fn reset(&mut self, #[wasm_bindgen(js_name = "seed")] seed_value: f64) -> Result<Vec<f32>, JsError> {
+    pub fn reset(&mut self, #[wasm_bindgen(js_name = "seed")] seed_value: f64) -> Result<Vec<f32>, ApiError> {
         Ok(self.0.reset(seed(seed_value)?))
     }
 
     /// One env step; returns `{ state, terminated, truncated, teleported }`.
-    pub fn step(&mut self, ax: f32, ay: f32) -> Result<JsValue, JsError> {
+    pub fn step(&mut self, ax: f32, ay: f32) -> Result<JsValue, ApiError> {
         js(&self.0.step([ax, ay]).map_err(err)?)
     }
 
@@ -128,31 +176,51 @@ impl Env {
 
     /// Places the simulator in a state (refused inside walls, with the reason).
     #[wasm_bindgen(js_name = setState)]
-    pub fn set_state(&mut self, state: Vec<f32>) -> Result<(), JsError> {
+    pub fn set_state(&mut self, state: Vec<f32>) -> Result<(), ApiError> {
         self.0.set_state(&state).map_err(err)
     }
 
     /// The current state as `size × size` RGBA bytes.
-    pub fn render(&self, size: f64) -> Result<Vec<u8>, JsError> {
+    pub fn render(&self, size: f64) -> Result<Vec<u8>, ApiError> {
         Ok(self.0.render(frame_size(size)?))
     }
 
     /// Any state as `size × size` RGBA bytes, without changing the simulator.
     #[wasm_bindgen(js_name = renderState)]
-    pub fn render_state(&self, state: Vec<f32>, size: f64) -> Result<Vec<u8>, JsError> {
+    pub fn render_state(&self, state: Vec<f32>, size: f64) -> Result<Vec<u8>, ApiError> {
         check_state_shape(self.0.state_names(), &state).map_err(err)?;
         Ok(self.0.render_state(&state, frame_size(size)?))
     }
 
+    /// The scene's geometry for drawing and editing: `{ x0, extent (the world square the frame
+    /// shows), wall? { x0, x1, half, lo, hi } (Wall's band and door), tParts? ([cx, cy, hx, hy]
+    /// per box of PushT's T, in the block's frame) }`.
+    pub fn geometry(&self) -> Result<JsValue, ApiError> {
+        js(&self.0.kind().geometry())
+    }
+
+    /// The current state as a `size × size` `ImageData`, for a canvas's `putImageData`.
+    #[wasm_bindgen(js_name = renderImageData)]
+    pub fn render_image_data(&self, size: f64) -> Result<web_sys::ImageData, ApiError> {
+        image_data(&self.0.render(frame_size(size)?))
+    }
+
+    /// Any state as a `size × size` `ImageData`, without changing the simulator.
+    #[wasm_bindgen(js_name = renderStateImageData)]
+    pub fn render_state_image_data(&self, state: Vec<f32>, size: f64) -> Result<web_sys::ImageData, ApiError> {
+        check_state_shape(self.0.state_names(), &state).map_err(err)?;
+        image_data(&self.0.render_state(&state, frame_size(size)?))
+    }
+
     /// `{ low: [x, y], high: [x, y] }`.
     #[wasm_bindgen(js_name = actionSpace)]
-    pub fn action_space(&self) -> Result<JsValue, JsError> {
+    pub fn action_space(&self) -> Result<JsValue, ApiError> {
         js(&self.0.action_space())
     }
 
     /// Whether `state` reaches `goal` by the paper's threshold.
     #[wasm_bindgen(js_name = isSuccess)]
-    pub fn is_success(&self, state: Vec<f32>, goal: Vec<f32>) -> Result<bool, JsError> {
+    pub fn is_success(&self, state: Vec<f32>, goal: Vec<f32>) -> Result<bool, ApiError> {
         check_state_shape(self.0.state_names(), &state).map_err(err)?;
         check_state_shape(self.0.state_names(), &goal).map_err(err)?;
         Ok(self.0.is_success(&state, &goal))
@@ -160,7 +228,10 @@ impl Env {
 
     /// `{ start, goal }`: an evaluation pair, the goal reachable within 25 steps.
     #[wasm_bindgen(js_name = sampleStartGoal)]
-    pub fn sample_start_goal(&mut self, #[wasm_bindgen(js_name = "seed")] seed_value: f64) -> Result<JsValue, JsError> {
+    pub fn sample_start_goal(
+        &mut self,
+        #[wasm_bindgen(js_name = "seed")] seed_value: f64,
+    ) -> Result<JsValue, ApiError> {
         js(&self.0.sample_start_goal(seed(seed_value)?).map_err(err)?)
     }
 
@@ -172,20 +243,20 @@ impl Env {
 
     /// The current state with the agent moved to (x, y) at rest (an error inside a wall).
     #[wasm_bindgen(js_name = placeAgent)]
-    pub fn place_agent(&self, x: f32, y: f32) -> Result<Vec<f32>, JsError> {
+    pub fn place_agent(&self, x: f32, y: f32) -> Result<Vec<f32>, ApiError> {
         self.0.place_agent(&self.0.state(), x, y).map_err(err)
     }
 
     /// The heatmap grid: `{ x0, y0, cell, width, height }`.
-    pub fn grid(&self) -> Result<JsValue, JsError> {
+    pub fn grid(&self) -> Result<JsValue, ApiError> {
         js(&self.0.grid())
     }
 
     /// Executes a flat `[ax, ay, …]` action array from `start` in a copy of this simulator (this
     /// one is left as it was): the visited states, flat, `(n + 1) × stateLen`.
-    pub fn rollout(&self, start: Vec<f32>, actions: Vec<f32>) -> Result<Vec<f32>, JsError> {
+    pub fn rollout(&self, start: Vec<f32>, actions: Vec<f32>) -> Result<Vec<f32>, ApiError> {
         if !actions.len().is_multiple_of(2) || actions.len() > 2 * 100_000 {
-            return Err(JsError::new(&format!(
+            return Err(ApiError::new(&format!(
                 "actions must be a flat [ax, ay, …] array of at most 100000 pairs, got {} numbers",
                 actions.len()
             )));
@@ -197,7 +268,7 @@ impl Env {
 
     /// Geodesic distances from a goal position: `{ env, goal, neighbors, grid, distances }`
     /// (distances row-major, `null` for blocked cells).
-    pub fn geodesic(&self, gx: f32, gy: f32, neighbors: u32) -> Result<JsValue, JsError> {
+    pub fn geodesic(&self, gx: f32, gy: f32, neighbors: u32) -> Result<JsValue, ApiError> {
         let map =
             distance_map(self.0.as_ref(), &self.0.state(), [gx, gy], Neighbors::from_count(neighbors).map_err(err)?)
                 .map_err(err)?;
@@ -215,89 +286,23 @@ pub struct Model {
     grid: Option<(Vec<f32>, GridEmbedding)>,
 }
 
-/// Planner options from JS (all optional; defaults are the paper's).
-#[derive(Deserialize, Default)]
-#[serde(default, rename_all = "camelCase", deny_unknown_fields)]
-struct PlanOptions {
-    planner: Option<String>,
-    horizon: Option<usize>,
-    steps: Option<usize>,
-    lr: Option<f64>,
-    cost: Option<Cost>,
-    record_iterates: bool,
-    keep_best: bool,
-    samples: Option<usize>,
-    elites: Option<usize>,
-    iterations: Option<usize>,
-    init_std: Option<f32>,
-    restarts: Option<usize>,
-    restart_std: Option<f32>,
-    seed: Option<u64>,
-    budget: Option<usize>,
-    warm_start: Option<bool>,
-    agg_weight: Option<f32>,
+/// Planner options from JS (every field optional; the defaults are [`planDefaults`]'s).
+fn plan_options(value: JsValue) -> Result<PlanOptions, ApiError> {
+    if value.is_undefined() || value.is_null() {
+        return Ok(PlanOptions::default());
+    }
+    // Through serde_json: serde-wasm-bindgen reads only the fields it knows, so a misspelt
+    // option would be ignored silently instead of refused.
+    let json: serde_json::Value = serde_wasm_bindgen::from_value(value)
+        .map_err(|e| ApiError::coded("bad-option", &format!("plan options: {e}")))?;
+    serde_json::from_value(json).map_err(|e| ApiError::coded("bad-option", &format!("plan options: {e}")))
 }
 
-impl PlanOptions {
-    fn parse(value: JsValue) -> Result<Self, JsError> {
-        if value.is_undefined() || value.is_null() {
-            return Ok(PlanOptions::default());
-        }
-        // Through serde_json: serde-wasm-bindgen reads only the fields it knows, so a misspelt
-        // option would be ignored silently instead of refused.
-        let json: serde_json::Value =
-            serde_wasm_bindgen::from_value(value).map_err(|e| JsError::new(&format!("plan options: {e}")))?;
-        serde_json::from_value(json).map_err(|e| JsError::new(&format!("plan options: {e}")))
-    }
-
-    /// `budget` and `warmStart` steer MPC's replanning; a single plan has neither, so `plan` and
-    /// `planBatch` refuse them rather than ignore them.
-    fn refuse_mpc_options(&self, method: &str) -> Result<(), JsError> {
-        let name = if self.budget.is_some() {
-            "budget"
-        } else if self.warm_start.is_some() {
-            "warmStart"
-        } else {
-            return Ok(());
-        };
-        Err(JsError::new(&format!("{method}: option {name} applies to mpc only")))
-    }
-
-    fn planner(&self, default_cost: Cost) -> Result<Planner, JsError> {
-        let cost = self.cost.unwrap_or(default_cost);
-        Ok(match self.planner.as_deref().unwrap_or("gd") {
-            "gd" => {
-                let d = GdOptions::default();
-                Planner::Gd(GdOptions {
-                    horizon: self.horizon.unwrap_or(d.horizon),
-                    steps: self.steps.unwrap_or(d.steps),
-                    lr: self.lr.unwrap_or(d.lr),
-                    cost,
-                    record_iterates: self.record_iterates,
-                    keep_best: self.keep_best,
-                    agg_weight: self.agg_weight.unwrap_or(d.agg_weight),
-                    restarts: self.restarts.unwrap_or(d.restarts),
-                    restart_std: self.restart_std.unwrap_or(d.restart_std),
-                    seed: self.seed.unwrap_or(d.seed),
-                })
-            }
-            "cem" => {
-                let d = CemOptions::default();
-                Planner::Cem(CemOptions {
-                    horizon: self.horizon.unwrap_or(d.horizon),
-                    samples: self.samples.unwrap_or(d.samples),
-                    elites: self.elites.unwrap_or(d.elites),
-                    iterations: self.iterations.unwrap_or(d.iterations),
-                    init_std: self.init_std.unwrap_or(d.init_std),
-                    cost,
-                    seed: self.seed.unwrap_or(d.seed),
-                    record_iterates: self.record_iterates,
-                    agg_weight: self.agg_weight.unwrap_or(d.agg_weight),
-                })
-            }
-            other => return Err(JsError::new(&format!("planner must be \"gd\" or \"cem\", got \"{other}\""))),
-        })
-    }
+/// The planner's default options (`{ planner: "gd", horizon: 5, steps: 100, lr: 0.1, … }`): the
+/// paper's settings, as `plan`, `mpc` and the CLI apply them. The front end reads them here.
+#[wasm_bindgen(js_name = planDefaults)]
+pub fn plan_defaults() -> Result<JsValue, ApiError> {
+    js(&PlanOptions::default())
 }
 
 /// What `plan` returns.
@@ -346,18 +351,21 @@ struct HeatmapOut {
 }
 
 impl Model {
-    fn wrap(model: WorldModel) -> Result<Model, JsError> {
+    fn wrap(model: WorldModel) -> Result<Model, ApiError> {
         Ok(Model { dynamics: FastRollout::new(&model).map_err(err)?, model, grid: None })
     }
 
-    fn check_env(&self, env: &Env) -> Result<(), JsError> {
+    fn check_env(&self, env: &Env) -> Result<(), ApiError> {
         if env.0.kind() != self.model.cfg.env {
-            return Err(JsError::new(&format!("this model is for {}, not {}", self.model.cfg.env, env.0.kind())));
+            return Err(ApiError::coded(
+                "wrong-env",
+                &format!("this model is for {}, not {}", self.model.cfg.env, env.0.kind()),
+            ));
         }
         Ok(())
     }
 
-    fn latents(&self, env: &Env, states: &[&[f32]]) -> Result<Tensor, JsError> {
+    fn latents(&self, env: &Env, states: &[&[f32]]) -> Result<Tensor, ApiError> {
         self.check_env(env)?;
         plan::observe(&self.model, env.0.as_ref(), states).map_err(err)
     }
@@ -371,7 +379,7 @@ impl Model {
     pub fn new(
         bytes: Vec<u8>,
         #[wasm_bindgen(js_name = "envName", unchecked_param_type = "string")] env_name: JsValue,
-    ) -> Result<Model, JsError> {
+    ) -> Result<Model, ApiError> {
         console_error_panic_hook::set_once();
         let env = env_kind(&env_name)?;
         Model::wrap(weights::load(&bytes, Some(env)).map_err(err)?)
@@ -380,15 +388,15 @@ impl Model {
     /// Loads a model as `weights/manifest.json` lists it (`entry` is one element of its
     /// `models`): the sha256, size and config must match, or the error names the file.
     #[wasm_bindgen(js_name = fromManifest)]
-    pub fn from_manifest(bytes: Vec<u8>, entry: JsValue) -> Result<Model, JsError> {
+    pub fn from_manifest(bytes: Vec<u8>, entry: JsValue) -> Result<Model, ApiError> {
         console_error_panic_hook::set_once();
-        let entry: ManifestEntry =
-            serde_wasm_bindgen::from_value(entry).map_err(|e| JsError::new(&format!("manifest entry: {e}")))?;
+        let entry: ManifestEntry = serde_wasm_bindgen::from_value(entry)
+            .map_err(|e| ApiError::coded("bad-file", &format!("manifest entry: {e}")))?;
         Model::wrap(weights::load_listed(&bytes, &entry).map_err(err)?)
     }
 
     /// The model's config (as stored in the file).
-    pub fn config(&self) -> Result<JsValue, JsError> {
+    pub fn config(&self) -> Result<JsValue, ApiError> {
         js(&self.model.cfg)
     }
 
@@ -414,43 +422,43 @@ impl Model {
     /// (row-major). A model with a proprio encoder (`proprioDim` > 0) also needs each frame's
     /// proprio inputs (`n × proprioDim` numbers: Wall's x, y; the mazes' x, y, vx, vy; PushT's
     /// pusher x, y, vx, vy) in `proprio`; `encodeStates` takes them from the states instead.
-    pub fn encode(&self, rgb: Vec<u8>, n: usize, proprio: Option<Vec<f32>>) -> Result<Vec<f32>, JsError> {
+    pub fn encode(&self, rgb: Vec<u8>, n: usize, proprio: Option<Vec<f32>>) -> Result<Vec<f32>, ApiError> {
         let z = self.model.encode_rgb(&rgb, proprio.as_deref().unwrap_or(&[]), n).map_err(err)?;
-        z.flatten_all().and_then(|t| t.to_vec1()).map_err(|e| JsError::new(&e.to_string()))
+        z.flatten_all().and_then(|t| t.to_vec1()).map_err(ApiError::internal)
     }
 
     /// Renders `state` of `env` at the model's input size and encodes it.
     #[wasm_bindgen(js_name = encodeState)]
-    pub fn encode_state(&self, env: &Env, state: Vec<f32>) -> Result<Vec<f32>, JsError> {
+    pub fn encode_state(&self, env: &Env, state: Vec<f32>) -> Result<Vec<f32>, ApiError> {
         self.encode_states(env, state, 1)
     }
 
     /// Encodes `n` states given flat (`n × stateLen`): `n × latentDim` latents.
     #[wasm_bindgen(js_name = encodeStates)]
-    pub fn encode_states(&self, env: &Env, states: Vec<f32>, n: usize) -> Result<Vec<f32>, JsError> {
+    pub fn encode_states(&self, env: &Env, states: Vec<f32>, n: usize) -> Result<Vec<f32>, ApiError> {
         let len = env.0.state_names().len();
         if n == 0 || n > 10_000 || states.len() != n * len {
-            return Err(JsError::new(&format!(
+            return Err(ApiError::new(&format!(
                 "expected 1..=10000 states of {len} numbers, got {} numbers for n = {n}",
                 states.len()
             )));
         }
         let refs: Vec<&[f32]> = states.chunks_exact(len).collect();
         let z = self.latents(env, &refs)?;
-        z.flatten_all().and_then(|t| t.to_vec1()).map_err(|e| JsError::new(&e.to_string()))
+        z.flatten_all().and_then(|t| t.to_vec1()).map_err(ApiError::internal)
     }
 
     /// Decodes `n` latents (flat) into `n` RGBA frames of the image size (the imagined rollout).
     #[wasm_bindgen(js_name = decodeRgba)]
-    pub fn decode_rgba(&self, latents: Vec<f32>, n: usize) -> Result<Vec<u8>, JsError> {
+    pub fn decode_rgba(&self, latents: Vec<f32>, n: usize) -> Result<Vec<u8>, ApiError> {
         let d = self.model.cfg.latent_dim;
         if n == 0 || n > 1000 || latents.len() != n * d || latents.iter().any(|v| !v.is_finite()) {
-            return Err(JsError::new(&format!(
+            return Err(ApiError::new(&format!(
                 "expected 1..=1000 latents of {d} finite numbers, got {} numbers for n = {n}",
                 latents.len()
             )));
         }
-        let z = Tensor::from_vec(latents, (n, d), &Device::Cpu).map_err(|e| JsError::new(&e.to_string()))?;
+        let z = Tensor::from_vec(latents, (n, d), &Device::Cpu).map_err(ApiError::internal)?;
         let rgb = self.model.decode_rgb(&z).map_err(err)?;
         Ok(rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect())
     }
@@ -461,18 +469,15 @@ impl Model {
     /// (horizon + 1) × latentDim), finalLoss, ms }`. Options (all optional): `planner` "gd" |
     /// "cem", `horizon`, `steps`, `lr`, `cost` "terminal" | "weighted", `recordIterates`,
     /// `keepBest`, `samples`, `elites`, `iterations`, `initStd`, `seed`.
-    pub fn plan(&self, env: &Env, start: Vec<f32>, goal: Vec<f32>, options: JsValue) -> Result<JsValue, JsError> {
-        let opts = PlanOptions::parse(options)?;
-        opts.refuse_mpc_options("plan")?;
-        let planner = opts.planner(Cost::Terminal)?;
+    pub fn plan(&self, env: &Env, start: Vec<f32>, goal: Vec<f32>, options: JsValue) -> Result<JsValue, ApiError> {
+        let opts = plan_options(options)?;
+        opts.refuse_mpc_options("plan").map_err(err)?;
+        let planner = opts.planner(Cost::Terminal);
         let z = self.latents(env, &[&start, &goal])?;
-        let (z0, zg) = (
-            z.narrow(0, 0, 1).map_err(|e| JsError::new(&e.to_string()))?,
-            z.narrow(0, 1, 1).map_err(|e| JsError::new(&e.to_string()))?,
-        );
+        let (z0, zg) = (z.narrow(0, 0, 1).map_err(ApiError::internal)?, z.narrow(0, 1, 1).map_err(ApiError::internal)?);
         let bounds = Bounds::for_model(&self.model, &env.0.action_space());
         let plans = planner.plan(&self.dynamics, &z0, &zg, &bounds).map_err(err)?;
-        let p = plans.plans.into_iter().next().ok_or_else(|| JsError::new("no plan"))?;
+        let p = plans.plans.into_iter().next().ok_or_else(|| ApiError::internal("no plan"))?;
         js(&PlanOut {
             planner: planner.name(),
             horizon: planner.horizon(),
@@ -498,24 +503,24 @@ impl Model {
         goals: Vec<f32>,
         n: usize,
         options: JsValue,
-    ) -> Result<JsValue, JsError> {
+    ) -> Result<JsValue, ApiError> {
         let len = env.0.state_names().len();
         if n == 0 || n > 4096 || starts.len() != n * len || goals.len() != n * len {
-            return Err(JsError::new(&format!(
+            return Err(ApiError::new(&format!(
                 "expected 1..=4096 start and goal states of {len} numbers each, got {} and {} numbers for n = {n}",
                 starts.len(),
                 goals.len()
             )));
         }
-        let opts = PlanOptions::parse(options)?;
+        let opts = plan_options(options)?;
         if opts.record_iterates {
-            return Err(JsError::new("planBatch does not record iterates; use plan for one"));
+            return Err(ApiError::new("planBatch does not record iterates; use plan for one"));
         }
-        opts.refuse_mpc_options("planBatch")?;
-        let planner = opts.planner(Cost::Terminal)?;
+        opts.refuse_mpc_options("planBatch").map_err(err)?;
+        let planner = opts.planner(Cost::Terminal);
         let refs: Vec<&[f32]> = starts.chunks_exact(len).chain(goals.chunks_exact(len)).collect();
         let z = self.latents(env, &refs)?;
-        let narrow = |lo| z.narrow(0, lo, n).map_err(|e| JsError::new(&e.to_string()));
+        let narrow = |lo| z.narrow(0, lo, n).map_err(ApiError::internal);
         let bounds = Bounds::for_model(&self.model, &env.0.action_space());
         let plans = planner.plan(&self.dynamics, &narrow(0)?, &narrow(n)?, &bounds).map_err(err)?;
         #[derive(Serialize)]
@@ -552,11 +557,11 @@ impl Model {
     /// "terminal" on PushT), plus `budget` and `warmStart` (default true: each replan starts from the
     /// previous plan without the chunk executed, as the paper's code does; false: from the zero
     /// action).
-    pub fn mpc(&self, env: &Env, start: Vec<f32>, goal: Vec<f32>, options: JsValue) -> Result<JsValue, JsError> {
+    pub fn mpc(&self, env: &Env, start: Vec<f32>, goal: Vec<f32>, options: JsValue) -> Result<JsValue, ApiError> {
         self.check_env(env)?;
-        let opts = PlanOptions::parse(options)?;
+        let opts = plan_options(options)?;
         let kind = env.0.kind();
-        let planner = opts.planner(Cost::mpc_for(kind))?;
+        let planner = opts.planner(Cost::mpc_for(kind));
         let budget = opts.budget.unwrap_or(crate::eval::MPC_BUDGET); // plan::mpc checks its range
         check_state_shape(env.0.state_names(), &goal).map_err(err)?;
         let t = Instant::now();
@@ -564,7 +569,7 @@ impl Model {
         let ep =
             plan::mpc(&self.model, &mut sims, &[start], &[goal], &planner, budget, opts.warm_start.unwrap_or(true))
                 .map_err(err)?;
-        let ep = ep.into_iter().next().ok_or_else(|| JsError::new("no episode"))?;
+        let ep = ep.into_iter().next().ok_or_else(|| ApiError::internal("no episode"))?;
         js(&MpcOut {
             states: ep.states.concat(),
             actions: ep.actions.concat(),
@@ -582,7 +587,7 @@ impl Model {
     /// the squared straight-line distance to the goal against the geodesic), ms, gridMs, cached }`.
     /// The grid's embeddings are kept for the scene, so a new goal in the same scene costs one
     /// encode and a Dijkstra.
-    pub fn heatmap(&mut self, env: &Env, goal: Vec<f32>) -> Result<JsValue, JsError> {
+    pub fn heatmap(&mut self, env: &Env, goal: Vec<f32>) -> Result<JsValue, ApiError> {
         self.check_env(env)?;
         check_state_shape(env.0.state_names(), &goal).map_err(err)?;
         let t = Instant::now();
@@ -599,7 +604,7 @@ impl Model {
             grid_ms = g.elapsed().as_secs_f64() * 1e3;
             self.grid = Some((key, emb));
         }
-        let emb = &self.grid.as_ref().ok_or_else(|| JsError::new("no grid"))?.1;
+        let emb = &self.grid.as_ref().ok_or_else(|| ApiError::internal("no grid"))?.1;
         let h = heatmap::heatmap(&self.model, sim, emb, &placed).map_err(err)?;
         js_nan(&HeatmapOut {
             width: emb.grid.width,
@@ -634,15 +639,15 @@ impl Model {
         #[wasm_bindgen(js_name = "rowStart")] row_start: f64,
         #[wasm_bindgen(js_name = "rowEnd")] row_end: f64,
         options: JsValue,
-    ) -> Result<JsValue, JsError> {
+    ) -> Result<JsValue, ApiError> {
         let side = whole(side, "side", 0, 64)?;
         let (r0, r1) = (whole(row_start, "rowStart", 0, 64)?, whole(row_end, "rowEnd", 0, 64)?);
-        let opts = PlanOptions::parse(options)?;
-        let Planner::Gd(gd) = opts.planner(Cost::Terminal)? else {
-            return Err(JsError::new("the landscape is defined for the GD planner only"));
+        let opts = plan_options(options)?;
+        let Planner::Gd(gd) = opts.planner(Cost::Terminal) else {
+            return Err(ApiError::new("the landscape is defined for the GD planner only"));
         };
         let z = self.latents(env, &[&start, &goal])?;
-        let narrow = |lo| z.narrow(0, lo, 1).map_err(|e| JsError::new(&e.to_string()));
+        let narrow = |lo| z.narrow(0, lo, 1).map_err(ApiError::internal);
         let space = env.0.action_space();
         let bounds = Bounds::for_model(&self.model, &space);
         let fs = self.model.cfg.frameskip;
@@ -683,7 +688,7 @@ impl Model {
     /// Theorem): `{ condition (σ_max/σ_min⁺ of JᵀJ, J = ∂ẑ_H/∂actions at the zero plan),
     /// singularValues (of J), rank, reachableCondition ((σ_1/σ_reach)² over the `reach` latent
     /// directions the actions reach: the env's pose dimension), reach }`. `horizon` defaults to 5.
-    pub fn conditioning(&self, env: &Env, start: Vec<f32>, horizon: Option<usize>) -> Result<JsValue, JsError> {
+    pub fn conditioning(&self, env: &Env, start: Vec<f32>, horizon: Option<usize>) -> Result<JsValue, ApiError> {
         let z0 = self.latents(env, &[&start])?;
         let bounds = Bounds::for_model(&self.model, &env.0.action_space());
         let reach = env.0.kind().pose(&start).len();

@@ -2,7 +2,7 @@
 // arrow keys), Wall's door dragged and PushT's T moved and rotated. Every edit is checked by the
 // simulator in the worker before it is kept; a refused one is shown and undone.
 import { COLORS, fmt, rgbaCanvas, star } from "../plots.js";
-import { WALL, drawPath, handlePos, insideT, toCanvas, toWorld, view } from "./envs.js";
+import { drawPath, handlePos, insideT, toCanvas, toWorld, view, wallGeometry } from "./envs.js";
 
 /** The editor canvas's backing size (px). */
 export const EDITOR_SIZE = 512;
@@ -42,6 +42,7 @@ export class Editor {
   showEnv(name) {
     const $ = this.demo.$;
     $(".door").hidden = name !== "wall";
+    if (name === "wall") Object.assign($("[name=door]"), { min: wallGeometry().lo, max: wallGeometry().hi });
     $(".angle").hidden = name !== "pusht";
     $(".hint").textContent = {
       wall: "Click to place; drag the door in the wall up or down (or use the slider).",
@@ -251,7 +252,8 @@ export class Editor {
     const which = s.mode;
     const st = s[which];
     let drag = null;
-    if (s.env === "wall" && x >= WALL.x0 - 1.5 && x <= WALL.x1 + 1.5 && Math.abs(y - st[2]) <= WALL.half + 3) {
+    const wall = s.env === "wall" && wallGeometry();
+    if (wall && x >= wall.x0 - 1.5 && x <= wall.x1 + 1.5 && Math.abs(y - st[2]) <= wall.half + 3) {
       drag = { kind: "door", dy: y - st[2] };
     } else if (s.env === "pusht") {
       const [hx, hy] = handlePos(st);
@@ -268,7 +270,8 @@ export class Editor {
     const move = (e) => {
       const [mx, my] = toWorld(s.env, canvas, e);
       if (drag.kind === "door") {
-        const d = Math.min(WALL.hi, Math.max(WALL.lo, my - drag.dy));
+        const { lo, hi } = wallGeometry();
+        const d = Math.min(hi, Math.max(lo, my - drag.dy));
         preview = { start: [...s.start.slice(0, 2), d], goal: [...s.goal.slice(0, 2), d] };
       } else {
         const p = [...st];

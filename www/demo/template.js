@@ -1,13 +1,12 @@
 // The element's shadow DOM: the toolbar, the planner settings, the editor canvas, the runs and
 // playback, the heatmaps and the plots (styled by demo.css). The parts find their nodes in it by
 // name and class.
-import { ENVS, WALL } from "./envs.js";
+import { ENVS } from "./envs.js";
 import { EDITOR_SIZE } from "./editor.js";
 import { LAND_SIDE } from "./landscape.js";
 import { SPEEDS } from "./playback.js";
 
 /** The planner settings' initial values (the paper's defaults). */
-const DEFAULTS = { horizon: 5, steps: 100, lr: 0.1, restarts: 1, samples: 200, elites: 30, iterations: 10 };
 
 export const TEMPLATE = `
 <link rel="stylesheet" href="${new URL("../demo.css", import.meta.url)}">
@@ -31,14 +30,14 @@ export const TEMPLATE = `
   <details class="adv">
     <summary>Planner settings</summary>
     <div class="grid">
-      <label>Horizon <input name="horizon" type="number" min="1" max="20" step="1" value="${DEFAULTS.horizon}"></label>
-      <label>GD steps <input name="steps" type="number" min="1" max="1000" step="1" value="${DEFAULTS.steps}"></label>
-      <label>GD learning rate <input name="lr" type="number" min="0.001" max="10" step="0.01" value="${DEFAULTS.lr}"></label>
-      <label title="Descents per plan, batched: the zero plan and noisy starts; the cheapest result wins (1 = the paper's GD)">GD restarts <input name="restarts" type="number" min="1" max="16" step="1" value="${DEFAULTS.restarts}"></label>
-      <label>Cost <select name="cost"><option value="">default (terminal; weighted for MPC)</option><option value="terminal">terminal</option><option value="weighted">weighted</option></select></label>
-      <label>CEM samples <input name="samples" type="number" min="8" max="2000" step="1" value="${DEFAULTS.samples}"></label>
-      <label>CEM elites <input name="elites" type="number" min="2" max="500" step="1" value="${DEFAULTS.elites}"></label>
-      <label>CEM iterations <input name="iterations" type="number" min="1" max="100" step="1" value="${DEFAULTS.iterations}"></label>
+      <label>Horizon <input name="horizon" type="number" min="1" max="20" step="1"></label>
+      <label>GD steps <input name="steps" type="number" min="1" max="1000" step="1"></label>
+      <label>GD learning rate <input name="lr" type="number" min="0.001" max="10" step="0.01"></label>
+      <label title="Descents per plan, batched: the zero plan and noisy starts; the cheapest result wins (1 = the paper's GD)">GD restarts <input name="restarts" type="number" min="1" max="16" step="1"></label>
+      <label>Cost <select name="cost"><option value="">default (terminal; for MPC weighted, PushT staged)</option><option value="terminal">terminal</option><option value="weighted">weighted</option><option value="staged">staged</option></select></label>
+      <label>CEM samples <input name="samples" type="number" min="8" max="2000" step="1"></label>
+      <label>CEM elites <input name="elites" type="number" min="2" max="500" step="1"></label>
+      <label>CEM iterations <input name="iterations" type="number" min="1" max="100" step="1"></label>
     </div>
   </details>
   <div class="progress" hidden><progress max="1" value="0"></progress> <span class="ptext"></span></div>
@@ -51,7 +50,7 @@ export const TEMPLATE = `
       <figcaption class="hint"></figcaption>
       <p class="legend" hidden></p>
       <div class="extra">
-        <label class="door" hidden>Door height <input name="door" type="range" min="${WALL.lo}" max="${WALL.hi}" step="0.5"></label>
+        <label class="door" hidden>Door height <input name="door" type="range" step="0.5"></label>
         <label class="angle" hidden><span>Block angle (<span class="which">goal</span>)</span> <input name="angle" type="range" min="-180" max="180" step="1"></label>
       </div>
     </figure>

@@ -40,7 +40,64 @@ pub enum EnvKind {
     Pusht,
 }
 
+/// What a front end needs to draw and edit an env's scene, taken from the definitions the
+/// simulator and its renderer use (so a page never copies them).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "camelCase")]
+pub struct Geometry {
+    /// World x (and y) at the square frame's top-left corner (x right, y down).
+    pub x0: f32,
+    /// World width (and height) the frame shows.
+    pub extent: f32,
+    /// Wall: the wall band and its door.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall: Option<WallGeometry>,
+    /// PushT: the T's boxes in the block's own frame, `[cx, cy, half width, half height]`, whose
+    /// origin is the block's position (the state's x, y; rotated by its angle).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub t_parts: Vec<[f32; 4]>,
+}
+
+/// Wall's wall band and door, in world pixels.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "camelCase")]
+pub struct WallGeometry {
+    /// Left edge of the wall band.
+    pub x0: f32,
+    /// Right edge of the wall band.
+    pub x1: f32,
+    /// Half height of the drawn door.
+    pub half: f32,
+    /// Lowest door centre.
+    pub lo: f32,
+    /// Highest door centre.
+    pub hi: f32,
+}
+
 impl EnvKind {
+    /// The scene's geometry for drawing and editing (see [`Geometry`]).
+    pub fn geometry(self) -> Geometry {
+        let (x0, extent) = match self {
+            EnvKind::Wall => (0.0, wall::ARENA),
+            EnvKind::Umaze | EnvKind::Teleport => (-0.5, maze::UMAZE.len() as f32),
+            EnvKind::Medium => (-0.5, maze::MEDIUM.len() as f32),
+            EnvKind::Pusht => (0.0, pusht::ARENA),
+        };
+        let wall = (self == EnvKind::Wall).then_some(WallGeometry {
+            x0: wall::WALL_X0,
+            x1: wall::WALL_X1,
+            half: wall::DOOR_HALF,
+            lo: wall::DOOR_RANGE.0,
+            hi: wall::DOOR_RANGE.1,
+        });
+        let t_parts = if self == EnvKind::Pusht {
+            pusht::T_PARTS.iter().map(|&(a, b, c, d)| [a, b, c, d]).collect()
+        } else {
+            vec![]
+        };
+        Geometry { x0, extent, wall, t_parts }
+    }
+
     /// All five, in the order the UI and the results tables list them.
     pub const ALL: [EnvKind; 5] = [EnvKind::Wall, EnvKind::Umaze, EnvKind::Medium, EnvKind::Teleport, EnvKind::Pusht];
 

@@ -9,8 +9,10 @@ pub mod conditioning;
 pub mod fast;
 pub mod landscape;
 mod linear;
+mod options;
 
 pub use linear::LinearDynamics;
+pub use options::{PlanOptions, PlannerKind};
 
 use candle_core::{DType, Device, Tensor, Var, D};
 use candle_nn::optim::{AdamW, Optimizer, ParamsAdamW};
@@ -102,6 +104,7 @@ impl Bounds {
 
 /// The planning objective.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Cost {
     /// MSE between the last predicted latent and the goal latent (open loop; PushT MPC).
