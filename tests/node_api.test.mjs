@@ -83,12 +83,16 @@ test("the planner, MPC, heatmap, decoder, conditioning and landscape work from J
   assert.equal(plan.losses.length, 101);
   assert.equal(plan.iterates.length, 101);
   assert.equal(plan.predicted.length, (plan.horizon + 1) * model.latentDim);
-  assert.ok(plan.finalLoss <= plan.losses[0] * 1.5 && Number.isFinite(plan.finalLoss));
+  assert.ok(plan.finalLoss <= plan.losses[0] && Number.isFinite(plan.finalLoss), `GD ended at ${plan.finalLoss} from ${plan.losses[0]}`);
   assert.ok(plan.actions.every((a) => a >= -1 - 1e-4 && a <= 1 + 1e-4), "actions leave the action box");
   // The same request gives the same plan (deterministic).
   assert.deepEqual(model.plan(env, start, goal, { planner: "gd" }).actions, plan.actions);
   const states = env.rollout(start, Float32Array.from(plan.actions));
   assert.equal(states.length, 26 * 4);
+  // The executed plan ends where the shipped weights' plan was recorded to end (simulator and
+  // planner are deterministic across targets; a retrained model records its own).
+  const end = Array.from(states.slice(-4));
+  [0.6, 3.4, 0, 0].forEach((v, k) => assert.ok(Math.abs(end[k] - v) < 1e-4, `executed plan ends at ${end}, recorded [0.6, 3.4, 0, 0]`));
   assert.deepEqual(Array.from(env.state()), before, "rollout must not move the caller's simulator");
 
   const two = model.planBatch(env, Float32Array.from([...start, ...start]), Float32Array.from([...goal, ...goal]), 2, {});
@@ -117,9 +121,10 @@ test("the planner, MPC, heatmap, decoder, conditioning and landscape work from J
   assert.equal(first.cached, false);
   assert.equal(first.latent.length, first.width * first.height);
   assert.ok(first.latent.some(Number.isNaN) && first.latent.some(Number.isFinite));
-  assert.ok(first.spearman > -1 && first.spearman <= 1);
-  // The straight-line reference: positive, and short of 1 because the maze's walls bend paths.
-  assert.ok(first.positionSpearman > 0 && first.positionSpearman < 1, `straight-line ρ ${first.positionSpearman}`);
+  // ρ of the shipped weights on this goal, recorded (a retrained model records its own), and the
+  // straight-line reference's: the maze's walls bend paths, so below 1.
+  assert.ok(Math.abs(first.spearman - 0.9543) < 1e-3, `heatmap ρ ${first.spearman}, recorded 0.9543`);
+  assert.ok(Math.abs(first.positionSpearman - 0.9914) < 1e-3, `straight-line ρ ${first.positionSpearman}, recorded 0.9914`);
   assert.ok(Number.isFinite(first.positionPearson));
   const again = model.heatmap(env, start);
   assert.equal(again.cached, true, "a new goal in the same scene reuses the grid");
@@ -224,4 +229,19 @@ test("the planner defaults and each env's geometry are served from Rust", () => 
   assert.deepEqual(g.pusht.tParts, [[0, 15, 60, 15], [0, 75, 15, 45]]);
   assert.equal(g.umaze.wall, undefined);
   [model, env].forEach((o) => o.free());
+});
+
+test("GD's final cost is at most its first on every shipped model", () => {
+  const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+  for (const entry of manifest.models) {
+    const env = new se.Env(entry.env);
+    const model = se.Model.fromManifest(readFileSync(join(ROOT, "weights", entry.file)), entry);
+    for (let k = 0; k < 8; k++) {
+      const { start, goal } = env.sampleStartGoal(100 + k);
+      const p = model.plan(env, start, goal, {});
+      assert.ok(p.finalLoss <= p.losses[0], `${entry.file}, pair ${100 + k}: GD ended at ${p.finalLoss} from ${p.losses[0]}`);
+    }
+    model.free();
+    env.free();
+  }
 });

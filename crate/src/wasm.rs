@@ -562,13 +562,20 @@ impl Model {
         let opts = plan_options(options)?;
         let kind = env.0.kind();
         let planner = opts.planner(Cost::mpc_for(kind));
-        let budget = opts.budget.unwrap_or(crate::eval::MPC_BUDGET); // plan::mpc checks its range
+        let budget = opts.budget.unwrap_or(crate::eval::MPC_BUDGET); // eval::mpc::mpc checks its range
         check_state_shape(env.0.state_names(), &goal).map_err(err)?;
         let t = Instant::now();
         let mut sims = vec![env::make(kind)];
-        let ep =
-            plan::mpc(&self.model, &mut sims, &[start], &[goal], &planner, budget, opts.warm_start.unwrap_or(true))
-                .map_err(err)?;
+        let ep = crate::eval::mpc::mpc(
+            &self.model,
+            &mut sims,
+            &[start],
+            &[goal],
+            &planner,
+            budget,
+            opts.warm_start.unwrap_or(true),
+        )
+        .map_err(err)?;
         let ep = ep.into_iter().next().ok_or_else(|| ApiError::internal("no episode"))?;
         js(&MpcOut {
             states: ep.states.concat(),

@@ -267,6 +267,54 @@ fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
     }
 }
 
+/// Warm-started MPC (the paper's code's) starts each replan from the previous plan without the
+/// chunk just executed, the zero action appended; cold MPC starts every replan from the zero
+/// action. With one Adam step per plan (which moves every value by the learning rate, its sign
+/// the gradient's), a warm replan lies within lr of the shifted previous plan, and a cold one
+/// within lr of the zero action, while the warm one strays up to 2·lr from it.
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn warm_started_mpc_replans_from_the_shifted_previous_plan_and_cold_mpc_from_zero() {
+    let model = shipped_umaze();
+    let pairs = straightedge::eval::pairs(EnvKind::Umaze, 4, 3, straightedge::eval::VALIDATION_SALT).unwrap();
+    let starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
+    let goals: Vec<Vec<f32>> = pairs.iter().map(|p| p.goal.clone()).collect();
+    let lr = 0.1;
+    let planner = Planner::Gd(GdOptions { steps: 1, lr, ..GdOptions::default() });
+    let zero = Bounds::for_model(&model, &env::make(EnvKind::Umaze).action_space()).zero;
+    let c = zero.len();
+    let run = |warm: bool| {
+        let mut envs: Vec<_> = (0..starts.len()).map(|_| env::make(EnvKind::Umaze)).collect();
+        straightedge::eval::mpc::mpc(&model, &mut envs, &starts, &goals, &planner, 3, warm).unwrap()
+    };
+    let (warm, cold) = (run(true), run(false));
+    let tol = lr as f32 + 1e-4;
+    let mut strayed = 0f32;
+    let mut checked = 0;
+    for (w, k) in warm.iter().zip(&cold) {
+        assert_eq!(w.plans.len(), w.replans);
+        for pair in w.plans.windows(2) {
+            let (before, after) = (&pair[0], &pair[1]);
+            let h = before.len() / c;
+            for i in 0..(h - 1) * c {
+                assert!((after[i] - before[i + c]).abs() <= tol, "warm replan {i}: {} from {}", after[i], before[i + c]);
+            }
+            for i in 0..c {
+                assert!((after[(h - 1) * c + i] - zero[i]).abs() <= tol, "the appended chunk starts at zero");
+            }
+            strayed = after.iter().enumerate().fold(strayed, |m, (i, v)| m.max((v - zero[i % c]).abs()));
+            checked += 1;
+        }
+        for plan in &k.plans {
+            for (i, v) in plan.iter().enumerate() {
+                assert!((v - zero[i % c]).abs() <= tol, "a cold replan starts at zero: {v} vs {}", zero[i % c]);
+            }
+        }
+    }
+    assert!(checked > 0, "no episode replanned twice");
+    assert!(strayed > 1.5 * lr as f32, "warm replans never left the cold plans' range (max {strayed})");
+}
+
 /// MPC judges success as the paper's evaluator does: on the state at the end of each executed
 /// chunk. So an episode executes whole chunks, stops at the first chunk end at the goal, and
 /// never had an earlier chunk end there; a start already at the goal makes no plan.
@@ -280,7 +328,9 @@ fn mpc_judges_the_goal_at_the_end_of_each_executed_chunk() {
     starts[5] = goals[5].clone();
     let mut envs: Vec<_> = (0..starts.len()).map(|_| env::make(EnvKind::Umaze)).collect();
     let judge = env::make(EnvKind::Umaze);
-    let eps = plan::mpc(&model, &mut envs, &starts, &goals, &Planner::Gd(GdOptions::default()), 6, true).unwrap();
+    let eps =
+        straightedge::eval::mpc::mpc(&model, &mut envs, &starts, &goals, &Planner::Gd(GdOptions::default()), 6, true)
+            .unwrap();
     let fs = model.cfg.frameskip;
     assert_eq!((eps[5].replans, eps[5].actions.len(), eps[5].success), (0, 0, true));
     let mut reached = 0;

@@ -5,6 +5,7 @@
 pub mod curvature;
 pub mod figure;
 pub mod heatmap;
+pub mod mpc;
 pub mod rollout;
 
 use candle_core::{Device, Tensor};
@@ -24,6 +25,7 @@ pub const VALIDATION_SALT: u64 = 0x7661_6c69_6461_7465;
 
 /// Open loop or receding horizon.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Mode {
     /// Plan once, execute all `horizon · frameskip` env steps, judge the final state.
@@ -231,8 +233,7 @@ pub fn run_pairs(
         }
         Mode::Mpc | Mode::MpcCold => {
             let cost = Cost::mpc_for(kind);
-            let eps =
-                plan::mpc(model, &mut envs, &starts, &goals, &planner.with_cost(cost), budget, mode == Mode::Mpc)?;
+            let eps = mpc::mpc(model, &mut envs, &starts, &goals, &planner.with_cost(cost), budget, mode == Mode::Mpc)?;
             replans = eps.iter().map(|e| e.replans).collect();
             let ms: f64 = eps.iter().map(|e| e.plan_ms).sum();
             let finals = eps.iter().map(|e| e.states.last().cloned().unwrap_or_default()).collect();
