@@ -9,7 +9,7 @@ import assert from "node:assert/strict";
 import { mkdirSync, mkdtempSync, readdirSync, readFileSync, symlinkSync, writeFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { ROOT, ARTIFACTS, serve, serveGzip, launchBrowser, writeTamperedWeights } from "./helpers.mjs";
+import { ROOT, ARTIFACTS, TIMEOUT, serve, serveGzip, launchBrowser, writeTamperedWeights, demo, data, shadowText, waitReady, setSelect, plan, perfSummary } from "./helpers.mjs";
 
 const WWW = join(ROOT, "www");
 const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
@@ -22,9 +22,6 @@ const VIEW = { wall: [0, 65], umaze: [-0.5, 5], teleport: [-0.5, 5], medium: [-0
  * still solved with start and goal moved by ±0.02, more than a click's rounding.
  */
 const SOLVABLE = { start: [0.7, 2.7], goal: [0.85, 0.8] };
-const TIMEOUT = 60_000;
-/** Longest wait for one plan (both models, MPC, on a loaded 2-core host). */
-const PLAN_TIMEOUT = 3 * TIMEOUT;
 
 let server, site, browser;
 before(async () => {
@@ -78,21 +75,6 @@ async function open(url, { width = 1280, height = 1800 } = {}) {
   return { page, errors };
 }
 
-const demo = (page) => page.locator("straightedge-demo");
-const data = (page, key) => page.evaluate((k) => document.querySelector("straightedge-demo").dataset[k], key);
-const shadowText = (page, sel) => page.evaluate((s) => document.querySelector("straightedge-demo").shadowRoot.querySelector(s)?.textContent ?? "", sel);
-
-async function waitReady(page, env) {
-  await page.waitForFunction(
-    (e) => {
-      const el = document.querySelector("straightedge-demo");
-      return el?.dataset.env === e && el.dataset.state === "ready" && el.dataset.models !== undefined;
-    },
-    env,
-    { timeout: TIMEOUT },
-  );
-}
-
 /** Distinct colours in a canvas of the element's shadow root (sampled). */
 function colours(page, sel) {
   return page.evaluate((s) => {
@@ -121,46 +103,6 @@ async function tapWorld(page, env, x, y) {
   await cdp.send("Input.dispatchTouchEvent", { type: "touchStart", touchPoints: [point] });
   await cdp.send("Input.dispatchTouchEvent", { type: "touchEnd", touchPoints: [] });
   await cdp.detach();
-}
-
-async function setSelect(page, name, value) {
-  await demo(page).locator(`select[name=${name}]`).selectOption(value);
-}
-
-/**
- * Presses Plan (or does `press`) and waits for the result; returns the `planned` event detail.
- * Fails on an error shown by the element, or after PLAN_TIMEOUT without a result.
- */
-async function plan(page, press = () => demo(page).locator("button[name=plan]").click()) {
-  const planned = page.evaluate(
-    (ms) =>
-      new Promise((resolve, reject) => {
-        const el = document.querySelector("straightedge-demo");
-        const finish = (settle, value) => {
-          clearTimeout(timer);
-          obs.disconnect();
-          el.removeEventListener("planned", onPlanned);
-          settle(value);
-        };
-        const onPlanned = (e) => finish(resolve, { ...e.detail, at: performance.now() });
-        const obs = new MutationObserver(() => el.dataset.state === "error" && finish(reject, new Error(el.dataset.error)));
-        const timer = setTimeout(() => finish(reject, new Error(`no plan within ${ms} ms (data-state ${el.dataset.state})`)), ms);
-        el.addEventListener("planned", onPlanned);
-        obs.observe(el, { attributes: true });
-      }),
-    PLAN_TIMEOUT,
-  );
-  planned.catch(() => {}); // observed below; avoids an unhandled rejection while pressing
-  await press();
-  return await planned;
-}
-
-/** The element's `perfSummary()` (a worker round trip), failing after TIMEOUT. */
-function perfSummary(page) {
-  return demo(page).evaluate(
-    (el, ms) => Promise.race([el.perfSummary(), new Promise((_, reject) => setTimeout(() => reject(new Error(`perfSummary() took over ${ms} ms`)), ms))]),
-    TIMEOUT,
-  );
 }
 
 /** On the UMaze page: models, GD, open loop, and the SOLVABLE pair placed by clicking the canvas. */

@@ -193,3 +193,71 @@ export function writeTamperedWeights(dir, env, variant) {
   writeFileSync(join(tampered, "manifest.json"), JSON.stringify(manifest));
   return tampered;
 }
+
+// ── Driving the demo page (`<straightedge-demo>`) ──
+
+/** Longest wait for anything but a plan. */
+export const TIMEOUT = 60_000;
+/** Longest wait for one plan (both models, MPC, on a loaded 2-core host). */
+export const PLAN_TIMEOUT = 3 * TIMEOUT;
+
+/** The page's demo element (a Playwright locator). */
+export const demo = (page) => page.locator("straightedge-demo");
+/** One of the element's `data-*` attributes. */
+export const data = (page, key) => page.evaluate((k) => document.querySelector("straightedge-demo").dataset[k], key);
+/** The text of a node in the element's shadow root ("" if there is none). */
+export const shadowText = (page, sel) => page.evaluate((s) => document.querySelector("straightedge-demo").shadowRoot.querySelector(s)?.textContent ?? "", sel);
+
+/** Waits until the element shows `env` with its models loaded (`data-state` ready). */
+export async function waitReady(page, env) {
+  await page.waitForFunction(
+    (e) => {
+      const el = document.querySelector("straightedge-demo");
+      return el?.dataset.env === e && el.dataset.state === "ready" && el.dataset.models !== undefined;
+    },
+    env,
+    { timeout: TIMEOUT },
+  );
+}
+
+/** Chooses `value` in the element's `<select name=…>`. */
+export async function setSelect(page, name, value) {
+  await demo(page).locator(`select[name=${name}]`).selectOption(value);
+}
+
+/**
+ * Presses Plan (or does `press`) and waits for the result; returns the `planned` event detail
+ * (with `at`, when it came, page clock). Fails on an error shown by the element, or after
+ * PLAN_TIMEOUT without a result.
+ */
+export async function plan(page, press = () => demo(page).locator("button[name=plan]").click()) {
+  const planned = page.evaluate(
+    (ms) =>
+      new Promise((resolve, reject) => {
+        const el = document.querySelector("straightedge-demo");
+        const finish = (settle, value) => {
+          clearTimeout(timer);
+          obs.disconnect();
+          el.removeEventListener("planned", onPlanned);
+          settle(value);
+        };
+        const onPlanned = (e) => finish(resolve, { ...e.detail, at: performance.now() });
+        const obs = new MutationObserver(() => el.dataset.state === "error" && finish(reject, new Error(el.dataset.error)));
+        const timer = setTimeout(() => finish(reject, new Error(`no plan within ${ms} ms (data-state ${el.dataset.state})`)), ms);
+        el.addEventListener("planned", onPlanned);
+        obs.observe(el, { attributes: true });
+      }),
+    PLAN_TIMEOUT,
+  );
+  planned.catch(() => {}); // observed below; avoids an unhandled rejection while pressing
+  await press();
+  return await planned;
+}
+
+/** The element's `perfSummary()` (a worker round trip), failing after TIMEOUT. */
+export function perfSummary(page) {
+  return demo(page).evaluate(
+    (el, ms) => Promise.race([el.perfSummary(), new Promise((_, reject) => setTimeout(() => reject(new Error(`perfSummary() took over ${ms} ms`)), ms))]),
+    TIMEOUT,
+  );
+}

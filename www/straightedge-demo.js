@@ -21,6 +21,7 @@ import { Playback } from "./demo/playback.js";
 import { PlotsPanel } from "./demo/plots-panel.js";
 import { TEMPLATE } from "./demo/template.js";
 import { WorkerClient } from "./demo/worker-client.js";
+import { PlanTrace, keep } from "./demo/timing.js";
 
 /**
  * The evaluation pair (sampleStartGoal seed) each env opens with: ones where open-loop GD with
@@ -58,6 +59,9 @@ class StraightedgeDemo extends HTMLElement {
     this.plots = new PlotsPanel(this);
     this.landscape = new Landscape(this);
     this.ready = new Promise((r) => (this._resolveReady = r));
+    this.planSeq = 0;
+    /** Summaries of the last plans (demo/timing.js), for perfSummary(). */
+    this.planTimings = [];
   }
 
   connectedCallback() {
@@ -193,7 +197,10 @@ class StraightedgeDemo extends HTMLElement {
     const models = this.loadModels(name);
     await this.editor.refresh();
     await models;
-    if (this.s.env === name) this.dataset.state = "ready";
+    if (this.s.env === name) {
+      performance.mark("straightedge.ready", { detail: { env: name } });
+      this.dataset.state = "ready";
+    }
   }
 
   async loadModels(name) {
@@ -245,10 +252,16 @@ class StraightedgeDemo extends HTMLElement {
 
   // ── Planning: the plan and playback first, then the details (iterates, PCA, conditioning) ──
 
-  async plan() {
+  /** Plans the current case; `at` is when it was asked for (the click's time, page clock). */
+  async plan(at = performance.now()) {
     const s = this.s;
     if (s.busy) return;
-    await this.editor.pendingEdit;
+    const trace = new PlanTrace(++this.planSeq, at);
+    const edit = this.editor.pendingEdit;
+    if (edit) {
+      await edit;
+      trace.add("edit", at, performance.now());
+    }
     if (s.busy) return;
     const variants = this.variants();
     const missing = variants.filter((v) => !s.loaded[v]);
@@ -264,24 +277,28 @@ class StraightedgeDemo extends HTMLElement {
     this.setBusy(true, "Planning…");
     this.dataset.state = "planning";
     this.message(`Planning with ${variants.map((v) => LABELS[v]).join(" and ")} (${opts.planner.toUpperCase()}, ${MODE_TEXT[mode] ?? MODE_TEXT.open})…`);
-    const t0 = performance.now();
     try {
       // One model at a time, each shown as soon as it is done (side by side, the second joins).
       const results = [];
       s.results = results;
       s.iter = null;
-      let firstMs = null;
+      let firstAt = null;
       for (const v of variants) {
         this.message(`Planning with the ${LABELS[v]} model…`);
-        const out = await this.client.call("plan", { env: s.env, variants: [v], start: s.start, goal: s.goal, options: opts, mode });
+        const { output: out, timing } = await this.client.timed("plan", { env: s.env, variants: [v], start: s.start, goal: s.goal, options: opts, mode });
         if (s.results !== results) return; // the env changed meanwhile
+        trace.worker(timing, v);
+        const t = performance.now();
         results.push(Playback.prepare(out.results[0]));
-        firstMs ??= performance.now() - t0;
         this.showResults();
         this.editor.draw();
         this.playback.replay();
+        trace.add("draw", t, performance.now(), v);
+        firstAt ??= performance.now();
       }
-      const ms = performance.now() - t0;
+      const timing = trace.finish(firstAt);
+      keep(this.planTimings, timing);
+      const { ms, firstMs } = timing;
       this.lastPlanMs = ms;
       this.message(
         results.map((r) => `${LABELS[r.variant]}: ${r.success ? "reached the goal" : "missed the goal"} (${fmt(r.planMs)} ms)`).join(" · ") +
@@ -289,7 +306,9 @@ class StraightedgeDemo extends HTMLElement {
       );
       this.dataset.state = "done";
       this.dispatchEvent(
-        new CustomEvent("planned", { detail: { ms, firstMs, results: results.map((r) => ({ variant: r.variant, success: r.success, planMs: r.planMs })) } }),
+        new CustomEvent("planned", {
+          detail: { ms, firstMs, phases: timing.phases, results: results.map((r) => ({ variant: r.variant, success: r.success, planMs: r.planMs })) },
+        }),
       );
       this.setBusy(false);
       await this.details(variants);
@@ -320,7 +339,7 @@ class StraightedgeDemo extends HTMLElement {
     const on = (sel, ev, fn) => this.$(sel).addEventListener(ev, fn);
     on("[name=env]", "change", (e) => this.setEnv(e.target.value));
     on(".err", "click", () => this.clearError());
-    on("[name=plan]", "click", () => this.plan());
+    on("[name=plan]", "click", (e) => this.plan(e.timeStamp));
     on("[name=models]", "change", () => this.setBusy(this.s.busy));
     on("[name=iter]", "input", (e) => {
       this.s.iter = Number(e.target.value);
@@ -335,7 +354,7 @@ class StraightedgeDemo extends HTMLElement {
         s: () => this.editor.setMode("start"),
         g: () => this.editor.setMode("goal"),
         r: () => this.editor.randomPair(),
-        p: () => this.plan(),
+        p: () => this.plan(e.timeStamp),
         l: () => this.landscape.compute(),
         ",": () => this.playback.stepBy(-1),
         ".": () => this.playback.stepBy(1),
@@ -356,7 +375,10 @@ class StraightedgeDemo extends HTMLElement {
 
   // ── For tests and embedders ──
 
-  /** Resource timings of the page and the worker (bytes and durations), and wasm memory. */
+  /**
+   * Resource timings of the page and the worker (bytes and durations), wasm memory, and where
+   * the last plans' time went (`plans`: demo/timing.js's summaries, the latest last).
+   */
   async perfSummary() {
     const page = resourceTimings();
     const nav = performance.getEntriesByType("navigation")[0];
@@ -367,6 +389,7 @@ class StraightedgeDemo extends HTMLElement {
       bodyBytes: all.reduce((s, r) => s + (r.encodedBodySize || 0), 0),
       resources: all,
       wasmMemoryBytes: w.memoryBytes,
+      plans: this.planTimings.map((p) => ({ ...p, phases: { ...p.phases }, spans: p.spans.map((x) => ({ ...x })) })),
     };
   }
   /** Kills the worker from inside (to exercise recovery). */

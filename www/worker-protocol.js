@@ -86,8 +86,8 @@ export const WASM_CODE = Object.freeze({
  * A request: the command's arguments (see Commands) are the message's other own properties.
  * @typedef {{ id: RequestId, command: Command } & Record<string, unknown>} Request
  */
-/** @typedef {{ id: RequestId | null, status: "progress" } & Record<string, unknown>} ProgressReply  any number of these before the last reply */
-/** @typedef {{ id: RequestId, status: "complete", output: unknown }} CompleteReply  the last reply of a request that worked */
+/** @typedef {{ id: RequestId | null, status: "progress", timing?: Timing } & Record<string, unknown>} ProgressReply  any number of these before the last reply */
+/** @typedef {{ id: RequestId, status: "complete", output: unknown, timing: Timing }} CompleteReply  the last reply of a request that worked */
 /** @typedef {{ id: RequestId | null, error: string, code: ErrorCode }} ErrorReply  the last reply of a request that failed */
 /** @typedef {ProgressReply | CompleteReply | ErrorReply} Reply */
 
@@ -100,9 +100,9 @@ export function requestId(data) {
 /** @returns {Request} */
 export const request = (id, command, args) => ({ id, command, ...args });
 /** @returns {ProgressReply} */
-export const progressReply = (id, status) => ({ id, status: "progress", ...status });
+export const progressReply = (id, status, timing) => ({ id, status: "progress", ...status, ...(timing ? { timing } : {}) });
 /** @returns {CompleteReply} */
-export const completeReply = (id, output) => ({ id, status: "complete", output });
+export const completeReply = (id, output, timing) => ({ id, status: "complete", output, ...(timing ? { timing } : {}) });
 /** @returns {ErrorReply} */
 export const errorReply = (id, err, code) => ({ id, error: String(err?.message ?? err), code });
 
@@ -140,6 +140,31 @@ export function errorKind(err) {
   if (code && code !== CODE.refused && code !== CODE.internal) return code;
   if (TRAP_TEXT.test(String(err?.error ?? err?.message ?? err))) return CODE.trap;
   return code;
+}
+
+// ── Request timings: where a request's time went, on the worker's clock ──
+
+/**
+ * One phase of a request in the worker (`plan`, `rollout`, `decode`, …), for one model where
+ * `variant` says so; `start` and `end` in ms on the clock of the Timing it belongs to.
+ * @typedef {{ phase: string, variant?: Variant, start: number, end: number }} Span
+ */
+/**
+ * Where a request's time went in the worker: when its message arrived (`received`), when it
+ * started running (`started`: after the requests before it), its phases, and when the reply was
+ * posted (`replied`). Times in ms on the worker's clock, whose `performance.timeOrigin` is
+ * `origin`; `onPageClock` moves them onto the page's.
+ * @typedef {{ origin: number, received: number, started: number, replied: number, spans: Span[] }} Timing
+ */
+/** A Timing with its times moved onto the clock whose `performance.timeOrigin` is `timeOrigin`. */
+export function onPageClock(timing, timeOrigin = performance.timeOrigin) {
+  const shift = timing.origin - timeOrigin;
+  return {
+    received: timing.received + shift,
+    started: timing.started + shift,
+    replied: timing.replied + shift,
+    spans: timing.spans.map((s) => ({ ...s, start: s.start + shift, end: s.end + shift })),
+  };
 }
 
 // ── Resource timings (the `perf` command's and the page's) ──

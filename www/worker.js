@@ -22,6 +22,28 @@ const MAX_ITERATES = 60;
 
 const badArgument = (message) => new WorkerError(CODE.badArgument, message);
 
+/** The phases of one request, timed on the worker's clock (sent back as the reply's `timing`). */
+class Spans {
+  constructor(received) {
+    this.received = received;
+    this.started = received;
+    this.list = [];
+  }
+  /** Runs `fn`, recording how long it took as `phase` (of `variant`, where it is one model's). */
+  time(phase, fn, variant) {
+    const start = performance.now();
+    try {
+      return fn();
+    } finally {
+      this.list.push({ phase, ...(variant ? { variant } : {}), start, end: performance.now() });
+    }
+  }
+  /** The Timing of worker-protocol.js, as of now. */
+  timing() {
+    return { origin: performance.timeOrigin, received: this.received, started: this.started, replied: performance.now(), spans: this.list };
+  }
+}
+
 function env(name) {
   if (!envs.has(name)) envs.set(name, new se.Env(name));
   return envs.get(name);
@@ -166,14 +188,14 @@ function xyPath(states, stride, n) {
   return xy;
 }
 
-function renderFrames(e, states, stride) {
+function renderFrames(e, states, stride, spans, variant) {
   const n = states.length / stride;
   const keep = [];
   const every = Math.max(1, Math.ceil(n / MAX_FRAMES));
   for (let t = 0; t < n; t += every) keep.push(t);
   if (keep[keep.length - 1] !== n - 1) keep.push(n - 1);
   const frames = new Uint8Array(keep.length * FRAME * FRAME * 4);
-  keep.forEach((t, k) => frames.set(e.renderState(states.subarray(t * stride, (t + 1) * stride), FRAME), k * FRAME * FRAME * 4));
+  spans.time("frames", () => keep.forEach((t, k) => frames.set(e.renderState(states.subarray(t * stride, (t + 1) * stride), FRAME), k * FRAME * FRAME * 4)), variant);
   return { frames, frameIndex: Int32Array.from(keep), frameSize: FRAME };
 }
 
@@ -234,13 +256,13 @@ const lastPlans = new Map();
  * it (open loop, or MPC), success as the simulator judges it, playback frames and the imagined
  * rollout. The heavier extras come from `details` afterwards.
  */
-function planOne(envName, variant, s0, g0, opts, mode) {
+function planOne(envName, variant, s0, g0, opts, mode, spans) {
   const e = env(envName);
   const m = model(envName, variant);
   const stride = e.stateNames().length;
   e.setState(s0);
   const t0 = performance.now();
-  const plan = m.plan(e, s0, g0, { ...opts, recordIterates: true });
+  const plan = spans.time("plan", () => m.plan(e, s0, g0, { ...opts, recordIterates: true }), variant);
   let states;
   let actions = plan.actions;
   let replans = 0;
@@ -248,23 +270,25 @@ function planOne(envName, variant, s0, g0, opts, mode) {
   let mpcSuccess = false;
   if (mode === "mpc" || mode === "mpc-cold") {
     // "mpc-cold": every replan starts from the zero action instead of the previous plan shifted.
-    const run = m.mpc(e, s0, g0, { ...opts, warmStart: mode === "mpc" });
+    const run = spans.time("mpc", () => m.mpc(e, s0, g0, { ...opts, warmStart: mode === "mpc" }), variant);
     states = Float32Array.from(run.states);
     actions = run.actions;
     replans = run.replans;
     mpcMs = run.ms;
     mpcSuccess = run.success;
   } else {
-    states = Float32Array.from(e.rollout(s0, plan.actions));
+    states = spans.time("rollout", () => Float32Array.from(e.rollout(s0, plan.actions)), variant);
   }
   const wallMs = performance.now() - t0;
   const n = states.length / stride;
   const final = states.subarray((n - 1) * stride);
   let firstSuccess = -1;
-  for (let t = 0; t < n && firstSuccess < 0; t++) if (e.isSuccess(states.subarray(t * stride, (t + 1) * stride), g0)) firstSuccess = t;
-  const success = mpcSuccess || e.isSuccess(final, g0);
+  const success = spans.time("judge", () => {
+    for (let t = 0; t < n && firstSuccess < 0; t++) if (e.isSuccess(states.subarray(t * stride, (t + 1) * stride), g0)) firstSuccess = t;
+    return mpcSuccess || e.isSuccess(final, g0);
+  }, variant);
   const horizonFrames = plan.predicted.length / m.latentDim;
-  const imagined = m.decodeRgba(plan.predicted, horizonFrames);
+  const imagined = spans.time("decode", () => m.decodeRgba(plan.predicted, horizonFrames), variant);
   lastPlans.set(`${envName}/${variant}`, { start: s0, states, n, stride, iterates: plan.iterates, horizon: opts.horizon });
   return {
     variant,
@@ -287,7 +311,7 @@ function planOne(envName, variant, s0, g0, opts, mode) {
     imaginedCount: horizonFrames,
     imageSize: m.imageSize,
     frameskip: plan.frameskip,
-    ...renderFrames(e, states, stride),
+    ...renderFrames(e, states, stride, spans, variant),
   };
 }
 
@@ -491,12 +515,12 @@ const commands = Object.assign(Object.create(null), {
   },
   plan: {
     args: { env: arg.env, variants: arg.variants, start: arg.state, goal: arg.state, options: arg.options, mode: arg.oneOf(MODES, "open") },
-    run({ env: name, variants, start, goal, options, mode }, progress) {
+    run({ env: name, variants, start, goal, options, mode }, progress, spans) {
       requireModels(name, variants);
       const results = [];
       for (const v of variants) {
         progress({ phase: "planning", variant: v });
-        results.push(planOne(name, v, start, goal, options, mode));
+        results.push(planOne(name, v, start, goal, options, mode, spans));
       }
       return { results };
     },
@@ -598,14 +622,16 @@ function parse(data) {
 }
 
 self.onmessage = async ({ data }) => {
+  const spans = new Spans(performance.now());
   const id = requestId(data);
   try {
     const request = parse(data);
     await ready;
+    spans.started = performance.now();
     const { args, run } = commands[request.command];
-    const checked = checkArgs(request.command, args, request.given);
-    const output = await run(checked, (status) => self.postMessage(progressReply(id, status)));
-    self.postMessage(completeReply(id, output), transferables(output));
+    const checked = spans.time("check", () => checkArgs(request.command, args, request.given));
+    const output = await run(checked, (status) => self.postMessage(progressReply(id, status)), spans);
+    self.postMessage(completeReply(id, output, spans.timing()), transferables(output));
   } catch (err) {
     self.postMessage(errorReply(id, err, codeOf(err)));
   }

@@ -70,6 +70,7 @@ export class Landscape {
         const values = new Float32Array(LAND_SIDE * LAND_SIDE).fill(NaN);
         land.maps[variant] = values;
         land.ms[variant] = 0;
+        const t0 = performance.now();
         for (let r0 = 0; r0 < LAND_SIDE; r0 += LAND_ROWS) {
           const rowEnd = Math.min(LAND_SIDE, r0 + LAND_ROWS);
           const out = await demo.client.call("landscape", { env, variant, start, goal, side: LAND_SIDE, rowStart: r0, rowEnd, options });
@@ -89,6 +90,8 @@ export class Landscape {
           text.textContent = `${LABELS[variant]}: ${rows % LAND_SIDE || LAND_SIDE} / ${LAND_SIDE} rows`;
           this.draw();
         }
+        // The whole landscape of one model, request to last row (docs/performance.md).
+        performance.measure("straightedge.landscape", { start: t0, end: performance.now(), detail: { variant, side: LAND_SIDE, wasmMs: land.ms[variant] } });
       }
       land.done = true;
       text.textContent = "Computed in " + variants.map((v) => `${LABELS[v]} ${fmt(land.ms[v] / 1000)} s`).join(", ") + ".";

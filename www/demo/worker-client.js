@@ -1,6 +1,6 @@
 // The page's side of worker.js: each request a Promise, progress to a callback, and a fresh
 // worker when the old one dies or its wasm traps (worker-protocol.js has the messages).
-import { CODE, WorkerError, errorKind, isComplete, isError, request } from "../worker-protocol.js";
+import { CODE, WorkerError, errorKind, isComplete, isError, onPageClock, request } from "../worker-protocol.js";
 
 /** @typedef {import("../worker-protocol.js").Commands} Commands */
 
@@ -23,8 +23,8 @@ export class WorkerClient {
         p.reject(WorkerError.of(data));
       } else if (isComplete(data)) {
         this.pending.delete(data.id);
-        p.resolve(data.output);
-      } else p.progress?.(data);
+        p.resolve({ output: data.output, timing: timed(data.timing, p.sent) });
+      } else p.progress?.(data, timed(data.timing, p.sent));
     };
     this.worker.onerror = (ev) => {
       ev.preventDefault();
@@ -50,9 +50,23 @@ export class WorkerClient {
    * @returns {Promise<Commands[C]["output"]>}
    */
   call(command, args = {}, progress = null) {
+    return this.timed(command, args, progress).then((r) => r.output);
+  }
+
+  /**
+   * As `call`, resolving with `{ output, timing }`: where the request's time went (PageTiming).
+   * `progress(status, timing)` gets the timing of each progress reply that carries one.
+   * @template {keyof Commands} C
+   * @param {C} command
+   * @param {Commands[C]["args"]} [args]
+   * @param {((status: object, timing: PageTiming | null) => void) | null} [progress]
+   * @returns {Promise<{ output: Commands[C]["output"], timing: PageTiming | null }>}
+   */
+  timed(command, args = {}, progress = null) {
     const id = this.nextId++;
     return new Promise((resolve, reject) => {
-      this.pending.set(id, { resolve, reject, progress });
+      const sent = performance.now();
+      this.pending.set(id, { resolve, reject, progress, sent });
       this.worker.postMessage(request(id, command, args));
     }).catch((err) => {
       // A wasm trap leaves the module in an unknown state: start afresh.
@@ -60,4 +74,14 @@ export class WorkerClient {
       throw err;
     });
   }
+}
+
+/**
+ * A reply's Timing on the page's clock, with when the request was posted (`sent`) and when the
+ * reply arrived (`arrived`), or null for a reply without one.
+ * @typedef {{ sent: number, arrived: number, received: number, started: number, replied: number, spans: import("../worker-protocol.js").Span[] }} PageTiming
+ */
+function timed(timing, sent) {
+  const arrived = performance.now();
+  return timing ? { sent, arrived, ...onPageClock(timing) } : null;
 }
