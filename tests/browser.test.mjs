@@ -168,6 +168,8 @@ test("click a start and a goal, plan with GD: the straightened model reaches the
     )
     .catch(() => {});
   assert.ok((await colours(page, ".run.straight canvas.sim")) >= 3, "simulator playback is blank");
+  // The imagined rollout is decoded after the plan is drawn (the worker's `media`): wait for it.
+  await page.waitForFunction(() => Number(document.querySelector("straightedge-demo").dataset.media) >= 1, null, { timeout: TIMEOUT });
   assert.ok((await colours(page, ".run.straight canvas.imag")) >= 3, "imagined rollout is blank");
   await page.screenshot({ path: join(ARTIFACTS, "2-plan-straight.png"), fullPage: true });
 

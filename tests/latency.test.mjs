@@ -50,7 +50,7 @@ test("eight plans in a row on UMaze with both models: click → planned, and whe
   const case0 = await demo(page).evaluate((el) => [el.start, el.goal]);
   const planned = [];
   for (let i = 0; i < PLANS; i++) planned.push(await plan(page));
-  const { plans } = await perfSummary(page);
+  const { plans, warmup } = await perfSummary(page);
   const mine = plans.slice(-PLANS);
 
   // Behaviour: both models drawn every time, the same case planned the same, every phase timed.
@@ -68,7 +68,8 @@ test("eight plans in a row on UMaze with both models: click → planned, and whe
 
   // The figures.
   const names = [...new Set(mine.flatMap((p) => Object.keys(p.phases)))];
-  console.log(`# page ready ${ms(readyAt)} ms after navigation`);
+  const warm = await page.evaluate(() => performance.getEntriesByName("straightedge.warmup")[0]?.duration ?? null);
+  console.log(`# page ready ${ms(readyAt)} ms after navigation, of which the warm-up ${ms(warm)} ms (rounds of both models' plans: ${warmup?.rounds?.map(ms).join(", ") ?? warmup?.error} ms)`);
   console.log(`# plan | click → planned | first model drawn | ${names.join(" | ")}   (ms; per-model phases summed over both)`);
   for (const p of mine) console.log(`# ${p.plan} | ${ms(p.ms)} | ${ms(p.firstMs)} | ${names.map((n) => ms(p.phases[n])).join(" | ")}`);
   const rest = mine.slice(1).map((p) => p.ms);

@@ -21,6 +21,7 @@ import { Playback } from "./demo/playback.js";
 import { PlotsPanel } from "./demo/plots-panel.js";
 import { TEMPLATE } from "./demo/template.js";
 import { WorkerClient } from "./demo/worker-client.js";
+import { HelperPool } from "./demo/worker-pool.js";
 import { PlanTrace, keep } from "./demo/timing.js";
 
 /**
@@ -72,6 +73,7 @@ class StraightedgeDemo extends HTMLElement {
     const base = this.getAttribute("weights");
     this.weights = base ? new URL(base, document.baseURI).href : new URL("./weights/", import.meta.url).href;
     this.client = new WorkerClient((err) => this.recover(err));
+    this.helpers = new HelperPool(this.weights); // heatmaps and the landscape
     this.bind();
     this.boot();
   }
@@ -135,6 +137,10 @@ class StraightedgeDemo extends HTMLElement {
     if (!busy) button.insertAdjacentHTML("beforeend", " <kbd>P</kbd>");
     this.dataset.busy = String(busy);
   }
+  /** The variants whose models are loaded. */
+  loadedVariants() {
+    return VARIANTS.filter((v) => this.s.loaded[v]);
+  }
   /** The variants the Model selector asks for. */
   variants() {
     const m = this.$("[name=models]").value;
@@ -197,10 +203,44 @@ class StraightedgeDemo extends HTMLElement {
     const models = this.loadModels(name);
     await this.editor.refresh();
     await models;
-    if (this.s.env === name) {
-      performance.mark("straightedge.ready", { detail: { env: name } });
-      this.dataset.state = "ready";
+    if (this.s.env !== name) return;
+    await this.warmUp(name);
+    if (this.s.env !== name) return;
+    performance.mark("straightedge.ready", { detail: { env: name } });
+    this.dataset.state = "ready";
+    this.heatmaps.schedule(Object.keys(this.s.loaded).length > 0);
+  }
+
+  /**
+   * Throwaway plans in the worker before the page says it is ready, so that the first plan a
+   * visitor asks for runs as fast as the rest (the browser optimises wasm code only once it has
+   * run for a while). A failure here is not the visitor's problem: the page opens anyway.
+   */
+  async warmUp(name) {
+    const variants = VARIANTS.filter((v) => this.s.loaded[v]);
+    if (!variants.length) return;
+    const t0 = performance.now();
+    this.message(`${this.$(".msg").textContent} Warming up the planner…`);
+    try {
+      const { planner, horizon, steps, lr, restarts, samples, elites, iterations, seed } = this.plannerOptions();
+      const options = { planner, horizon, steps, lr, restarts, samples, elites, iterations, seed };
+      const { rounds, ms, sample } = await this.client.call("warmup", { env: name, variants, start: this.s.start, goal: this.s.goal, options });
+      if (this.s.env !== name) return;
+      this.warm = { rounds, ms };
+      // The page's drawing too: the first result drawn took 40–100 ms more than the next ones
+      // (fonts, canvases, layout). Drawn and taken away in one task, so nothing shows.
+      const startImage = this.editor.imageOf(this.s.start);
+      this.s.results = variants.map((variant) => Playback.prepare({ ...sample, variant }, startImage));
+      this.showResults();
+      this.editor.draw();
+      this.s.results = [];
+      this.showResults();
+      this.editor.draw();
+      performance.measure("straightedge.warmup", { start: t0, end: performance.now(), detail: { env: name, rounds } });
+    } catch (err) {
+      this.warm = { error: err.message };
     }
+    this.message(this.readyText);
   }
 
   async loadModels(name) {
@@ -236,18 +276,17 @@ class StraightedgeDemo extends HTMLElement {
     if (failures.length) this.error(new Error(`Could not load a model: ${failures.join("; ")}`));
     const have = VARIANTS.filter((v) => s.loaded[v]);
     const names = have.map((v) => LABELS[v]);
-    this.message(
+    this.readyText =
       s.missing.length
         ? `${ENV_LABEL[name]}: weights not available yet (${s.missing.join(", ")} ${s.missing.length > 1 ? "are" : "is"} not in the manifest). ` +
             (names.length ? `Loaded: ${names.join(", ")}.` : "You can still place start and goal and see the geodesic map.")
         : names.length
           ? `${ENV_LABEL[name]}: ${names.join(" and ")} models ready. Place a start and a goal, then press Plan.`
-          : `${ENV_LABEL[name]}: no models loaded.`,
-    );
+          : `${ENV_LABEL[name]}: no models loaded.`;
+    this.message(this.readyText);
     this.dataset.models = have.join(",");
     this.dataset.cached = have.filter((v) => s.loaded[v].cached).join(",");
     this.setBusy(false);
-    this.heatmaps.schedule(names.length > 0);
   }
 
   // ── Planning: the plan and playback first, then the details (iterates, PCA, conditioning) ──
@@ -277,26 +316,41 @@ class StraightedgeDemo extends HTMLElement {
     this.setBusy(true, "Planning…");
     this.dataset.state = "planning";
     this.message(`Planning with ${variants.map((v) => LABELS[v]).join(" and ")} (${opts.planner.toUpperCase()}, ${MODE_TEXT[mode] ?? MODE_TEXT.open})…`);
+    let results, timing;
     try {
-      // One model at a time, each shown as soon as it is done (side by side, the second joins).
-      const results = [];
+      // Both models in one request; the first result comes as progress and is drawn while the
+      // worker plans the second (side by side, the second joins).
+      results = [];
       s.results = results;
       s.iter = null;
+      const startImage = this.editor.imageOf(s.start);
       let firstAt = null;
-      for (const v of variants) {
-        this.message(`Planning with the ${LABELS[v]} model…`);
-        const { output: out, timing } = await this.client.timed("plan", { env: s.env, variants: [v], start: s.start, goal: s.goal, options: opts, mode });
-        if (s.results !== results) return; // the env changed meanwhile
-        trace.worker(timing, v);
+      // A result as it comes: its card and its path; the plots once every model is in.
+      const show = (r, last) => {
         const t = performance.now();
-        results.push(Playback.prepare(out.results[0]));
-        this.showResults();
+        results.push(Playback.prepare(r, startImage));
+        this.playback.t = 0;
+        this.playback.render();
+        if (last) this.drawPlots();
         this.editor.draw();
-        this.playback.replay();
-        trace.add("draw", t, performance.now(), v);
+        trace.add("draw", t, performance.now(), r.variant);
         firstAt ??= performance.now();
-      }
-      const timing = trace.finish(firstAt);
+      };
+      let streamed = null; // the timing of the result that came as progress
+      const { output, timing: done } = await this.client.timed("plan", { env: s.env, variants, start: s.start, goal: s.goal, options: opts, mode }, (status, t) => {
+        if (status.phase !== "result" || s.results !== results) return;
+        trace.worker(t);
+        streamed = t;
+        show(status.result, false);
+      });
+      if (s.results !== results) return; // the env changed meanwhile
+      trace.worker(done, null, streamed);
+      const rest = output.results.slice(results.length);
+      rest.forEach((r, i) => show(r, i === rest.length - 1));
+      // Playback starts once every model is in: its animation would compete for the cores
+      // with the worker planning the second model.
+      this.playback.replay();
+      timing = trace.finish(firstAt);
       keep(this.planTimings, timing);
       const { ms, firstMs } = timing;
       this.lastPlanMs = ms;
@@ -310,15 +364,40 @@ class StraightedgeDemo extends HTMLElement {
           detail: { ms, firstMs, phases: timing.phases, results: results.map((r) => ({ variant: r.variant, success: r.success, planMs: r.planMs })) },
         }),
       );
-      this.setBusy(false);
-      await this.details(variants);
     } catch (err) {
       this.error(new Error(`Planning failed: ${err.message}`));
       this.dataset.state = "error";
+      return;
     } finally {
       this.setBusy(false);
       this.heatmaps.resume();
     }
+    // The pictures first, then the plots' extras; a plan asked for meanwhile goes before both
+    // (and takes their place: what comes for an older plan is dropped).
+    try {
+      await Promise.all([this.media(variants, timing), this.details(variants)]);
+    } catch (err) {
+      if (results === s.results) this.error(new Error(`The plan's pictures or details failed: ${err.message}`));
+    }
+  }
+
+  /**
+   * After a plan is drawn: its imagined rollouts and playback frames; `timing` (the plan's
+   * summary) gets `mediaMs`, click to pictures drawn (the `straightedge.media` measure).
+   */
+  async media(variants, timing) {
+    const results = this.s.results;
+    const { media } = await this.client.call("media", { env: this.s.env, variants });
+    if (results !== this.s.results) return; // a newer plan or an edit replaced them
+    for (const m of media) {
+      const r = results.find((x) => x.variant === m.variant && x.planId === m.planId);
+      if (r) Playback.addMedia(r, m);
+    }
+    this.playback.render();
+    const end = performance.now();
+    performance.measure("straightedge.media", { start: timing.at, end, detail: { plan: timing.plan } });
+    timing.mediaMs = end - timing.at;
+    this.dataset.media = String(Number(this.dataset.media || 0) + 1);
   }
 
   /** Phase 2 of a plan: iterate paths, latent PCA, conditioning (the plots). */
@@ -326,7 +405,10 @@ class StraightedgeDemo extends HTMLElement {
     const results = this.s.results;
     const { details } = await this.client.call("details", { env: this.s.env, variants });
     if (results !== this.s.results) return; // a newer plan or an edit replaced them
-    for (const d of details) Object.assign(results.find((r) => r.variant === d.variant), d);
+    for (const d of details) {
+      const r = results.find((x) => x.variant === d.variant && x.planId === d.planId);
+      if (r) Object.assign(r, d);
+    }
     this.drawPlots();
     this.editor.draw();
     this.dataset.details = String(Number(this.dataset.details || 0) + 1);
@@ -389,6 +471,7 @@ class StraightedgeDemo extends HTMLElement {
       bodyBytes: all.reduce((s, r) => s + (r.encodedBodySize || 0), 0),
       resources: all,
       wasmMemoryBytes: w.memoryBytes,
+      warmup: this.warm ? { ...this.warm } : null,
       plans: this.planTimings.map((p) => ({ ...p, phases: { ...p.phases }, spans: p.spans.map((x) => ({ ...x })) })),
     };
   }

@@ -9,10 +9,10 @@
 
 /**
  * The commands the worker answers, in the order its refusals list them.
- * @typedef {"init" | "envInfo" | "render" | "check" | "place" | "sample" | "manifest" | "load" | "plan" | "landscape" | "details" | "heatmap" | "geodesic" | "perf" | "crash"} Command
+ * @typedef {"init" | "envInfo" | "render" | "check" | "place" | "sample" | "manifest" | "load" | "plan" | "media" | "warmup" | "landscape" | "details" | "heatmap" | "geodesic" | "perf" | "crash"} Command
  */
 /** @type {readonly Command[]} */
-export const COMMANDS = Object.freeze(["init", "envInfo", "render", "check", "place", "sample", "manifest", "load", "plan", "landscape", "details", "heatmap", "geodesic", "perf", "crash"]);
+export const COMMANDS = Object.freeze(["init", "envInfo", "render", "check", "place", "sample", "manifest", "load", "plan", "media", "warmup", "landscape", "details", "heatmap", "geodesic", "perf", "crash"]);
 
 /** @typedef {"straight" | "plain"} Variant  a model: straightened, or its unstraightened twin */
 /** @type {readonly Variant[]} the variants, in display order */
@@ -42,7 +42,7 @@ export const CODE = Object.freeze({
   badArgument: "bad-argument",
   /** a model the request needs is not loaded */
   notLoaded: "not-loaded",
-  /** `details` before a plan of that model */
+  /** `media` or `details` before a plan of that model */
   noPlan: "no-plan",
   /** the manifest or a weights file cannot be fetched */
   downloadFailed: "download-failed",
@@ -199,8 +199,10 @@ export function resourceTimings(timeOrigin = performance.timeOrigin) {
 /** @typedef {{ file: string, loaded: number, total: number, cached: boolean, variant: Variant }} LoadProgress */
 /** @typedef {{ variant: Variant, latentDim: number, lambda: number, file: string, cached: boolean }} LoadedModel */
 /**
- * Phase 1 of a plan of one model: the plan, the simulator executing it, playback frames.
+ * Phase 1 of a plan of one model: the plan, the simulator executing it, success. Small (no
+ * frames): its imagined rollout and playback frames come from `media`.
  * @typedef {object} PlanResult
+ * @property {number} planId  numbers the worker's plans; `media` and `details` say which they describe
  * @property {Variant} variant
  * @property {"open" | "mpc"} mode  `cold` says which MPC
  * @property {boolean} cold  MPC with every replan from the zero action
@@ -217,10 +219,21 @@ export function resourceTimings(timeOrigin = performance.timeOrigin) {
  * @property {number | null} mpcMs
  * @property {number} wallMs
  * @property {number} replans
+ * @property {number} imaginedCount  predicted frames (`media` decodes them)
+ * @property {number} imageSize  their side
+ * @property {number} frameskip  env steps per model step
+ * @property {Int32Array} frameIndex  the steps `media` renders playback frames of
+ * @property {number} frameSize  their side
+ */
+/**
+ * The pictures of one model's last plan, after its result: the imagined rollout and the
+ * simulator's playback frames.
+ * @typedef {object} PlanMedia
+ * @property {Variant} variant
+ * @property {number} planId  the plan they belong to
  * @property {Uint8Array} imagined  the decoded predicted frames, RGBA, `imaginedCount` of `imageSize`²
  * @property {number} imaginedCount
  * @property {number} imageSize
- * @property {number} frameskip  env steps per model step
  * @property {Uint8Array} frames  simulator frames, RGBA, of `frameSize`², at steps `frameIndex`
  * @property {Int32Array} frameIndex
  * @property {number} frameSize
@@ -229,6 +242,7 @@ export function resourceTimings(timeOrigin = performance.timeOrigin) {
  * Phase 2: iterates executed (for the iteration slider), latent PCA, conditioning.
  * @typedef {object} PlanDetails
  * @property {Variant} variant
+ * @property {number} planId  the plan they belong to
  * @property {Float32Array[]} iteratePaths  agent positions of each kept iterate, executed
  * @property {number[]} iterateIndex  the iteration of each
  * @property {{ points: Float32Array, explained: number[], meanCosine: number | null }} pca  of the executed trajectory's latents
@@ -258,9 +272,11 @@ export function resourceTimings(timeOrigin = performance.timeOrigin) {
  * @property {{ args: { env: EnvName, seed: number }, output: { start: Float32Array, goal: Float32Array } }} sample  a reachable pair
  * @property {{ args: { weights: string }, output: { models: object[] } }} manifest  the manifest.json under the weights URL
  * @property {{ args: { env: EnvName, variants: Variant[], weights: string, latent?: Latent }, progress: LoadProgress, output: { loaded: LoadedModel[], missing: string[] } }} load  fetches, checks and loads; frees other envs' models
- * @property {{ args: { env: EnvName, variants: Variant[], start: State, goal: State, options?: PlanOptions, mode?: Mode }, progress: { phase: "planning", variant: Variant }, output: { results: PlanResult[] } }} plan
+ * @property {{ args: { env: EnvName, variants: Variant[], start: State, goal: State, options?: PlanOptions, mode?: Mode }, progress: { phase: "planning", variant: Variant } | { phase: "result", result: PlanResult, timing: Timing }, output: { results: PlanResult[] } }} plan  every model in one request; each result but the last also comes as progress as soon as it is in
+ * @property {{ args: { env: EnvName, variants: Variant[] }, output: { media: PlanMedia[] } }} media  of each variant's last plan (background work: a plan asked for meanwhile goes first)
+ * @property {{ args: { env: EnvName, variants: Variant[], start: State, goal: State, options?: PlanOptions }, output: { rounds: number[], ms: number, sample: PlanResult } }} warmup  throwaway open-loop plans until planning runs at full speed: each one's ms, the last one's result
  * @property {{ args: { env: EnvName, variant: Variant, start: State, goal: State, side: number, rowStart: number, rowEnd: number, options?: PlanOptions }, output: { side: number, rowStart: number, rowEnd: number, low: number[], high: number[], values: Float32Array, ms: number } }} landscape  rows of Model.landscape
- * @property {{ args: { env: EnvName, variants: Variant[] }, output: { details: PlanDetails[] } }} details  of each variant's last plan
+ * @property {{ args: { env: EnvName, variants: Variant[] }, output: { details: PlanDetails[] } }} details  of each variant's last plan (background work, as `media`)
  * @property {{ args: { env: EnvName, variants: Variant[], goal: State }, output: { heatmaps: Heatmap[] } }} heatmap
  * @property {{ args: { env: EnvName, goal: State, neighbors?: number }, output: { grid: Grid, distances: Float32Array } }} geodesic  NaN where blocked
  * @property {{ args: { timeOrigin?: number }, output: { resources: ResourceTiming[], timeOrigin: number, memoryBytes: number } }} perf  the worker's downloads, on the clock of `timeOrigin`

@@ -19,6 +19,14 @@ const FRAME = 192;
 const MAX_FRAMES = 240;
 /** Most optimisation iterates turned into simulated paths for the iteration slider. */
 const MAX_ITERATES = 60;
+/** Background work comes in pieces of a few ms, between which a plan can run. */
+const FRAMES_PER_PIECE = 4;
+const ITERATES_PER_PIECE = 4;
+/** States encoded per piece: the encoder's batch (WorldModel::encode_rgb runs 16 frames at a time). */
+const ENCODE_PER_PIECE = 16;
+/** The warm-up's limits: throwaway plans, and ms. */
+const WARM_ROUNDS = 10;
+const WARM_MS = 2500;
 
 const badArgument = (message) => new WorkerError(CODE.badArgument, message);
 
@@ -188,46 +196,80 @@ function xyPath(states, stride, n) {
   return xy;
 }
 
-function renderFrames(e, states, stride, spans, variant) {
-  const n = states.length / stride;
+/** The steps of a run whose simulator frames are rendered for playback (at most MAX_FRAMES). */
+function frameSteps(n) {
   const keep = [];
   const every = Math.max(1, Math.ceil(n / MAX_FRAMES));
   for (let t = 0; t < n; t += every) keep.push(t);
   if (keep[keep.length - 1] !== n - 1) keep.push(n - 1);
-  const frames = new Uint8Array(keep.length * FRAME * FRAME * 4);
-  spans.time("frames", () => keep.forEach((t, k) => frames.set(e.renderState(states.subarray(t * stride, (t + 1) * stride), FRAME), k * FRAME * FRAME * 4)), variant);
-  return { frames, frameIndex: Int32Array.from(keep), frameSize: FRAME };
+  return keep;
 }
 
-/** Projects latent rows onto their top two principal components (power iteration, deflation). */
+/**
+ * Gives the page's requests a turn: long work calls this between its pieces, so a plan asked
+ * for meanwhile waits for one piece at most. `priority` is the Prioritized Task Scheduling
+ * API's: "user-visible" (the pictures of the plan on show) runs in turn with the messages that
+ * came in, "background" (the plots' details) only when nothing else waits.
+ */
+function pause(priority) {
+  if (globalThis.scheduler?.postTask) return scheduler.postTask(() => {}, { priority });
+  return new Promise((resolve) => setTimeout(resolve, 0));
+}
+/**
+ * Projects latent rows onto their top two principal components (power iteration on the
+ * covariance, deflation; at most 200 iterations, fewer once the direction has settled).
+ */
 function pca2(z, n, d) {
   const mean = new Float64Array(d);
   for (let t = 0; t < n; t++) for (let k = 0; k < d; k++) mean[k] += z[t * d + k] / n;
-  const x = Array.from({ length: n }, (_, t) => Float64Array.from({ length: d }, (_, k) => z[t * d + k] - mean[k]));
-  const cov = Array.from({ length: d }, () => new Float64Array(d));
-  for (const row of x) for (let a = 0; a < d; a++) for (let b = 0; b < d; b++) cov[a][b] += row[a] * row[b];
+  const x = new Float64Array(n * d);
+  for (let t = 0; t < n; t++) for (let k = 0; k < d; k++) x[t * d + k] = z[t * d + k] - mean[k];
+  const cov = new Float64Array(d * d); // row-major, symmetric
+  for (let t = 0; t < n; t++) {
+    const row = t * d;
+    for (let a = 0; a < d; a++) {
+      const xa = x[row + a];
+      for (let b = 0; b < d; b++) cov[a * d + b] += xa * x[row + b];
+    }
+  }
   const comps = [];
   const variances = [];
   let total = 0;
-  for (let a = 0; a < d; a++) total += cov[a][a];
+  for (let a = 0; a < d; a++) total += cov[a * d + a];
+  const w = new Float64Array(d);
   for (let c = 0; c < 2; c++) {
     let v = Float64Array.from({ length: d }, (_, k) => Math.sin(k + 1 + c));
     let lambda = 0;
     for (let it = 0; it < 200; it++) {
-      const w = new Float64Array(d);
-      for (let a = 0; a < d; a++) for (let b = 0; b < d; b++) w[a] += cov[a][b] * v[b];
-      lambda = Math.hypot(...w);
+      let norm = 0;
+      for (let a = 0; a < d; a++) {
+        let sum = 0;
+        for (let b = 0; b < d; b++) sum += cov[a * d + b] * v[b];
+        w[a] = sum;
+        norm += sum * sum;
+      }
+      lambda = Math.sqrt(norm);
       if (lambda < 1e-12) break;
-      v = w.map((q) => q / lambda);
+      let moved = 0;
+      for (let a = 0; a < d; a++) {
+        const q = w[a] / lambda;
+        moved += (q - v[a]) * (q - v[a]);
+        v[a] = q;
+      }
+      if (moved < 1e-24) break; // settled to rounding
     }
     comps.push(v);
     variances.push(lambda);
-    for (let a = 0; a < d; a++) for (let b = 0; b < d; b++) cov[a][b] -= lambda * v[a] * v[b];
+    for (let a = 0; a < d; a++) for (let b = 0; b < d; b++) cov[a * d + b] -= lambda * v[a] * v[b];
   }
   const points = new Float32Array(n * 2);
-  x.forEach((row, t) => {
-    for (let c = 0; c < 2; c++) points[2 * t + c] = row.reduce((s, q, k) => s + q * comps[c][k], 0);
-  });
+  for (let t = 0; t < n; t++) {
+    for (let c = 0; c < 2; c++) {
+      let sum = 0;
+      for (let k = 0; k < d; k++) sum += x[t * d + k] * comps[c][k];
+      points[2 * t + c] = sum;
+    }
+  }
   // Straightness of the latent path: mean cosine of successive velocities (as in training).
   let cos = 0;
   let pairs = 0;
@@ -248,15 +290,18 @@ function pca2(z, n, d) {
   return { points, explained: total > 0 ? variances.map((v) => v / total) : [0, 0], meanCosine: pairs ? cos / pairs : null };
 }
 
-/** What the details pass needs from each variant's last plan. */
+/** What the media and details passes need from each variant's last plan. */
 const lastPlans = new Map();
+/** Numbers the plans, so the page can tell which plan media and details belong to. */
+let planCount = 0;
 
 /**
- * Phase 1 of a plan, all the page needs to show the result: the plan, the simulator executing
- * it (open loop, or MPC), success as the simulator judges it, playback frames and the imagined
- * rollout. The heavier extras come from `details` afterwards.
+ * Phase 1 of a plan, all the page needs to draw the result: the plan, the simulator executing
+ * it (open loop, or MPC) and success as the simulator judges it. The imagined rollout and the
+ * playback frames come from `media` afterwards, the heavier extras from `details`.
+ * `keep: false` (the warm-up) leaves the last plan as it was.
  */
-function planOne(envName, variant, s0, g0, opts, mode, spans) {
+function planOne(envName, variant, s0, g0, opts, mode, spans, keep = true) {
   const e = env(envName);
   const m = model(envName, variant);
   const stride = e.stateNames().length;
@@ -277,7 +322,7 @@ function planOne(envName, variant, s0, g0, opts, mode, spans) {
     mpcMs = run.ms;
     mpcSuccess = run.success;
   } else {
-    states = spans.time("rollout", () => Float32Array.from(e.rollout(s0, plan.actions)), variant);
+    states = spans.time("rollout", () => e.rollout(s0, plan.actions), variant);
   }
   const wallMs = performance.now() - t0;
   const n = states.length / stride;
@@ -287,10 +332,12 @@ function planOne(envName, variant, s0, g0, opts, mode, spans) {
     for (let t = 0; t < n && firstSuccess < 0; t++) if (e.isSuccess(states.subarray(t * stride, (t + 1) * stride), g0)) firstSuccess = t;
     return mpcSuccess || e.isSuccess(final, g0);
   }, variant);
-  const horizonFrames = plan.predicted.length / m.latentDim;
-  const imagined = spans.time("decode", () => m.decodeRgba(plan.predicted, horizonFrames), variant);
-  lastPlans.set(`${envName}/${variant}`, { start: s0, states, n, stride, iterates: plan.iterates, horizon: opts.horizon });
+  const planId = keep ? ++planCount : 0;
+  const last = { planId, start: s0, states, n, stride, iterates: plan.iterates, predicted: Float32Array.from(plan.predicted), horizon: opts.horizon };
+  if (keep) lastPlans.set(`${envName}/${variant}`, last);
   return {
+    ...(keep ? {} : { warm: last }), // the warm-up's own media and details pass
+    planId,
     variant,
     mode: mode === "mpc-cold" ? "mpc" : mode,
     cold: mode === "mpc-cold",
@@ -307,39 +354,131 @@ function planOne(envName, variant, s0, g0, opts, mode, spans) {
     mpcMs,
     wallMs,
     replans,
-    imagined,
-    imaginedCount: horizonFrames,
+    imaginedCount: plan.predicted.length / m.latentDim,
     imageSize: m.imageSize,
     frameskip: plan.frameskip,
-    ...renderFrames(e, states, stride, spans, variant),
+    frameIndex: Int32Array.from(frameSteps(n)),
+    frameSize: FRAME,
   };
+}
+
+/** The last plans of `variants`, or a no-plan error naming the first without one. */
+function lastOf(envName, variants, what) {
+  return variants.map((v) => {
+    const last = lastPlans.get(`${envName}/${v}`);
+    if (!last) throw new WorkerError(CODE.noPlan, `no ${v} ${envName} plan to ${what}: plan first`);
+    return { variant: v, ...last };
+  });
+}
+
+/**
+ * After phase 1: the imagined rollout decoded to frames and the simulator's playback frames
+ * (`frameIndex`'s steps), one piece at a time so that a plan asked for meanwhile goes first.
+ */
+async function mediaOne(envName, last, spans) {
+  const { variant, planId, states, n, stride, predicted } = last;
+  const e = env(envName);
+  const m = model(envName, variant);
+  const d = m.latentDim;
+  const imaginedCount = predicted.length / d;
+  const imageBytes = m.imageSize * m.imageSize * 4;
+  const imagined = new Uint8Array(imaginedCount * imageBytes);
+  for (let k = 0; k < imaginedCount; k++) {
+    await pause("user-visible");
+    spans.time("decode", () => imagined.set(m.decodeRgba(predicted.subarray(k * d, (k + 1) * d), 1), k * imageBytes), variant);
+  }
+  const keep = frameSteps(n);
+  const size = FRAME * FRAME * 4;
+  const frames = new Uint8Array(keep.length * size);
+  for (let k0 = 0; k0 < keep.length; k0 += FRAMES_PER_PIECE) {
+    await pause("user-visible");
+    spans.time("frames", () => {
+      for (let k = k0; k < Math.min(keep.length, k0 + FRAMES_PER_PIECE); k++) {
+        frames.set(e.renderState(states.subarray(keep[k] * stride, (keep[k] + 1) * stride), FRAME), k * size);
+      }
+    }, variant);
+  }
+  return { variant, planId, imagined, imaginedCount, imageSize: m.imageSize, frames, frameIndex: Int32Array.from(keep), frameSize: FRAME };
 }
 
 /**
  * Phase 2: each recorded iterate executed in the simulator (for the iteration slider), the PCA
- * of the executed trajectory's latents, and the planning problem's conditioning.
+ * of the executed trajectory's latents, and the planning problem's conditioning; in pieces, as
+ * `mediaOne`.
  */
-function detailsOne(envName, variant) {
-  const last = lastPlans.get(`${envName}/${variant}`);
+async function detailsOne(envName, last, spans) {
+  const { variant, planId, start, states, n, stride, iterates } = last;
   const e = env(envName);
   const m = model(envName, variant);
-  const { start, states, n, stride, iterates } = last;
   const every = Math.max(1, Math.ceil(iterates.length / MAX_ITERATES));
   const iteratePaths = [];
   const iterateIndex = [];
-  for (let k = 0; k < iterates.length; k += every) {
-    const s = e.rollout(start, iterates[k]);
-    iteratePaths.push(xyPath(s, stride, s.length / stride));
-    iterateIndex.push(k);
+  for (let k0 = 0; k0 < iterates.length; k0 += every * ITERATES_PER_PIECE) {
+    await pause("background");
+    spans.time("iterates", () => {
+      for (let k = k0; k < Math.min(iterates.length, k0 + every * ITERATES_PER_PIECE); k += every) {
+        const s = e.rollout(start, iterates[k]);
+        iteratePaths.push(xyPath(s, stride, s.length / stride));
+        iterateIndex.push(k);
+      }
+    }, variant);
   }
-  const pca = pca2(m.encodeStates(e, states, n), n, m.latentDim);
+  // The executed states' latents, ENCODE_PER_PIECE at a time (the encoder's own batch, so the
+  // latents are the same bit for bit as in one call).
+  const z = new Float32Array(n * m.latentDim);
+  for (let t0 = 0; t0 < n; t0 += ENCODE_PER_PIECE) {
+    const t1 = Math.min(n, t0 + ENCODE_PER_PIECE);
+    await pause("background");
+    spans.time("encode", () => z.set(m.encodeStates(e, states.subarray(t0 * stride, t1 * stride), t1 - t0), t0 * m.latentDim), variant);
+  }
+  await pause("background");
+  const pca = spans.time("pca", () => pca2(z, n, m.latentDim), variant);
+  await pause("background");
   let conditioning;
   try {
-    conditioning = m.conditioning(e, start, last.horizon);
+    conditioning = spans.time("conditioning", () => m.conditioning(e, start, last.horizon), variant);
   } catch (err) {
     conditioning = { error: err.message }; // the page shows why instead of the number
   }
-  return { variant, iteratePaths, iterateIndex, pca, conditioning };
+  return { variant, planId, iteratePaths, iterateIndex, pca, conditioning };
+}
+
+/**
+ * Throwaway plans until the planner runs at full speed: the browser compiles the hot wasm
+ * functions again, optimised, only after they have run for a while and on a background thread
+ * (a first plan took 125–430 ms against 22–30 later), so the page runs this before it says it is
+ * ready. The models take turns (they share the code). The plans stop once the speed has settled:
+ * two in a row within 25 % of each other and at most half the first (the optimised code came),
+ * or four in a row within 25 % (it was there already: another worker of the page warmed it up);
+ * or after WARM_ROUNDS, or once WARM_MS have passed. The pictures and the details of the first
+ * plan are made too (and dropped). Returns each plan's ms (the first without its pictures and
+ * details) and the last plan's result (for the page to warm up its drawing with; planId 0).
+ */
+async function warmUp(envName, variants, s0, g0, opts, mode, spans) {
+  const t0 = performance.now();
+  const rounds = [];
+  let sample;
+  for (let round = 0; round < WARM_ROUNDS; round++) {
+    const r0 = performance.now();
+    const variant = variants[round % variants.length];
+    sample = planOne(envName, variant, s0, g0, opts, mode, spans, false);
+    const ms = performance.now() - r0;
+    rounds.push(ms);
+    if (round === 0) {
+      // The pictures' and the details' code once, early, so that it too is optimised by the
+      // time the page is ready (the browser compiles it on a background thread meanwhile).
+      const last = { variant, planId: 0, ...sample.warm };
+      await mediaOne(envName, last, spans);
+      await detailsOne(envName, last, spans);
+    }
+    const settled = (k) => rounds.length >= k && Math.max(...rounds.slice(-k)) <= 1.25 * Math.min(...rounds.slice(-k));
+    if ((settled(2) && ms <= rounds[0] / 2) || settled(4) || performance.now() - t0 > WARM_MS) break;
+    // Idle as long as the plan took: the optimising compiler runs on a thread of its own, which
+    // on a busy machine needs the core this one would take.
+    await new Promise((resolve) => setTimeout(resolve, ms));
+  }
+  delete sample.warm;
+  return { rounds, ms: performance.now() - t0, sample };
 }
 
 function heatmapOne(envName, variant, goal) {
@@ -521,8 +660,29 @@ const commands = Object.assign(Object.create(null), {
       for (const v of variants) {
         progress({ phase: "planning", variant: v });
         results.push(planOne(name, v, start, goal, options, mode, spans));
+        // Each model's result goes to the page as soon as it is in (small: no frames in it).
+        if (results.length < variants.length) progress({ phase: "result", result: results.at(-1) }, true);
       }
       return { results };
+    },
+  },
+  /** The imagined rollout and the playback frames of each variant's last plan. */
+  media: {
+    args: { env: arg.env, variants: arg.variants },
+    async run({ env: name, variants }, progress, spans) {
+      requireModels(name, variants);
+      const last = lastOf(name, variants, "show");
+      const media = [];
+      for (const l of last) media.push(await mediaOne(name, l, spans));
+      return { media };
+    },
+  },
+  /** Throwaway plans until planning runs at full speed (before the page says it is ready). */
+  warmup: {
+    args: { env: arg.env, variants: arg.variants, start: arg.state, goal: arg.state, options: arg.options },
+    run({ env: name, variants, start, goal, options }, progress, spans) {
+      requireModels(name, variants);
+      return warmUp(name, variants, start, goal, options, "open", spans);
     },
   },
   /** Rows `rowStart..rowEnd` of the action-space loss landscape of one model (GD options). */
@@ -544,12 +704,12 @@ const commands = Object.assign(Object.create(null), {
   },
   details: {
     args: { env: arg.env, variants: arg.variants },
-    run({ env: name, variants }) {
+    async run({ env: name, variants }, progress, spans) {
       requireModels(name, variants);
-      for (const v of variants) {
-        if (!lastPlans.has(`${name}/${v}`)) throw new WorkerError(CODE.noPlan, `no ${v} ${name} plan to describe: plan first`);
-      }
-      return { details: variants.map((v) => detailsOne(name, v)) };
+      const last = lastOf(name, variants, "describe");
+      const details = [];
+      for (const l of last) details.push(await detailsOne(name, l, spans));
+      return { details };
     },
   },
   heatmap: {
@@ -630,7 +790,9 @@ self.onmessage = async ({ data }) => {
     spans.started = performance.now();
     const { args, run } = commands[request.command];
     const checked = spans.time("check", () => checkArgs(request.command, args, request.given));
-    const output = await run(checked, (status) => self.postMessage(progressReply(id, status)), spans);
+    // A progress reply may carry a result: then it is timed too (`timed`).
+    const progress = (status, timed = false) => self.postMessage(progressReply(id, status, timed ? spans.timing() : undefined));
+    const output = await run(checked, progress, spans);
     self.postMessage(completeReply(id, output, spans.timing()), transferables(output));
   } catch (err) {
     self.postMessage(errorReply(id, err, codeOf(err)));

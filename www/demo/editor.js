@@ -186,6 +186,13 @@ export class Editor {
     this.draw();
   }
 
+  /** The editor's picture of `state` (a canvas of EDITOR_SIZE), if it shows that state now. */
+  imageOf(state) {
+    const { start, goal, startState, goalState } = this.images;
+    const same = (a, b) => a && b && a.length === b.length && a.every((v, i) => v === b[i]);
+    return same(startState, state) ? start : same(goalState, state) ? goal : null;
+  }
+
   draw() {
     const s = this.s;
     const ctx = this.canvas.getContext("2d");

@@ -1,15 +1,19 @@
 // The heatmaps: distance to the goal from every cell, in each model's latent space and along
 // the shortest path (the geodesic), with Spearman ρ, a colour bar and a readout on hover. They
-// are background work: they wait while a plan runs, one model per worker request.
+// are background work, computed by a helper worker (demo/worker-pool.js), so a plan never waits
+// behind one; they do not start while a plan runs (the two would share the cores), one model per
+// request.
 import { fmt, gridCanvas, star, viridis } from "../plots.js";
 import { LABELS, VARIANTS } from "../worker-protocol.js";
 
 /** Side of each map's canvas (px). */
 const MAP = 240;
 const HOVER_HINT = "Hover a cell to read the three distances.";
+/** How long the maps wait after a plan before they start (a new plan would share the cores with them). */
+const AFTER_PLAN_MS = 300;
 
 export class Heatmaps {
-  /** `demo` is the element: its state `s` (`env`, `goal`, `loaded`, `busy`, `info`), `$` and `client`. */
+  /** `demo` is the element: its state `s` (`env`, `goal`, `loaded`, `busy`, `info`), `$` and `helpers`. */
   constructor(demo) {
     this.demo = demo;
     this.s = demo.s;
@@ -45,9 +49,14 @@ export class Heatmaps {
     this.timer = setTimeout(() => this.pending && this.update(), 500);
   }
 
-  /** Updates the maps if a request for them waited for a plan. */
+  /**
+   * After a plan: updates the maps if a request for them waited for it, once the page has been
+   * idle for AFTER_PLAN_MS (a visitor clicking Plan again meanwhile goes first again).
+   */
   resume() {
-    if (this.pending) this.update();
+    if (!this.pending) return;
+    clearTimeout(this.timer);
+    this.timer = setTimeout(() => this.pending && this.update(), AFTER_PLAN_MS);
   }
 
   async update() {
@@ -61,6 +70,7 @@ export class Heatmaps {
     const seq = ++this.seq;
     const { env, goal } = s;
     const variants = VARIANTS.filter((v) => s.loaded[v]);
+    const helper = (command, args) => demo.helpers.call(0, env, variants, command, args);
     try {
       const heat = { grid: s.info.grid, maps: {}, rho: {}, ms: {} };
       if (variants.length) {
@@ -70,7 +80,7 @@ export class Heatmaps {
             this.pending = true; // a plan jumped the queue; start over after it
             return;
           }
-          const out = await demo.client.call("heatmap", { env, variants: [v], goal });
+          const out = await helper("heatmap", { env, variants: [v], goal });
           if (seq !== this.seq) return;
           heatmaps.push(...out.heatmaps);
         }
@@ -84,7 +94,7 @@ export class Heatmaps {
           heat.height = h.height;
         }
       } else {
-        const g = await demo.client.call("geodesic", { env, goal });
+        const g = await helper("geodesic", { env, goal });
         heat.maps.geodesic = g.distances;
         heat.width = g.grid.width;
         heat.height = g.grid.height;

@@ -1,25 +1,33 @@
 // The action-space loss landscape, on request, for the current start and goal: a grid of fixed
-// first actions, the rest of each plan optimised by GD, a few grid rows per worker call so the
-// progress bar moves and other requests run in between. Moving the start or goal stops it and
-// marks the picture as belonging to the earlier pair.
+// first actions, the rest of each plan optimised by GD with the plan's settings. Its rows are
+// split between the helper workers (demo/worker-pool.js), which compute their share in blocks of
+// a few rows at once (one batched GD per block), so the progress bar moves, the main worker stays
+// free for plans, and on two cores a model's landscape takes half the time. Moving the start or
+// goal stops it and marks the picture as belonging to the earlier pair.
 import { COLORS, fmt, gridCanvas, star } from "../plots.js";
 import { LABELS } from "../worker-protocol.js";
 
-/** Landscape grid: cells per action axis, and grid rows per worker call (progress between). */
+/** Landscape grid: cells per action axis. */
 export const LAND_SIDE = 15;
-const LAND_ROWS = 3;
+/** Grid rows per helper request: the batch of one GD (the progress bar moves between blocks). */
+const LAND_ROWS = 4;
 /** Side of each model's picture (px). */
 const PICTURE = 180;
 
+/** `side` rows split into `parts` contiguous ranges, [start, end), as even as they go. */
+function split(side, parts) {
+  return Array.from({ length: parts }, (_, i) => [Math.round((i * side) / parts), Math.round(((i + 1) * side) / parts)]).filter(([a, b]) => b > a);
+}
+
 export class Landscape {
-  /** `demo` is the element: its state `s`, `$`, `client`, `variants()`, `plannerOptions()` and messages. */
+  /** `demo` is the element: its state `s`, `$`, `helpers`, `variants()`, `loadedVariants()`, `plannerOptions()` and messages. */
   constructor(demo) {
     this.demo = demo;
     this.s = demo.s;
     this.box = demo.$(".lpanels");
     this.bar = demo.$(".lprog");
     this.button = demo.$("[name=landscape]");
-    this.land = null; // { env, start, goal, side, low, high, maps: { variant: Float32Array }, pictures, ms, done }
+    this.land = null; // { env, start, goal, side, low, high, maps: { variant: Float32Array }, pictures, ms (wall), wasmMs (summed over helpers), done }
     this.seq = 0;
   }
 
@@ -56,7 +64,7 @@ export class Landscape {
     const { env, start, goal } = s;
     const { horizon, steps, lr } = demo.plannerOptions();
     const options = { horizon, steps, lr };
-    const land = { env, start: Array.from(start), goal: Array.from(goal), side: LAND_SIDE, low: null, high: null, maps: {}, pictures: {}, ms: {}, done: false };
+    const land = { env, start: Array.from(start), goal: Array.from(goal), side: LAND_SIDE, low: null, high: null, maps: {}, pictures: {}, ms: {}, wasmMs: {}, done: false };
     this.land = land;
     const total = variants.length * LAND_SIDE;
     let rows = 0;
@@ -65,33 +73,43 @@ export class Landscape {
     this.button.disabled = true;
     demo.dataset.landscape = "computing";
     demo.clearError();
+    const loaded = demo.loadedVariants();
+    const gone = () => seq !== this.seq || !this.current();
     try {
       for (const variant of variants) {
         const values = new Float32Array(LAND_SIDE * LAND_SIDE).fill(NaN);
         land.maps[variant] = values;
         land.ms[variant] = 0;
+        land.wasmMs[variant] = 0;
         const t0 = performance.now();
-        for (let r0 = 0; r0 < LAND_SIDE; r0 += LAND_ROWS) {
-          const rowEnd = Math.min(LAND_SIDE, r0 + LAND_ROWS);
-          const out = await demo.client.call("landscape", { env, variant, start, goal, side: LAND_SIDE, rowStart: r0, rowEnd, options });
-          if (seq !== this.seq) return; // superseded by a newer request or an env switch
-          if (!this.current()) {
-            text.textContent = "Stopped: the start or goal moved (press again for the new pair).";
-            demo.dataset.landscape = "stale";
-            return;
-          }
-          values.set(out.values, r0 * LAND_SIDE);
-          land.pictures[variant] = picture(values, LAND_SIDE);
-          land.low = out.low;
-          land.high = out.high;
-          land.ms[variant] += out.ms;
-          rows += rowEnd - r0;
-          bar.value = rows / total;
-          text.textContent = `${LABELS[variant]}: ${rows % LAND_SIDE || LAND_SIDE} / ${LAND_SIDE} rows`;
-          this.draw();
+        // Each helper computes its share of the rows, a block at a time; all run at once.
+        await Promise.all(
+          split(LAND_SIDE, demo.helpers.size).map(async ([first, last], i) => {
+            for (let r0 = first; r0 < last && !gone(); r0 += LAND_ROWS) {
+              const rowEnd = Math.min(last, r0 + LAND_ROWS);
+              const out = await demo.helpers.call(i, env, loaded, "landscape", { env, variant, start, goal, side: LAND_SIDE, rowStart: r0, rowEnd, options });
+              if (gone()) return; // superseded, an env switch, or the start or goal moved
+              values.set(out.values, r0 * LAND_SIDE);
+              land.pictures[variant] = picture(values, LAND_SIDE);
+              land.low = out.low;
+              land.high = out.high;
+              land.wasmMs[variant] += out.ms;
+              rows += rowEnd - r0;
+              bar.value = rows / total;
+              text.textContent = `${LABELS[variant]}: ${rows % LAND_SIDE || LAND_SIDE} / ${LAND_SIDE} rows`;
+              this.draw();
+            }
+          }),
+        );
+        if (seq !== this.seq) return;
+        if (!this.current()) {
+          text.textContent = "Stopped: the start or goal moved (press again for the new pair).";
+          demo.dataset.landscape = "stale";
+          return;
         }
+        land.ms[variant] = performance.now() - t0;
         // The whole landscape of one model, request to last row (docs/performance.md).
-        performance.measure("straightedge.landscape", { start: t0, end: performance.now(), detail: { variant, side: LAND_SIDE, wasmMs: land.ms[variant] } });
+        performance.measure("straightedge.landscape", { start: t0, end: performance.now(), detail: { variant, side: LAND_SIDE, helpers: demo.helpers.size, wasmMs: land.wasmMs[variant] } });
       }
       land.done = true;
       text.textContent = "Computed in " + variants.map((v) => `${LABELS[v]} ${fmt(land.ms[v] / 1000)} s`).join(", ") + ".";

@@ -33,11 +33,20 @@ export class Playback {
     });
   }
 
-  /** A plan result from the worker, ready to play: its imagined frames as canvases. */
-  static prepare(r) {
-    const size = r.imageSize;
-    const imaginedBitmaps = Array.from({ length: r.imaginedCount }, (_, k) => rgbaCanvas(r.imagined.subarray(k * size * size * 4), size));
-    return { ...r, frameBitmaps: [], imaginedBitmaps };
+  /**
+   * A plan result from the worker, ready to play. Its pictures come after it (`addMedia`);
+   * until then the simulator shows `startImage` (the editor's picture of the start, a canvas)
+   * and the imagined rollout a placeholder.
+   */
+  static prepare(r, startImage) {
+    return { ...r, frames: null, frameBitmaps: [], imaginedBitmaps: [], startImage };
+  }
+
+  /** Adds a plan's pictures (the worker's PlanMedia): the imagined frames become canvases. */
+  static addMedia(r, m) {
+    const size = m.imageSize;
+    r.imaginedBitmaps = Array.from({ length: m.imaginedCount }, (_, k) => rgbaCanvas(m.imagined.subarray(k * size * size * 4), size));
+    Object.assign(r, { frames: m.frames, frameIndex: m.frameIndex, frameSize: m.frameSize, frameBitmaps: [] });
   }
 
   /** The longest run's number of steps. */
@@ -93,9 +102,12 @@ export class Playback {
       const k = Math.max(0, r.frameIndex.findLastIndex((i) => i <= tt));
       const sim = r.card.querySelector(".sim").getContext("2d");
       const fs = r.frameSize;
-      r.frameBitmaps[k] ??= rgbaCanvas(r.frames.subarray(k * fs * fs * 4), fs);
+      if (r.frames) r.frameBitmaps[k] ??= rgbaCanvas(r.frames.subarray(k * fs * fs * 4), fs);
+      // Before the frames come: the start, which is the first of them.
+      const frame = r.frames ? r.frameBitmaps[k] : r.startImage;
       sim.imageSmoothingEnabled = true;
-      sim.drawImage(r.frameBitmaps[k], 0, 0, CARD, CARD);
+      if (frame) sim.drawImage(frame, 0, 0, CARD, CARD);
+      else sim.clearRect(0, 0, CARD, CARD);
       const [gx, gy] = toCanvas(env, goal[0], goal[1], CARD);
       star(sim, gx, gy, 8);
       drawPath(sim, env, CARD, r.path, COLORS[r.variant], 2.5, [], tt);
@@ -104,12 +116,16 @@ export class Playback {
       const j = Math.min(r.imaginedCount - 1, Math.floor(tt / (r.mode === "mpc" ? r.frameskip : fsk)));
       const im = r.card.querySelector(".imag").getContext("2d");
       im.imageSmoothingEnabled = true;
-      im.drawImage(r.imaginedBitmaps[j], 0, 0, CARD, CARD);
+      if (r.imaginedBitmaps[j]) im.drawImage(r.imaginedBitmaps[j], 0, 0, CARD, CARD);
+      else {
+        im.fillStyle = "#e5e7eb";
+        im.fillRect(0, 0, CARD, CARD);
+      }
       im.fillStyle = "rgba(0,0,0,.55)";
       im.fillRect(0, 232, CARD, 24);
       im.fillStyle = "#fff";
       im.font = "12px system-ui, sans-serif";
-      im.fillText(`predicted frame ${j} / ${r.imaginedCount - 1}`, 8, 249);
+      im.fillText(r.imaginedBitmaps.length ? `predicted frame ${j} / ${r.imaginedCount - 1}` : "decoding the predicted frames…", 8, 249);
     }
   }
 

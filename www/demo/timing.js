@@ -14,12 +14,13 @@ export const PLAN = "straightedge.plan";
  * - `check`: the worker checks the arguments
  * - `plan`, `rollout` / `mpc`, `judge`: the planner, the simulator executing the plan (open
  *   loop, or MPC), success as the simulator judges it, per model
- * - `decode`: the imagined rollout decoded to frames, per model
- * - `frames`: the simulator's playback frames rendered, per model
- * - `to-page`: the reply posted → the page has it (the copy or transfer, and the page's own queue)
+ * - `to-page`: a reply posted → the page has it (the copy, and the page's own queue); once per
+ *   model, as each result comes on its own
  * - `draw`: the page draws the result, per model
+ * The imagined rollout (`decode`) and the playback frames (`frames`) come after the plan is
+ * drawn, from the worker's `media` request: they are not part of a plan's round trip.
  */
-export const PHASES = Object.freeze(["edit", "to-worker", "wait", "check", "plan", "rollout", "mpc", "judge", "decode", "frames", "to-page", "draw"]);
+export const PHASES = Object.freeze(["edit", "to-worker", "wait", "check", "plan", "rollout", "mpc", "judge", "to-page", "draw"]);
 /** Plans whose summaries the element keeps (and whose measures stay on the timeline). */
 const KEEP = 50;
 
@@ -41,13 +42,17 @@ export class PlanTrace {
 
   /**
    * Records the phases of a worker reply (a WorkerClient PageTiming): the way there, the wait,
-   * the worker's own spans, the way back. `variant` marks spans that carry none.
+   * the worker's own spans, the way back. `variant` marks spans that carry none. `after` is the
+   * timing of an earlier reply to the same request (a result sent as progress), whose phases
+   * are recorded already: only what came since is added.
    */
-  worker(t, variant) {
+  worker(t, variant = null, after = null) {
     if (!t) return;
-    this.add("to-worker", t.sent, t.received, variant);
-    this.add("wait", t.received, t.started, variant);
-    for (const s of t.spans) this.add(s.phase, s.start, s.end, s.variant ?? variant);
+    if (!after) {
+      this.add("to-worker", t.sent, t.received, variant);
+      this.add("wait", t.received, t.started, variant);
+    }
+    for (const s of t.spans.slice(after?.spans.length ?? 0)) this.add(s.phase, s.start, s.end, s.variant ?? variant);
     this.add("to-page", t.replied, t.arrived, variant);
   }
 
