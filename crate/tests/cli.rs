@@ -49,6 +49,86 @@ fn bad_input_is_one_clear_error() {
     assert_one_line_error(&run(&["geodesic", "--env", "umaze", "--goal", "2,1", "--json"]), "inside a wall");
     assert_one_line_error(&run(&["geodesic", "--env", "umaze", "--goal", "abc", "--json"]), "--goal must be X,Y");
     assert_one_line_error(&run(&["geodesic", "--env", "umaze", "--goal", "1,1", "--neighbors", "5"]), "4 or 8");
+    assert_one_line_error(
+        &run(&["eval", "--env", "umaze", "--mode", "sideways"]),
+        "invalid value 'sideways' for '--mode",
+    );
+    assert_one_line_error(
+        &run(&["eval", "--env", "umaze", "--planner", "adam"]),
+        "invalid value 'adam' for '--planner",
+    );
+    assert_one_line_error(
+        &run(&["eval", "--env", "umaze", "--mode", "mpc", "--cost", "weighted"]),
+        "--cost applies to open loop",
+    );
+}
+
+/// A recipe sets every training option but λ, the length and the seed: naming one of the others
+/// beside it is refused, naming both flags, before any data is read or file written.
+#[test]
+fn train_refuses_a_recipe_beside_an_option_it_sets() {
+    let out = tmp("recipe.safetensors");
+    for (flag, value) in
+        [("--var-weight", "1"), ("--lr-encoder", "1e-6"), ("--lr-schedule", "cosine"), ("--batch", "8")]
+    {
+        let args = ["train", "--env", "wall", "--lambda", "1", "--recipe", "paper", flag, value];
+        let result = run(&[&args[..], &["--data", "missing.safetensors", "--out", &out]].concat());
+        assert_one_line_error(&result, "--recipe");
+        let err = String::from_utf8_lossy(&result.stderr);
+        assert!(err.contains(flag) && err.contains("cannot be used with"), "{flag}: {err}");
+        assert!(!std::path::Path::new(&out).exists(), "{flag}: a file was written");
+    }
+    // λ, the length and the seed are the run's own: the recipe is accepted with them (and the
+    // command gets as far as reading the data).
+    let args = ["--recipe", "paper-hinge", "--lambda", "0", "--epochs", "2", "--windows", "1", "--seed", "4"];
+    let result =
+        run(&[&["train", "--env", "wall"], &args[..], &["--data", "missing.safetensors", "--out", &out]].concat());
+    assert_one_line_error(&result, "cannot read missing.safetensors");
+}
+
+/// `eval --json` on the shipped UMaze models: the planner options are the one planner-options
+/// type's flags, and the JSON has the documented shape.
+#[test]
+fn eval_prints_the_documented_json_with_the_planner_options_given() {
+    let weights = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights");
+    let args = ["eval", "--env", "umaze", "--episodes", "2", "--seeds", "0,1", "--weights", weights, "--json"];
+    let out = run(&[&args[..], &["--restarts", "2", "--plan-seed", "3", "--budget", "7"]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (v["env"].as_str(), v["planner"].as_str(), v["mode"].as_str()),
+        (Some("umaze"), Some("gd"), Some("open-loop"))
+    );
+    assert_eq!((v["episodes"].as_u64(), v["mpc_budget_replans"].as_u64()), (Some(2), Some(7)));
+    assert_eq!(v["seeds"], serde_json::json!([0, 1]));
+    assert_eq!((v["pairs_protocol"].as_str(), v["pairs_salt"].as_str()), (Some("paper"), Some("0x6576616c70616972")));
+    assert_eq!(
+        v["pairs"].as_array().map(|p| p.iter().map(|s| s.as_array().unwrap().len()).collect()),
+        Some(vec![2, 2])
+    );
+    let results = v["results"].as_array().unwrap();
+    assert_eq!(results.len(), 2, "the shipped straight and plain models");
+    for r in results {
+        let keys: Vec<&str> = r.as_object().unwrap().keys().map(String::as_str).collect();
+        assert_eq!(keys, ["model", "per_seed", "plan_ms_mean", "success_mean", "success_std", "variant"]);
+        let seeds = r["per_seed"].as_array().unwrap();
+        assert_eq!(seeds.len(), 2);
+        let rate = seeds.iter().flat_map(|s| s["success"].as_array().unwrap()).filter(|b| b.as_bool().unwrap()).count();
+        assert_eq!(r["success_mean"].as_f64(), Some(rate as f64 / 4.0));
+        assert_eq!(seeds[0]["plan_cost"].as_array().map(Vec::len), Some(2), "open loop reports each plan's cost");
+    }
+    // The text output reads the same numbers.
+    let text = run(&[&args[..args.len() - 1], &["--restarts", "2", "--plan-seed", "3"]].concat());
+    let text = String::from_utf8_lossy(&text.stdout);
+    for r in results {
+        let line = format!(
+            "\"{}\": {:.1} ± {:.1} % success",
+            r["model"].as_str().unwrap(),
+            100.0 * r["success_mean"].as_f64().unwrap(),
+            100.0 * r["success_std"].as_f64().unwrap()
+        );
+        assert!(text.contains(&line), "{text:?} lacks {line:?}");
+    }
 }
 
 #[test]
