@@ -204,8 +204,8 @@ fn a_warm_start_begins_where_it_is_given_and_bad_starts_are_errors() {
     assert!(e.contains("initial plan") && e.contains("NaN"), "{e}");
 }
 
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
     let model = shipped_umaze();
     let mut sim = env::make(EnvKind::Umaze);
@@ -297,7 +297,12 @@ fn warm_started_mpc_replans_from_the_shifted_previous_plan_and_cold_mpc_from_zer
             let (before, after) = (&pair[0], &pair[1]);
             let h = before.len() / c;
             for i in 0..(h - 1) * c {
-                assert!((after[i] - before[i + c]).abs() <= tol, "warm replan {i}: {} from {}", after[i], before[i + c]);
+                assert!(
+                    (after[i] - before[i + c]).abs() <= tol,
+                    "warm replan {i}: {} from {}",
+                    after[i],
+                    before[i + c]
+                );
             }
             for i in 0..c {
                 assert!((after[(h - 1) * c + i] - zero[i]).abs() <= tol, "the appended chunk starts at zero");
@@ -318,8 +323,8 @@ fn warm_started_mpc_replans_from_the_shifted_previous_plan_and_cold_mpc_from_zer
 /// MPC judges success as the paper's evaluator does: on the state at the end of each executed
 /// chunk. So an episode executes whole chunks, stops at the first chunk end at the goal, and
 /// never had an earlier chunk end there; a start already at the goal makes no plan.
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn mpc_judges_the_goal_at_the_end_of_each_executed_chunk() {
     let model = shipped_umaze();
     let pairs = straightedge::eval::pairs(EnvKind::Umaze, 3, 6, straightedge::eval::VALIDATION_SALT).unwrap();

@@ -86,8 +86,8 @@ fn rollout_error_refuses_too_few_trajectories_or_steps() {
 /// The shipped straightened UMaze model knows something about where its actions lead: at every
 /// step of a plan's horizon it lands nearer the simulator's frame than staying put would, and
 /// nearer with the trajectories' own actions than with another trajectory's.
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn a_shipped_model_predicts_better_than_staying_put_and_uses_its_actions() {
     let model = umaze_straight();
     let mut sim = env::make(EnvKind::Umaze);

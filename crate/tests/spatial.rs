@@ -120,8 +120,8 @@ fn spatial_latents_are_a_grid_of_layer_normed_tokens_and_agree_across_targets() 
 /// Weighted sum Σ (i + 1)·z_i of the latent above (recorded natively).
 const TAIL: f32 = 4.3132324;
 
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn the_four_curvature_variants_follow_their_definitions() {
     let data = dataset::generate(EnvKind::Wall, 12, 24, 1, 64, |_| {}).unwrap();
     let t = Trainer::new(tiny_spatial(EnvKind::Wall), &data, options(1.0)).unwrap();
@@ -194,8 +194,8 @@ fn the_four_curvature_variants_follow_their_definitions() {
     }
 }
 
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn the_aggregation_head_learns_only_from_the_curvature_loss() {
     let data = dataset::generate(EnvKind::Wall, 12, 24, 1, 64, |_| {}).unwrap();
     let t = Trainer::new(tiny_spatial(EnvKind::Wall), &data, options(1.0)).unwrap();
