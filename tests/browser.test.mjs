@@ -2,14 +2,16 @@
 // goal are placed by clicking the canvas, both models plan and the simulator executes the plan,
 // the heatmaps are drawn with ρ, bad placements are refused visibly, PushT plans, tampered
 // weights are refused naming the file, a dead worker is recovered from, the action-space loss
-// landscape is computed with progress, and the custom element
-// works embedded under a sub-path. Screenshots go to tests/artifacts/.
+// landscape is computed with progress, the custom element works embedded under a sub-path, and a
+// case shared by "Copy link" (or the element's `case` attribute) opens exactly and plans the same,
+// while a bad or stale one is refused visibly and the default opens. Screenshots go to
+// tests/artifacts/.
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { mkdirSync, mkdtempSync, readdirSync, readFileSync, symlinkSync, writeFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { ROOT, ARTIFACTS, TIMEOUT, serve, serveGzip, launchBrowser, writeTamperedWeights, demo, data, shadowText, waitReady, setSelect, plan, perfSummary } from "./helpers.mjs";
+import { ROOT, ARTIFACTS, TIMEOUT, PLAN_TIMEOUT, serve, serveGzip, launchBrowser, writeTamperedWeights, demo, data, shadowText, waitReady, setSelect, plan, perfSummary } from "./helpers.mjs";
 
 const WWW = join(ROOT, "www");
 const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
@@ -22,6 +24,8 @@ const VIEW = { wall: [0, 65], umaze: [-0.5, 5], teleport: [-0.5, 5], medium: [-0
  * still solved with start and goal moved by ±0.02, more than a click's rounding.
  */
 const SOLVABLE = { start: [0.7, 2.7], goal: [0.85, 0.8] };
+/** A case as the element's `case` attribute takes it: the SOLVABLE pair, the straightened model, 50 GD steps. */
+const EMBEDDED_CASE = "v=1&env=umaze&start=0.7,2.7,0,0&goal=0.85,0.8,0,0&models=straight&planner=gd&mode=open&steps=50";
 
 let server, site, browser;
 before(async () => {
@@ -62,6 +66,13 @@ function makeSite() {
 <body><straightedge-demo env="wall" weights="../../tampered/" panels="plan"></straightedge-demo></body></html>`,
   );
   writeTamperedWeights(dir, "wall", "straight");
+  writeFileSync(
+    join(dir, "blog", "post", "case.html"),
+    `<!doctype html><html lang="en"><head><meta charset="utf-8"><title>A post showing one case</title>
+<link rel="icon" href="data:,">
+<script type="module" src="../../sub/dir/straightedge-demo.js"></script></head>
+<body><straightedge-demo case="${EMBEDDED_CASE.replaceAll("&", "&amp;")}" weights="../../sub/dir/weights/" panels="plan"></straightedge-demo></body></html>`,
+  );
   return dir;
 }
 
@@ -375,4 +386,125 @@ test("the action-space loss landscape is computed on request, with progress, for
   assert.equal(await demo(page).locator(".land figure").count(), 1);
   assert.deepEqual(errors, []);
   await page.close();
+});
+
+/** A new page of the same browser that records every `planned` event from the start (a shared case plans by itself). */
+async function openRecording(url, { width = 1280, height = 1800 } = {}) {
+  const page = await browser.newPage();
+  await page.setViewportSize({ width, height });
+  const errors = [];
+  page.on("console", (m) => m.type() === "error" && errors.push(m.text()));
+  page.on("pageerror", (e) => errors.push(e.message));
+  await page.addInitScript(() => {
+    window.__planned = [];
+    document.addEventListener("planned", (e) => window.__planned.push(e.detail), true);
+  });
+  await page.goto(url);
+  return { page, errors };
+}
+
+/** Waits for the first `planned` event of a page opened by openRecording; returns its detail. */
+async function firstPlanned(page) {
+  await page.waitForFunction(
+    () => window.__planned.length > 0 || document.querySelector("straightedge-demo")?.dataset.state === "error",
+    null,
+    { timeout: PLAN_TIMEOUT },
+  );
+  assert.notEqual(await data(page, "state"), "error", `the shared case failed: ${await data(page, "error")}`);
+  return page.evaluate(() => window.__planned[0]);
+}
+
+/** The case on show: env, states and controls, as a visitor would compare them. */
+const caseOnShow = (page) =>
+  demo(page).evaluate((el) => {
+    const v = (n) => el.shadowRoot.querySelector(`[name=${n}]`).value;
+    return { env: el.dataset.env, start: el.start, goal: el.goal, models: v("models"), planner: v("planner"), mode: v("loop"), steps: v("steps"), lr: v("lr"), horizon: v("horizon") };
+  });
+
+test("Copy link: the link opens the same case in a fresh page (env, start, goal with Wall's door, models, settings) and plans the same", async () => {
+  const { page, errors } = await open(server.url);
+  await waitReady(page, "umaze");
+  await setSelect(page, "env", "wall");
+  await waitReady(page, "wall");
+  // Move the door (part of both states) with its slider, away from where the env put it.
+  const door = await demo(page).evaluate((el) => {
+    const input = el.shadowRoot.querySelector("[name=door]");
+    const d = Number(input.min) + 0.3 * (Number(input.max) - Number(input.min));
+    input.value = String(d);
+    input.dispatchEvent(new Event("change"));
+    return Number(input.value);
+  });
+  await page.waitForFunction((d) => Math.abs(document.querySelector("straightedge-demo").start[2] - d) < 1e-3, door, { timeout: TIMEOUT });
+  await setSelect(page, "models", "both");
+  await setSelect(page, "planner", "gd");
+  await setSelect(page, "loop", "open");
+  await demo(page).locator("details.adv summary").click(); // the planner settings
+  await demo(page).locator("input[name=steps]").fill("60");
+  const planned = await plan(page);
+  const shared = await caseOnShow(page);
+  assert.equal(shared.start[2], shared.goal[2], "the door differs between start and goal");
+  await demo(page).locator("button[name=copy-link]").click();
+  const field = demo(page).locator("input[name=link]");
+  await field.waitFor({ state: "visible", timeout: TIMEOUT });
+  const link = await field.inputValue();
+  assert.ok(link.startsWith(server.url) && link.includes("#v=1&env=wall&"), `not a link to this case: ${link}`);
+  assert.match(await shadowText(page, ".share-note"), /Copied|Copy it from the field/);
+  console.log(`# a shared case: ${link.slice(server.url.length)}`);
+  await page.screenshot({ path: join(ARTIFACTS, "8-copy-link.png") });
+  assert.deepEqual(errors, []);
+  await page.close();
+
+  const fresh = await openRecording(link);
+  const again = await firstPlanned(fresh.page);
+  assert.deepEqual(await caseOnShow(fresh.page), shared, "the link did not restore the case");
+  assert.equal(await data(fresh.page, "case"), "opened");
+  assert.deepEqual(
+    again.results.map(({ variant, success, finalLoss, finalDistance }) => ({ variant, success, finalLoss, finalDistance })),
+    planned.results.map(({ variant, success, finalLoss, finalDistance }) => ({ variant, success, finalLoss, finalDistance })),
+    "the same case planned differently",
+  );
+  assert.match(await shadowText(fresh.page, ".run.straight .verdict"), /(Reached|Missed) the goal/);
+  assert.deepEqual(fresh.errors, []);
+  await fresh.page.close();
+});
+
+test("a bad or stale link is refused with a visible message and the default case opens; the element's case attribute opens a case", async () => {
+  const { page, errors } = await open(server.url);
+  await waitReady(page, "umaze");
+  const defaults = await caseOnShow(page);
+  await page.close();
+  const BAD = [
+    ["a start inside the U's wall", "v=1&env=umaze&start=2,1,0,0&goal=0.85,0.8,0,0", /start does not fit UMaze.*wall/],
+    ["another version", "v=0&env=umaze&start=0.7,2.7,0,0&goal=0.85,0.8,0,0", /another version/],
+    ["no version", "env=mars", /no version/],
+    ["an unknown env", "v=1&env=mars&start=1,1&goal=2,2", /env "mars"/],
+    ["a state of the wrong length", "v=1&env=umaze&start=0.7,2.7&goal=0.85,0.8,0,0", /start does not fit UMaze/],
+    ["steps out of range", "v=1&env=umaze&start=0.7,2.7,0,0&goal=0.85,0.8,0,0&steps=1e6", /steps/],
+    ["an unknown field", "v=1&env=umaze&start=0.7,2.7,0,0&goal=0.85,0.8,0,0&speed=11", /unknown field "speed"/],
+  ];
+  for (const [what, fragment, says] of BAD) {
+    const bad = await openRecording(`${server.url}#${fragment}`);
+    await bad.page.waitForFunction(() => document.querySelector("straightedge-demo")?.dataset.case === "refused", null, { timeout: TIMEOUT });
+    await waitReady(bad.page, "umaze");
+    const err = demo(bad.page).locator(".err");
+    assert.ok(await err.isVisible(), `${what}: no visible message`);
+    const text = await err.textContent();
+    assert.match(text, /case was not opened/, what);
+    assert.match(text, says, `${what}: ${text}`);
+    assert.deepEqual(await caseOnShow(bad.page), defaults, `${what}: the default case did not open`);
+    assert.deepEqual(await bad.page.evaluate(() => window.__planned), [], `${what}: a refused case planned`);
+    if (what === "a start inside the U's wall") await bad.page.screenshot({ path: join(ARTIFACTS, "8-bad-link.png") });
+    assert.deepEqual(bad.errors, [], what);
+    await bad.page.close();
+  }
+
+  // Embedded: the element's case attribute opens that case and plans it.
+  const embedded = await openRecording(`${site.url}blog/post/case.html`, { width: 390, height: 1400 });
+  const done = await firstPlanned(embedded.page);
+  const c = await caseOnShow(embedded.page);
+  assert.deepEqual([c.env, c.start, c.goal, c.models, c.steps], ["umaze", [0.7, 2.7, 0, 0].map(Math.fround), [0.85, 0.8, 0, 0].map(Math.fround), "straight", "50"]);
+  assert.deepEqual(done.results.map((r) => r.variant), ["straight"]);
+  assert.deepEqual(embedded.errors, []);
+  await embedded.page.close();
+  assert.deepEqual(errors, []);
 });

@@ -87,12 +87,15 @@ test("the action-space landscape of one model on UMaze", async () => {
   await setSelect(page, "models", "straight");
   await setSelect(page, "planner", "gd");
   await plan(page);
+  // On an idle page: the scene's first heatmaps (which share a helper worker) are drawn.
+  await page.waitForFunction(() => Number(document.querySelector("straightedge-demo").dataset.heatmaps) >= 1, null, { timeout: 3 * TIMEOUT });
+  const helpers = await demo(page).evaluate((el) => el.helpers.size);
   await demo(page).locator("button[name=landscape]").click();
   await page.waitForFunction(() => ["done", "error"].includes(document.querySelector("straightedge-demo").dataset.landscape), null, { timeout: 3 * TIMEOUT });
   assert.equal(await page.evaluate(() => document.querySelector("straightedge-demo").dataset.landscape), "done");
   const [m] = await page.evaluate(() => performance.getEntriesByName("straightedge.landscape").map((e) => ({ ms: e.duration, ...e.detail })));
   assert.equal(m.variant, "straight");
-  console.log(`# landscape (${m.side} × ${m.side}, the straightened model): ${ms(m.ms)} ms from the click to the last cell (wasm ${ms(m.wasmMs)} ms)`);
+  console.log(`# landscape (${m.side} × ${m.side}, the straightened model): ${ms(m.ms)} ms from the request to the last cell, in ${helpers} helper workers (wasm ${ms(m.wasmMs)} ms, summed over them)`);
   assert.equal(await page.evaluate(() => document.querySelector("straightedge-demo").shadowRoot.querySelector(".land figure[data-kind=straight]")?.dataset.drawn), "true");
   assert.deepEqual(errors, []);
   await page.close();

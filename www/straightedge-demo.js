@@ -12,9 +12,9 @@
 // This file wires the parts in demo/ together: the element's attributes, events and public API,
 // loading an env and its models, and planning. The parts share the element's state `s`.
 import { fmt } from "./plots.js";
-import { LABELS, VARIANTS, resourceTimings } from "./worker-protocol.js";
+import { LABELS, MODES, PLANNERS, VARIANTS, resourceTimings } from "./worker-protocol.js";
 import { Editor, ROTATE_STEP } from "./demo/editor.js";
-import { ENV_LABEL, setGeometry } from "./demo/envs.js";
+import { ENVS, ENV_LABEL, setGeometry } from "./demo/envs.js";
 import { Heatmaps } from "./demo/heatmaps.js";
 import { Landscape } from "./demo/landscape.js";
 import { Playback } from "./demo/playback.js";
@@ -23,6 +23,7 @@ import { TEMPLATE } from "./demo/template.js";
 import { WorkerClient } from "./demo/worker-client.js";
 import { HelperPool } from "./demo/worker-pool.js";
 import { PlanTrace, keep } from "./demo/timing.js";
+import { CaseError, SETTINGS, formatCase, parseCase } from "./demo/case.js";
 
 /**
  * The evaluation pair (sampleStartGoal seed) each env opens with: ones where open-loop GD with
@@ -34,7 +35,7 @@ const OPENING_SEED = { umaze: 29, teleport: 4 };
 const MODE_TEXT = { open: "open loop", mpc: "MPC", "mpc-cold": "MPC, cold starts" };
 
 class StraightedgeDemo extends HTMLElement {
-  static observedAttributes = ["env"];
+  static observedAttributes = ["env", "case"];
 
   constructor() {
     super();
@@ -79,19 +80,135 @@ class StraightedgeDemo extends HTMLElement {
   }
 
   attributeChangedCallback(name, old, value) {
-    if (name === "env" && this.s.info && value && value !== this.s.env) this.setEnv(value);
+    if (!this.booted) return; // boot reads the attributes
+    if (name === "env" && value && value !== this.s.env) this.setEnv(value);
+    if (name === "case" && value && value !== old) this.openCase(value);
   }
 
   async boot() {
     try {
       const { planDefaults } = await this.client.call("init");
+      this.planDefaults = planDefaults;
       this.showPlanDefaults(planDefaults);
-      const want = this.getAttribute("env") || "umaze";
-      await this.setEnv(ENV_LABEL[want] ? want : "umaze");
+      this.booted = true;
+      const text = this.getAttribute("case");
+      if (text) await this.openCase(text);
+      else await this.setEnv(this.defaultEnv());
     } catch (err) {
       this.error(err);
     }
     this._resolveReady();
+  }
+
+  /** The env the `env` attribute asks for (UMaze if it names none). */
+  defaultEnv() {
+    const want = this.getAttribute("env") || "umaze";
+    return ENV_LABEL[want] ? want : "umaze";
+  }
+
+  // ── Cases: what a link shares (demo/case.js) ──
+
+  /** What a case may hold: the envs, models, planners, modes and the settings' inputs' ranges. */
+  caseRules() {
+    const settings = {};
+    for (const k of SETTINGS) {
+      const input = this.$(`[name=${k}]`);
+      settings[k] = input.tagName === "SELECT" ? { values: [...input.options].map((o) => o.value) } : { min: Number(input.min), max: Number(input.max), step: Number(input.step) };
+    }
+    const d = this.planDefaults ?? {};
+    return {
+      envs: ENVS.map(([name]) => name),
+      models: [...this.$("[name=models]").options].map((o) => o.value),
+      planners: [...PLANNERS],
+      modes: [...MODES],
+      settings,
+      defaults: {
+        models: this.hasAttribute("compare") ? "both" : "straight",
+        planner: "gd",
+        mode: "open",
+        settings: Object.fromEntries(SETTINGS.map((k) => [k, k === "cost" ? "" : d[k]])),
+      },
+    };
+  }
+
+  /** The case on show: env, start, goal, models, planner, mode and settings. */
+  currentCase() {
+    const s = this.s;
+    return {
+      env: s.env,
+      start: s.start,
+      goal: s.goal,
+      models: this.$("[name=models]").value,
+      planner: this.$("[name=planner]").value,
+      mode: this.$("[name=loop]").value,
+      settings: Object.fromEntries(SETTINGS.map((k) => [k, k === "cost" ? this.$("[name=cost]").value : Number(this.$(`[name=${k}]`).value)])),
+    };
+  }
+
+  /** The case on show as text (the `case` attribute's and a link's fragment's format). */
+  get caseText() {
+    return this.s.start && this.s.goal ? formatCase(this.currentCase()) : null;
+  }
+
+  /** A link to this page that opens the case on show (the page passes its fragment to `case`, as index.html does). */
+  caseLink() {
+    const text = this.caseText;
+    if (!text) return null;
+    const url = new URL(document.URL);
+    url.hash = text;
+    return url.href;
+  }
+
+  /** The controls of a restored case: models, planner, mode and the planner settings. */
+  applyControls(c) {
+    this.$("[name=models]").value = c.models;
+    this.$("[name=planner]").value = c.planner;
+    this.$("[name=loop]").value = c.mode;
+    for (const k of SETTINGS) this.$(`[name=${k}]`).value = String(c.settings[k]);
+    this.setBusy(this.s.busy);
+  }
+
+  /**
+   * Opens the case `text` (a link's fragment or the `case` attribute) and plans it once the page
+   * is ready. A case that cannot be read, or whose start or goal the simulator refuses, is
+   * refused with a visible message, and the page opens on its default instead.
+   */
+  async openCase(text) {
+    let refusal = null;
+    try {
+      const c = parseCase(text, this.caseRules());
+      await this.setEnv(c.env, { restore: c });
+      if (this.s.env !== c.env) return; // switched away meanwhile
+      this.dataset.case = "opened";
+      this.message(`Opened a shared case. ${this.readyText}`);
+      await this.plan();
+      return;
+    } catch (err) {
+      if (!(err instanceof CaseError)) throw err;
+      refusal = err;
+    }
+    this.dataset.case = "refused";
+    this.error(new Error(`This link's case was not opened: ${refusal.message}. Showing the default instead.`));
+    await this.setEnv(this.defaultEnv(), { keepError: true });
+  }
+
+  /** Copy link: the link in a field under the toolbar (selected), and on the clipboard where the browser allows. */
+  async copyLink() {
+    const link = this.caseLink();
+    if (!link) return;
+    const field = this.$("[name=link]");
+    const note = this.$(".share-note");
+    field.value = link;
+    this.$(".share").hidden = false;
+    this.dataset.link = link;
+    field.focus();
+    field.select();
+    try {
+      await navigator.clipboard.writeText(link);
+      note.textContent = "Copied to the clipboard.";
+    } catch {
+      note.textContent = "Copy it from the field (the browser did not allow the clipboard).";
+    }
   }
 
   /** After a worker death: reload the env and its models, keep the user's start and goal. */
@@ -179,9 +296,14 @@ class StraightedgeDemo extends HTMLElement {
 
   // ── Environment and weights ──
 
-  async setEnv(name) {
+  /**
+   * Switches to env `name` with its opening pair, or with the start, goal and controls of
+   * `restore` (a case: its states are checked by the simulator first, a CaseError if refused).
+   * `keepError` keeps an error on show (a refused case's).
+   */
+  async setEnv(name, { restore = null, keepError = false } = {}) {
     this.playback.stop();
-    this.clearError();
+    if (!keepError) this.clearError();
     this.$("[name=env]").value = name;
     this.s.env = name;
     this.s.results = [];
@@ -195,9 +317,25 @@ class StraightedgeDemo extends HTMLElement {
     if (this.s.env !== name) return;
     setGeometry(name, info.geometry);
     this.s.info = info;
-    const pair = await this.client.call("sample", { env: name, seed: OPENING_SEED[name] ?? 1 });
-    this.s.start = Array.from(pair.start);
-    this.s.goal = Array.from(pair.goal);
+    if (restore) {
+      // The states as the simulator takes them: refused inside a wall, or of the wrong length.
+      const check = (which) =>
+        this.client.call("check", { env: name, state: restore[which] }).then(
+          (r) => Array.from(r.state),
+          (err) => {
+            throw new CaseError(`its ${which} does not fit ${ENV_LABEL[name]} (${err.message})`);
+          },
+        );
+      const [start, goal] = [await check("start"), await check("goal")];
+      if (this.s.env !== name) return;
+      this.s.start = start;
+      this.s.goal = goal;
+      this.applyControls(restore);
+    } else {
+      const pair = await this.client.call("sample", { env: name, seed: OPENING_SEED[name] ?? 1 });
+      this.s.start = Array.from(pair.start);
+      this.s.goal = Array.from(pair.goal);
+    }
     this.editor.showEnv(name);
     // The weights download while the worker renders the opening pair.
     const models = this.loadModels(name);
@@ -361,7 +499,7 @@ class StraightedgeDemo extends HTMLElement {
       this.dataset.state = "done";
       this.dispatchEvent(
         new CustomEvent("planned", {
-          detail: { ms, firstMs, phases: timing.phases, results: results.map((r) => ({ variant: r.variant, success: r.success, planMs: r.planMs })) },
+          detail: { ms, firstMs, phases: timing.phases, results: results.map((r) => ({ variant: r.variant, success: r.success, planMs: r.planMs, finalLoss: r.finalLoss, finalDistance: r.finalDistance })) },
         }),
       );
     } catch (err) {
@@ -422,6 +560,7 @@ class StraightedgeDemo extends HTMLElement {
     on("[name=env]", "change", (e) => this.setEnv(e.target.value));
     on(".err", "click", () => this.clearError());
     on("[name=plan]", "click", (e) => this.plan(e.timeStamp));
+    on("[name=copy-link]", "click", () => this.copyLink());
     on("[name=models]", "change", () => this.setBusy(this.s.busy));
     on("[name=iter]", "input", (e) => {
       this.s.iter = Number(e.target.value);

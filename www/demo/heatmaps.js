@@ -106,6 +106,8 @@ export class Heatmaps {
       const ms = Object.values(heat.ms);
       demo.dataset.heatmapMs = ms.length ? String(Math.max(...ms)) : "";
       demo.dataset.heatmaps = String(Number(demo.dataset.heatmaps || 0) + 1); // maps drawn so far
+      // The page is idle now: the landscape's helpers get the scene's models too.
+      demo.helpers.prepare(env, variants);
     } catch (err) {
       if (seq !== this.seq || env !== s.env) return;
       this.clear(`No heatmap for this goal: ${err.message}`);

@@ -1,8 +1,8 @@
 // The action-space loss landscape, on request, for the current start and goal: a grid of fixed
-// first actions, the rest of each plan optimised by GD with the plan's settings. Its rows are
-// split between the helper workers (demo/worker-pool.js), which compute their share in blocks of
-// a few rows at once (one batched GD per block), so the progress bar moves, the main worker stays
-// free for plans, and on two cores a model's landscape takes half the time. Moving the start or
+// first actions, the rest of each plan optimised by GD with the plan's settings. Its rows go in
+// blocks of a few (one batched GD each) to the helper workers (demo/worker-pool.js), each helper
+// taking the next block when it is free, so the progress bar moves, the main worker stays free
+// for plans, and with two free cores a model's landscape takes half the time. Moving the start or
 // goal stops it and marks the picture as belonging to the earlier pair.
 import { COLORS, fmt, gridCanvas, star } from "../plots.js";
 import { LABELS } from "../worker-protocol.js";
@@ -14,10 +14,8 @@ const LAND_ROWS = 4;
 /** Side of each model's picture (px). */
 const PICTURE = 180;
 
-/** `side` rows split into `parts` contiguous ranges, [start, end), as even as they go. */
-function split(side, parts) {
-  return Array.from({ length: parts }, (_, i) => [Math.round((i * side) / parts), Math.round(((i + 1) * side) / parts)]).filter(([a, b]) => b > a);
-}
+/** The grid's rows in blocks of LAND_ROWS: [start, end) each. */
+const BLOCKS = Array.from({ length: Math.ceil(LAND_SIDE / LAND_ROWS) }, (_, i) => [i * LAND_ROWS, Math.min(LAND_SIDE, (i + 1) * LAND_ROWS)]);
 
 export class Landscape {
   /** `demo` is the element: its state `s`, `$`, `helpers`, `variants()`, `loadedVariants()`, `plannerOptions()` and messages. */
@@ -82,11 +80,13 @@ export class Landscape {
         land.ms[variant] = 0;
         land.wasmMs[variant] = 0;
         const t0 = performance.now();
-        // Each helper computes its share of the rows, a block at a time; all run at once.
+        // The helpers take the blocks in turn, each the next one left as soon as it is free (one
+        // that is busy with a heatmap takes fewer); all run at once.
+        let next = 0;
         await Promise.all(
-          split(LAND_SIDE, demo.helpers.size).map(async ([first, last], i) => {
-            for (let r0 = first; r0 < last && !gone(); r0 += LAND_ROWS) {
-              const rowEnd = Math.min(last, r0 + LAND_ROWS);
+          Array.from({ length: demo.helpers.size }, async (_, i) => {
+            while (next < BLOCKS.length && !gone()) {
+              const [r0, rowEnd] = BLOCKS[next++];
               const out = await demo.helpers.call(i, env, loaded, "landscape", { env, variant, start, goal, side: LAND_SIDE, rowStart: r0, rowEnd, options });
               if (gone()) return; // superseded, an env switch, or the start or goal moved
               values.set(out.values, r0 * LAND_SIDE);

@@ -26,7 +26,9 @@ export const TEMPLATE = `
     <label>Planner <select name="planner"><option value="gd">Gradient descent</option><option value="cem">CEM</option></select></label>
     <label>Mode <select name="loop"><option value="open">Open loop</option><option value="mpc" title="Each replan starts from the previous plan without its executed chunk (the paper's code)">MPC</option><option value="mpc-cold" title="Each replan starts from the zero action">MPC, cold starts</option></select></label>
     <button type="button" name="plan" class="primary" title="Plan (key P)">Plan <kbd>P</kbd></button>
+    <button type="button" name="copy-link" title="Copy a link that opens this case: the environment, start and goal, the models, the planner and its settings">Copy link</button>
   </div>
+  <p class="share" hidden><label>Link to this case <input name="link" type="text" readonly spellcheck="false"></label> <output class="share-note" aria-live="polite"></output></p>
   <details class="adv">
     <summary>Planner settings</summary>
     <div class="grid">

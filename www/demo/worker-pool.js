@@ -43,6 +43,11 @@ export class HelperPool {
     return client.call(command, args);
   }
 
+  /** Starts every helper and loads `variants` of `env` in each, one helper after the other (for when the page is idle). */
+  async prepare(env, variants) {
+    for (let i = 0; i < this.size; i++) await this.ready(i, env, variants).catch(() => {});
+  }
+
   start() {
     // A helper that dies is replaced by its WorkerClient; the fresh one loads everything again.
     const h = { env: null, have: new Map(), init: null };
