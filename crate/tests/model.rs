@@ -143,8 +143,8 @@ fn shipped_straightened_models_are_straighter_than_their_twins_on_held_out_traje
 /// The variance hinges and the stay-put baseline, recomputed by hand from the batch's latents:
 /// per-dim averages each dimension's shortfall, total hinges the RMS std, temporal the RMS of
 /// deviations from each window's own mean (zero for a latent that never changes in a window).
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn variance_hinges_and_the_stay_baseline_follow_their_definitions() {
     let data = tiny_data();
     let windows = [(0, 0), (1, 3), (2, 1), (3, 5)];
@@ -192,8 +192,8 @@ fn variance_hinges_and_the_stay_baseline_follow_their_definitions() {
     assert!("sideways".parse::<VarKind>().unwrap_err().to_string().contains("per-dim, total or temporal"));
 }
 
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn stop_gradient_target_sends_gradient_only_through_the_predicted_branch() {
     let data = tiny_data();
     let t = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { var_weight: 0.0, ..options(0.0) }).unwrap();
@@ -218,8 +218,8 @@ fn stop_gradient_target_sends_gradient_only_through_the_predicted_branch() {
     assert!(f3 > 0.0);
 }
 
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn decoder_loss_sends_no_gradient_into_the_encoder() {
     let data = tiny_data();
     let t = Trainer::new(tiny(EnvKind::Wall), &data, options(0.1)).unwrap();
@@ -239,8 +239,8 @@ fn decoder_loss_sends_no_gradient_into_the_encoder() {
     assert!(decoder_grads > 4, "the decoder itself is not trained by its loss");
 }
 
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn resume_continues_bit_for_bit() {
     let data = tiny_data();
     for schedule in [LrSchedule::Constant, LrSchedule::Cosine] {
@@ -286,8 +286,8 @@ fn cosine_schedule_warms_up_then_decays_to_near_zero() {
     assert!(err.contains("constant or cosine") && err.contains("linear"), "{err}");
 }
 
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn the_schedule_scales_the_steps_actually_taken() {
     // One epoch (10 steps) under each schedule from the same start. The cosine run of 200 steps
     // spends this epoch warming up (rates 0.1, 0.2, …, 1.0 of the peak: 5.5 steps' worth of the
@@ -307,8 +307,8 @@ fn the_schedule_scales_the_steps_actually_taken() {
     assert!(k > 0.0 && c > 1.3 * k, "constant moved {c}, cosine (warming up) {k}");
 }
 
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn adamw_matches_candles_update_rule() {
     use candle_nn::Optimizer;
     let x = Tensor::new(&[[1.0f32, -2.0], [0.5, 3.0]], &Device::Cpu).unwrap();
@@ -441,8 +441,8 @@ fn bad_weight_bytes_are_refused_with_a_message() {
     assert!(e.contains("umaze-global-straight.safetensors") && e.contains("does not match"));
 }
 
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn every_trainable_group_changes_in_one_step() {
     let data = tiny_data();
     let mut t = Trainer::new(tiny(EnvKind::Wall), &data, options(0.1)).unwrap();
@@ -538,8 +538,8 @@ fn pose_cosines_follow_their_definition() {
     assert!((d - 60.0 * (2.0 * std::f32::consts::PI - 6.2)).abs() < 0.05, "{d}");
 }
 
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn curvature_warm_up_holds_lambda_at_zero_then_ramps() {
     // 4 epochs of 10 steps, warm-up 0.5: λ = 0 for steps 0–9, a ramp over 10–19, full from 20.
     let data = tiny_data();
@@ -600,8 +600,8 @@ fn curvature_warm_up_holds_lambda_at_zero_then_ramps() {
 /// L_roll is the predictor rolled out from each window's first latent on its own predictions
 /// (recomputed here step by step with `predict`), against the same stop-gradient targets; its
 /// baseline is staying at the first latent; the total loss adds it with its weight.
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn the_rollout_loss_is_the_autoregressive_rollout_from_the_first_latent() {
     let data = tiny_data();
     let windows = [(0, 0), (1, 3), (2, 1), (3, 5)];
@@ -821,8 +821,8 @@ fn the_inverse_dynamics_loss_trains_the_encoder_and_stays_out_of_weight_files() 
 /// the proprio while the visual part follows the frame; training measures the proprio statistics
 /// and its loss reaches the proprio encoder; checkpoints resume bit for bit and weight files
 /// carry it; and a missing, misshapen or non-finite proprio is refused with a message.
-#[cfg(not(target_arch = "wasm32"))]
-#[test]
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
 fn pusht_models_encode_the_pushers_proprio_beside_each_frame() {
     let data = dataset::generate(EnvKind::Pusht, 12, 16, 2, 64, |_| {}).unwrap();
     let cfg = Config { latent_dim: 26, ..tiny(EnvKind::Pusht) };
