@@ -76,6 +76,8 @@ test("eight plans in a row on UMaze with both models: click → planned, and whe
   const m = median(rest);
   console.log(`# click → planned: first ${ms(mine[0].ms)} ms; plans 2–${PLANS}: median ${ms(m)} ms (${rest.map(ms).join(", ")}); first / median ${(mine[0].ms / m).toFixed(2)}`);
   console.log(`# median phases of plans 2–${PLANS}: ${names.map((n) => `${n} ${ms(median(mine.slice(1).map((p) => p.phases[n] ?? 0)))}`).join(", ")}`);
+  const media = mine.map((p) => p.mediaMs).filter((x) => x != null);
+  if (media.length) console.log(`# the pictures (imagined rollout, playback frames) drawn after the click: median ${ms(median(media))} ms (${media.map(ms).join(", ")})`);
   console.log(`# planner in wasm: ${planned.map((p) => p.results.map((r) => ms(r.planMs)).join("/")).join(", ")} ms (straight/plain)`);
   assert.deepEqual(errors, []);
   await page.close();

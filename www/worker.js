@@ -27,6 +27,8 @@ const ENCODE_PER_PIECE = 16;
 /** The warm-up's limits: throwaway plans, and ms. */
 const WARM_ROUNDS = 10;
 const WARM_MS = 2500;
+/** How long the worker waits, idle after the warm-up, before it warms up the pictures' and details' code. */
+const WARM_EXTRAS_AFTER_MS = 1000;
 
 const badArgument = (message) => new WorkerError(CODE.badArgument, message);
 
@@ -373,9 +375,10 @@ function lastOf(envName, variants, what) {
 
 /**
  * After phase 1: the imagined rollout decoded to frames and the simulator's playback frames
- * (`frameIndex`'s steps), one piece at a time so that a plan asked for meanwhile goes first.
+ * (`frameIndex`'s steps), one piece at a time so that a plan asked for meanwhile goes first
+ * (`priority`: the pieces', as `pause` takes it).
  */
-async function mediaOne(envName, last, spans) {
+async function mediaOne(envName, last, spans, priority = "user-visible") {
   const { variant, planId, states, n, stride, predicted } = last;
   const e = env(envName);
   const m = model(envName, variant);
@@ -384,14 +387,14 @@ async function mediaOne(envName, last, spans) {
   const imageBytes = m.imageSize * m.imageSize * 4;
   const imagined = new Uint8Array(imaginedCount * imageBytes);
   for (let k = 0; k < imaginedCount; k++) {
-    await pause("user-visible");
+    await pause(priority);
     spans.time("decode", () => imagined.set(m.decodeRgba(predicted.subarray(k * d, (k + 1) * d), 1), k * imageBytes), variant);
   }
   const keep = frameSteps(n);
   const size = FRAME * FRAME * 4;
   const frames = new Uint8Array(keep.length * size);
   for (let k0 = 0; k0 < keep.length; k0 += FRAMES_PER_PIECE) {
-    await pause("user-visible");
+    await pause(priority);
     spans.time("frames", () => {
       for (let k = k0; k < Math.min(keep.length, k0 + FRAMES_PER_PIECE); k++) {
         frames.set(e.renderState(states.subarray(keep[k] * stride, (keep[k] + 1) * stride), FRAME), k * size);
@@ -447,38 +450,51 @@ async function detailsOne(envName, last, spans) {
  * Throwaway plans until the planner runs at full speed: the browser compiles the hot wasm
  * functions again, optimised, only after they have run for a while and on a background thread
  * (a first plan took 125–430 ms against 22–30 later), so the page runs this before it says it is
- * ready. The models take turns (they share the code). The plans stop once the speed has settled:
- * two in a row within 25 % of each other and at most half the first (the optimised code came),
- * or four in a row within 25 % (it was there already: another worker of the page warmed it up);
- * or after WARM_ROUNDS, or once WARM_MS have passed. The pictures and the details of the first
- * plan are made too (and dropped). Returns each plan's ms (the first without its pictures and
- * details) and the last plan's result (for the page to warm up its drawing with; planId 0).
+ * ready. The models take turns (they share the code), with a pause as long as each plan between
+ * them (for the compiler's thread, which on a busy machine needs the core this one would take).
+ * The plans stop once the speed has settled: three in a row within 25 % of each other and at
+ * most half the first (the optimised code came), or four in a row within 25 % (it was there
+ * already: another worker of the page warmed it up); or after WARM_ROUNDS, or once WARM_MS have
+ * passed. Returns each plan's ms and the last plan's result (for the page to warm up its drawing
+ * with; planId 0). The pictures' and the details' code runs later (`warmExtras`).
  */
 async function warmUp(envName, variants, s0, g0, opts, mode, spans) {
   const t0 = performance.now();
   const rounds = [];
+  let first;
   let sample;
   for (let round = 0; round < WARM_ROUNDS; round++) {
     const r0 = performance.now();
     const variant = variants[round % variants.length];
     sample = planOne(envName, variant, s0, g0, opts, mode, spans, false);
+    first ??= { variant, planId: 0, ...sample.warm };
     const ms = performance.now() - r0;
     rounds.push(ms);
-    if (round === 0) {
-      // The pictures' and the details' code once, early, so that it too is optimised by the
-      // time the page is ready (the browser compiles it on a background thread meanwhile).
-      const last = { variant, planId: 0, ...sample.warm };
-      await mediaOne(envName, last, spans);
-      await detailsOne(envName, last, spans);
-    }
     const settled = (k) => rounds.length >= k && Math.max(...rounds.slice(-k)) <= 1.25 * Math.min(...rounds.slice(-k));
-    if ((settled(2) && ms <= rounds[0] / 2) || settled(4) || performance.now() - t0 > WARM_MS) break;
-    // Idle as long as the plan took: the optimising compiler runs on a thread of its own, which
-    // on a busy machine needs the core this one would take.
+    if ((settled(3) && ms <= rounds[0] / 2) || settled(4) || performance.now() - t0 > WARM_MS) break;
     await new Promise((resolve) => setTimeout(resolve, ms));
   }
   delete sample.warm;
+  const plans = planCount;
+  setTimeout(() => planCount === plans && warmExtras(envName, first), WARM_EXTRAS_AFTER_MS);
   return { rounds, ms: performance.now() - t0, sample };
+}
+
+/**
+ * The warm-up's second part, once the page has been idle for WARM_EXTRAS_AFTER_MS after it (a
+ * plan asked for before does it instead): the first throwaway plan's pictures and details, made
+ * and dropped. Run at once, their first, slow run and the optimising compiler's work on them
+ * took the cores from a plan asked for right after the page was ready.
+ */
+async function warmExtras(envName, last) {
+  try {
+    const spans = new Spans(performance.now());
+    await pause("background");
+    await mediaOne(envName, last, spans, "background");
+    await detailsOne(envName, last, spans);
+  } catch {
+    /* the env or its models changed meanwhile: nothing to warm */
+  }
 }
 
 function heatmapOne(envName, variant, goal) {
