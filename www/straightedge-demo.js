@@ -6,8 +6,10 @@
 // Attributes: `env` (wall | umaze | medium | teleport | pusht, default umaze), `compare` (start
 // with both models side by side), `weights` (base URL of manifest.json and the weights files,
 // resolved against the page; default: weights/ next to this script), `panels` (comma list of
-// plan, heatmaps, plots; default all). Every URL is relative, so it works from any sub-path.
-// All wasm work happens in a module Worker (worker.js); the element only draws and listens.
+// plan, heatmaps, plots; default all), `case` (a case to open and plan: demo/case.js, as "Copy
+// link" writes it). Every URL is relative, so it works from any sub-path. All wasm work happens
+// in module Workers (worker.js: one for plans and edits, helpers for the heatmaps and the
+// landscape); the element only draws and listens.
 //
 // This file wires the parts in demo/ together: the element's attributes, events and public API,
 // loading an env and its models, and planning. The parts share the element's state `s`.
