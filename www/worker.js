@@ -453,7 +453,8 @@ async function detailsOne(envName, last, spans) {
  * ready. The models take turns (they share the code), with a pause as long as each plan between
  * them (for the compiler's thread, which on a busy machine needs the core this one would take).
  * The plans stop once the speed has settled: three in a row within 25 % of each other and at
- * most half the first (the optimised code came), or four in a row within 25 % (it was there
+ * most a third of the first (the optimised code came: half-optimised, plans settled for a while
+ * at a half), or four in a row within 25 % (it was there
  * already: another worker of the page warmed it up); or after WARM_ROUNDS, or once WARM_MS have
  * passed. Returns each plan's ms and the last plan's result (for the page to warm up its drawing
  * with; planId 0). The pictures' and the details' code runs later (`warmExtras`).
@@ -471,7 +472,7 @@ async function warmUp(envName, variants, s0, g0, opts, mode, spans) {
     const ms = performance.now() - r0;
     rounds.push(ms);
     const settled = (k) => rounds.length >= k && Math.max(...rounds.slice(-k)) <= 1.25 * Math.min(...rounds.slice(-k));
-    if ((settled(3) && ms <= rounds[0] / 2) || settled(4) || performance.now() - t0 > WARM_MS) break;
+    if ((settled(3) && ms <= rounds[0] / 3) || settled(4) || performance.now() - t0 > WARM_MS) break;
     await new Promise((resolve) => setTimeout(resolve, ms));
   }
   delete sample.warm;
