@@ -499,11 +499,15 @@ class StraightedgeDemo extends HTMLElement {
           ` — round trip ${fmt(ms)} ms.`,
       );
       this.dataset.state = "done";
-      this.dispatchEvent(
-        new CustomEvent("planned", {
-          detail: { ms, firstMs, phases: timing.phases, results: results.map((r) => ({ variant: r.variant, success: r.success, planMs: r.planMs, finalLoss: r.finalLoss, finalDistance: r.finalDistance })) },
-        }),
-      );
+      const summary = (r) => ({
+        variant: r.variant,
+        success: r.success,
+        planMs: r.planMs,
+        finalLoss: r.finalLoss,
+        finalDistance: r.finalDistance,
+        finalState: Array.from(r.finalState),
+      });
+      this.dispatchEvent(new CustomEvent("planned", { detail: { ms, firstMs, phases: timing.phases, results: results.map(summary) } }));
     } catch (err) {
       this.error(new Error(`Planning failed: ${err.message}`));
       this.dataset.state = "error";

@@ -350,6 +350,7 @@ function planOne(envName, variant, s0, g0, opts, mode, spans, keep = true) {
     success,
     firstSuccess,
     finalDistance: Math.hypot(final[0] - g0[0], final[1] - g0[1]),
+    finalState: Float32Array.from(final),
     losses: Float32Array.from(plan.losses),
     finalLoss: plan.finalLoss,
     planMs: plan.ms,
