@@ -12,20 +12,21 @@
 // landscape); the element only draws and listens.
 //
 // This file wires the parts in demo/ together: the element's attributes, events and public API,
-// loading an env and its models, and planning. The parts share the element's state `s`.
-import { fmt } from "./plots.js";
-import { LABELS, MODES, PLANNERS, VARIANTS, resourceTimings } from "./worker-protocol.js";
+// and switching env; the parts do the rest (planning.js plans, models.js loads the models,
+// sharing.js reads and opens cases). The parts share the element's state `s`.
+import { VARIANTS, resourceTimings } from "./worker-protocol.js";
 import { Editor, ROTATE_STEP } from "./demo/editor.js";
-import { ENVS, ENV_LABEL, setGeometry } from "./demo/envs.js";
+import { ENV_LABEL, setGeometry } from "./demo/envs.js";
 import { Heatmaps } from "./demo/heatmaps.js";
 import { Landscape } from "./demo/landscape.js";
+import { Models } from "./demo/models.js";
+import { Planning } from "./demo/planning.js";
 import { Playback } from "./demo/playback.js";
 import { PlotsPanel } from "./demo/plots-panel.js";
+import { Sharing } from "./demo/sharing.js";
 import { TEMPLATE } from "./demo/template.js";
 import { WorkerClient } from "./demo/worker-client.js";
 import { HelperPool } from "./demo/worker-pool.js";
-import { PlanTrace, keep } from "./demo/timing.js";
-import { CaseError, SETTINGS, formatCase, parseCase } from "./demo/case.js";
 
 /**
  * The evaluation pair (sampleStartGoal seed) each env opens with: ones where open-loop GD with
@@ -34,7 +35,6 @@ import { CaseError, SETTINGS, formatCase, parseCase } from "./demo/case.js";
  * through pkg-node with the shipped models. Chosen to show the effect; Random pair is unbiased.
  */
 const OPENING_SEED = { umaze: 29, teleport: 4 };
-const MODE_TEXT = { open: "open loop", mpc: "MPC", "mpc-cold": "MPC, cold starts" };
 
 class StraightedgeDemo extends HTMLElement {
   static observedAttributes = ["env", "case"];
@@ -62,10 +62,10 @@ class StraightedgeDemo extends HTMLElement {
     this.heatmaps = new Heatmaps(this);
     this.plots = new PlotsPanel(this);
     this.landscape = new Landscape(this);
+    this.models = new Models(this);
+    this.planning = new Planning(this);
+    this.sharing = new Sharing(this);
     this.ready = new Promise((r) => (this._resolveReady = r));
-    this.planSeq = 0;
-    /** Summaries of the last plans (demo/timing.js), for perfSummary(). */
-    this.planTimings = [];
   }
 
   connectedCallback() {
@@ -75,7 +75,7 @@ class StraightedgeDemo extends HTMLElement {
     if (this.hasAttribute("compare")) this.$("[name=models]").value = "both";
     const base = this.getAttribute("weights");
     this.weights = base ? new URL(base, document.baseURI).href : new URL("./weights/", import.meta.url).href;
-    this.client = new WorkerClient((err) => this.recover(err));
+    this.client = new WorkerClient((err) => this.models.recover(err));
     this.helpers = new HelperPool(this.weights); // heatmaps and the landscape
     this.bind();
     this.boot();
@@ -84,17 +84,16 @@ class StraightedgeDemo extends HTMLElement {
   attributeChangedCallback(name, old, value) {
     if (!this.booted) return; // boot reads the attributes
     if (name === "env" && value && value !== this.s.env) this.setEnv(value);
-    if (name === "case" && value && value !== old) this.openCase(value);
+    if (name === "case" && value && value !== old) this.sharing.open(value);
   }
 
   async boot() {
     try {
       const { planDefaults } = await this.client.call("init");
-      this.planDefaults = planDefaults;
-      this.showPlanDefaults(planDefaults);
+      this.planning.showDefaults(planDefaults);
       this.booted = true;
       const text = this.getAttribute("case");
-      if (text) await this.openCase(text);
+      if (text) await this.sharing.open(text);
       else await this.setEnv(this.defaultEnv());
     } catch (err) {
       this.error(err);
@@ -106,130 +105,6 @@ class StraightedgeDemo extends HTMLElement {
   defaultEnv() {
     const want = this.getAttribute("env") || "umaze";
     return ENV_LABEL[want] ? want : "umaze";
-  }
-
-  // ── Cases: what a link shares (demo/case.js) ──
-
-  /** What a case may hold: the envs, models, planners, modes and the settings' inputs' ranges. */
-  caseRules() {
-    const settings = {};
-    for (const k of SETTINGS) {
-      const input = this.$(`[name=${k}]`);
-      settings[k] = input.tagName === "SELECT" ? { values: [...input.options].map((o) => o.value) } : { min: Number(input.min), max: Number(input.max), step: Number(input.step) };
-    }
-    const d = this.planDefaults ?? {};
-    return {
-      envs: ENVS.map(([name]) => name),
-      models: [...this.$("[name=models]").options].map((o) => o.value),
-      planners: [...PLANNERS],
-      modes: [...MODES],
-      settings,
-      defaults: {
-        models: this.hasAttribute("compare") ? "both" : "straight",
-        planner: "gd",
-        mode: "open",
-        settings: Object.fromEntries(SETTINGS.map((k) => [k, k === "cost" ? "" : d[k]])),
-      },
-    };
-  }
-
-  /** The case on show: env, start, goal, models, planner, mode and settings. */
-  currentCase() {
-    const s = this.s;
-    return {
-      env: s.env,
-      start: s.start,
-      goal: s.goal,
-      models: this.$("[name=models]").value,
-      planner: this.$("[name=planner]").value,
-      mode: this.$("[name=loop]").value,
-      settings: Object.fromEntries(SETTINGS.map((k) => [k, k === "cost" ? this.$("[name=cost]").value : Number(this.$(`[name=${k}]`).value)])),
-    };
-  }
-
-  /** The case on show as text (the `case` attribute's and a link's fragment's format). */
-  get caseText() {
-    return this.s.start && this.s.goal ? formatCase(this.currentCase()) : null;
-  }
-
-  /** A link to this page that opens the case on show (the page passes its fragment to `case`, as index.html does). */
-  caseLink() {
-    const text = this.caseText;
-    if (!text) return null;
-    const url = new URL(document.URL);
-    url.hash = text;
-    return url.href;
-  }
-
-  /** The controls of a restored case: models, planner, mode and the planner settings. */
-  applyControls(c) {
-    this.$("[name=models]").value = c.models;
-    this.$("[name=planner]").value = c.planner;
-    this.$("[name=loop]").value = c.mode;
-    for (const k of SETTINGS) this.$(`[name=${k}]`).value = String(c.settings[k]);
-    this.setBusy(this.s.busy);
-  }
-
-  /**
-   * Opens the case `text` (a link's fragment or the `case` attribute) and plans it once the page
-   * is ready. A case that cannot be read, or whose start or goal the simulator refuses, is
-   * refused with a visible message, and the page opens on its default instead.
-   */
-  async openCase(text) {
-    let refusal = null;
-    try {
-      const c = parseCase(text, this.caseRules());
-      await this.setEnv(c.env, { restore: c });
-      if (this.s.env !== c.env) return; // switched away meanwhile
-      this.dataset.case = "opened";
-      this.message(`Opened a shared case. ${this.readyText}`);
-      await this.plan();
-      return;
-    } catch (err) {
-      if (!(err instanceof CaseError)) throw err;
-      refusal = err;
-    }
-    this.dataset.case = "refused";
-    this.error(new Error(`This link's case was not opened: ${refusal.message}. Showing the default instead.`));
-    await this.setEnv(this.defaultEnv(), { keepError: true });
-  }
-
-  /** Copy link: the link in a field under the toolbar (selected), and on the clipboard where the browser allows. */
-  async copyLink() {
-    const link = this.caseLink();
-    if (!link) return;
-    const field = this.$("[name=link]");
-    const note = this.$(".share-note");
-    field.value = link;
-    this.$(".share").hidden = false;
-    this.dataset.link = link;
-    field.focus();
-    field.select();
-    try {
-      await navigator.clipboard.writeText(link);
-      note.textContent = "Copied to the clipboard.";
-    } catch {
-      note.textContent = "Copy it from the field (the browser did not allow the clipboard).";
-    }
-  }
-
-  /** After a worker death: reload the env and its models, keep the user's start and goal. */
-  async recover(err) {
-    this.error(err);
-    this.setBusy(false);
-    const { start, goal, env } = this.s;
-    try {
-      await this.client.call("init");
-      await this.client.call("envInfo", { env });
-      this.s.loaded = {};
-      await this.loadModels(env);
-      this.s.start = start;
-      this.s.goal = goal;
-      await this.editor.refresh();
-      this.message(`Recovered: the worker was restarted; your start and goal are kept.`);
-    } catch (e) {
-      this.error(e);
-    }
   }
 
   // ── Messages and shared controls ──
@@ -266,14 +141,8 @@ class StraightedgeDemo extends HTMLElement {
     return m === "both" ? [...VARIANTS] : [m];
   }
   /** The planner settings as the worker's `options`. */
-  /** The planner inputs start at the wasm package's defaults (the paper's settings). */
-  showPlanDefaults(defaults) {
-    for (const k of ["horizon", "steps", "lr", "restarts", "samples", "elites", "iterations"]) this.$(`[name=${k}]`).value = defaults[k];
-  }
   plannerOptions() {
-    const num = (n) => Number(this.$(`[name=${n}]`).value);
-    const [planner, cost] = [this.$("[name=planner]").value, this.$("[name=cost]").value];
-    return { planner, horizon: num("horizon"), steps: num("steps"), lr: num("lr"), restarts: num("restarts"), cost, samples: num("samples"), elites: num("elites"), iterations: num("iterations"), seed: 0 };
+    return this.planning.options();
   }
   /** Draws the plots panel and the landscape, unless the panel is hidden. */
   drawPlots() {
@@ -296,7 +165,7 @@ class StraightedgeDemo extends HTMLElement {
     }
   }
 
-  // ── Environment and weights ──
+  // ── Environment ──
 
   /**
    * Switches to env `name` with its opening pair, or with the start, goal and controls of
@@ -320,19 +189,7 @@ class StraightedgeDemo extends HTMLElement {
     setGeometry(name, info.geometry);
     this.s.info = info;
     if (restore) {
-      // The states as the simulator takes them: refused inside a wall, or of the wrong length.
-      const check = (which) =>
-        this.client.call("check", { env: name, state: restore[which] }).then(
-          (r) => Array.from(r.state),
-          (err) => {
-            throw new CaseError(`its ${which} does not fit ${ENV_LABEL[name]} (${err.message})`);
-          },
-        );
-      const [start, goal] = [await check("start"), await check("goal")];
-      if (this.s.env !== name) return;
-      this.s.start = start;
-      this.s.goal = goal;
-      this.applyControls(restore);
+      if (!(await this.sharing.restore(name, restore))) return;
     } else {
       const pair = await this.client.call("sample", { env: name, seed: OPENING_SEED[name] ?? 1 });
       this.s.start = Array.from(pair.start);
@@ -340,233 +197,29 @@ class StraightedgeDemo extends HTMLElement {
     }
     this.editor.showEnv(name);
     // The weights download while the worker renders the opening pair.
-    const models = this.loadModels(name);
+    const models = this.models.load(name);
     await this.editor.refresh();
     await models;
     if (this.s.env !== name) return;
-    await this.warmUp(name);
+    await this.planning.warmUp(name);
     if (this.s.env !== name) return;
     performance.mark("straightedge.ready", { detail: { env: name } });
     this.dataset.state = "ready";
     this.heatmaps.schedule(Object.keys(this.s.loaded).length > 0);
   }
 
-  /**
-   * Throwaway plans in the worker before the page says it is ready, so that the first plan a
-   * visitor asks for runs as fast as the rest (the browser optimises wasm code only once it has
-   * run for a while). A failure here is not the visitor's problem: the page opens anyway.
-   */
-  async warmUp(name) {
-    const variants = VARIANTS.filter((v) => this.s.loaded[v]);
-    if (!variants.length) return;
-    const t0 = performance.now();
-    this.message(`${this.$(".msg").textContent} Warming up the planner…`);
-    try {
-      const { planner, horizon, steps, lr, restarts, samples, elites, iterations, seed } = this.plannerOptions();
-      const options = { planner, horizon, steps, lr, restarts, samples, elites, iterations, seed };
-      const { rounds, ms, sample } = await this.client.call("warmup", { env: name, variants, start: this.s.start, goal: this.s.goal, options });
-      if (this.s.env !== name) return;
-      this.warm = { rounds, ms };
-      // The page's drawing too: the first result drawn took 40–100 ms more than the next ones
-      // (fonts, canvases, layout). Drawn and taken away in one task, so nothing shows.
-      const startImage = this.editor.imageOf(this.s.start);
-      this.s.results = variants.map((variant) => Playback.prepare({ ...sample, variant }, startImage));
-      this.showResults();
-      this.editor.draw();
-      this.s.results = [];
-      this.showResults();
-      this.editor.draw();
-      performance.measure("straightedge.warmup", { start: t0, end: performance.now(), detail: { env: name, rounds } });
-    } catch (err) {
-      this.warm = { error: err.message };
-    }
-    this.message(this.readyText);
-  }
-
-  async loadModels(name) {
-    const s = this.s;
-    s.loaded = {};
-    s.missing = [];
-    this.setBusy(false);
-    const bar = this.$(".progress");
-    const failures = [];
-    const done = { straight: 0, plain: 0 };
-    bar.hidden = false;
-    this.$("progress").value = 0;
-    // Both files download at once; each is checked and loaded as soon as it is in.
-    await Promise.all(
-      VARIANTS.map(async (variant) => {
-        try {
-          const out = await this.client.call("load", { env: name, variants: [variant], weights: this.weights }, (p) => {
-            done[variant] = p.total ? p.loaded / p.total : 0;
-            this.$("progress").value = (done.straight + done.plain) / 2;
-            this.$(".ptext").textContent = `${p.cached ? "From cache" : "Downloading"} ${p.file}: ${(p.loaded / 1e6).toFixed(2)} / ${((p.total || 0) / 1e6).toFixed(2)} MB`;
-          });
-          if (s.env !== name) return;
-          for (const m of out.loaded) s.loaded[m.variant] = m;
-          s.missing.push(...out.missing);
-        } catch (err) {
-          if (s.env === name) failures.push(err.message);
-        }
-      }),
-    );
-    if (s.env !== name) return;
-    s.missing.sort().reverse(); // straight before plain
-    bar.hidden = true;
-    if (failures.length) this.error(new Error(`Could not load a model: ${failures.join("; ")}`));
-    const have = VARIANTS.filter((v) => s.loaded[v]);
-    const names = have.map((v) => LABELS[v]);
-    this.readyText =
-      s.missing.length
-        ? `${ENV_LABEL[name]}: weights not available yet (${s.missing.join(", ")} ${s.missing.length > 1 ? "are" : "is"} not in the manifest). ` +
-            (names.length ? `Loaded: ${names.join(", ")}.` : "You can still place start and goal and see the geodesic map.")
-        : names.length
-          ? `${ENV_LABEL[name]}: ${names.join(" and ")} models ready. Place a start and a goal, then press Plan.`
-          : `${ENV_LABEL[name]}: no models loaded.`;
-    this.message(this.readyText);
-    this.dataset.models = have.join(",");
-    this.dataset.cached = have.filter((v) => s.loaded[v].cached).join(",");
-    this.setBusy(false);
-  }
-
-  // ── Planning: the plan and playback first, then the details (iterates, PCA, conditioning) ──
-
   /** Plans the current case; `at` is when it was asked for (the click's time, page clock). */
-  async plan(at = performance.now()) {
-    const s = this.s;
-    if (s.busy) return;
-    const trace = new PlanTrace(++this.planSeq, at);
-    const edit = this.editor.pendingEdit;
-    if (edit) {
-      await edit;
-      trace.add("edit", at, performance.now());
-    }
-    if (s.busy) return;
-    const variants = this.variants();
-    const missing = variants.filter((v) => !s.loaded[v]);
-    if (missing.length) {
-      this.dataset.state = "error";
-      this.error(new Error(`Cannot plan: the ${missing.map((v) => LABELS[v]).join(" and ")} ${ENV_LABEL[s.env]} ${missing.length > 1 ? "models are" : "model is"} not available${s.missing.length ? ` (${s.missing.join(", ")} missing from the manifest)` : " yet"}.`));
-      return;
-    }
-    this.clearError();
-    this.playback.stop();
-    const mode = this.$("[name=loop]").value;
-    const opts = this.plannerOptions();
-    this.setBusy(true, "Planning…");
-    this.dataset.state = "planning";
-    this.message(`Planning with ${variants.map((v) => LABELS[v]).join(" and ")} (${opts.planner.toUpperCase()}, ${MODE_TEXT[mode] ?? MODE_TEXT.open})…`);
-    let results, timing;
-    try {
-      // Both models in one request; the first result comes as progress and is drawn while the
-      // worker plans the second (side by side, the second joins).
-      results = [];
-      s.results = results;
-      s.iter = null;
-      const startImage = this.editor.imageOf(s.start);
-      let firstAt = null;
-      // A result as it comes: its card and its path; the plots once every model is in.
-      const show = (r, last) => {
-        const t = performance.now();
-        results.push(Playback.prepare(r, startImage));
-        this.playback.t = 0;
-        this.playback.render();
-        if (last) this.drawPlots();
-        this.editor.draw();
-        trace.add("draw", t, performance.now(), r.variant);
-        firstAt ??= performance.now();
-      };
-      let streamed = null; // the timing of the result that came as progress
-      const { output, timing: done } = await this.client.timed("plan", { env: s.env, variants, start: s.start, goal: s.goal, options: opts, mode }, (status, t) => {
-        if (status.phase !== "result" || s.results !== results) return;
-        trace.worker(t);
-        streamed = t;
-        show(status.result, false);
-      });
-      if (s.results !== results) return; // the env changed meanwhile
-      trace.worker(done, null, streamed);
-      const rest = output.results.slice(results.length);
-      rest.forEach((r, i) => show(r, i === rest.length - 1));
-      // Playback starts once every model is in: its animation would compete for the cores
-      // with the worker planning the second model.
-      this.playback.replay();
-      timing = trace.finish(firstAt);
-      keep(this.planTimings, timing);
-      const { ms, firstMs } = timing;
-      this.lastPlanMs = ms;
-      this.message(
-        results.map((r) => `${LABELS[r.variant]}: ${r.success ? "reached the goal" : "missed the goal"} (${fmt(r.planMs)} ms)`).join(" · ") +
-          ` — round trip ${fmt(ms)} ms.`,
-      );
-      this.dataset.state = "done";
-      const summary = (r) => ({
-        variant: r.variant,
-        success: r.success,
-        planMs: r.planMs,
-        finalLoss: r.finalLoss,
-        finalDistance: r.finalDistance,
-        finalState: Array.from(r.finalState),
-      });
-      this.dispatchEvent(new CustomEvent("planned", { detail: { ms, firstMs, phases: timing.phases, results: results.map(summary) } }));
-    } catch (err) {
-      this.error(new Error(`Planning failed: ${err.message}`));
-      this.dataset.state = "error";
-      return;
-    } finally {
-      this.setBusy(false);
-      this.heatmaps.resume();
-    }
-    // The pictures first, then the plots' extras; a plan asked for meanwhile goes before both
-    // (and takes their place: what comes for an older plan is dropped).
-    try {
-      await Promise.all([this.media(variants, timing), this.details(variants)]);
-    } catch (err) {
-      if (results === s.results) this.error(new Error(`The plan's pictures or details failed: ${err.message}`));
-    }
-  }
-
-  /**
-   * After a plan is drawn: its imagined rollouts and playback frames; `timing` (the plan's
-   * summary) gets `mediaMs`, click to pictures drawn (the `straightedge.media` measure).
-   */
-  async media(variants, timing) {
-    const results = this.s.results;
-    const { media } = await this.client.call("media", { env: this.s.env, variants });
-    if (results !== this.s.results) return; // a newer plan or an edit replaced them
-    for (const m of media) {
-      const r = results.find((x) => x.variant === m.variant && x.planId === m.planId);
-      if (r) Playback.addMedia(r, m);
-    }
-    this.playback.render();
-    const end = performance.now();
-    performance.measure("straightedge.media", { start: timing.at, end, detail: { plan: timing.plan } });
-    timing.mediaMs = end - timing.at;
-    this.dataset.media = String(Number(this.dataset.media || 0) + 1);
-  }
-
-  /** Phase 2 of a plan: iterate paths, latent PCA, conditioning (the plots). */
-  async details(variants) {
-    const results = this.s.results;
-    const { details } = await this.client.call("details", { env: this.s.env, variants });
-    if (results !== this.s.results) return; // a newer plan or an edit replaced them
-    for (const d of details) {
-      const r = results.find((x) => x.variant === d.variant && x.planId === d.planId);
-      if (r) Object.assign(r, d);
-    }
-    this.drawPlots();
-    this.editor.draw();
-    this.dataset.details = String(Number(this.dataset.details || 0) + 1);
+  plan(at = performance.now()) {
+    return this.planning.plan(at);
   }
 
   // ── Events and keyboard ──
 
   bind() {
-    for (const part of [this.editor, this.playback, this.heatmaps, this.landscape]) part.bind();
+    for (const part of [this.editor, this.playback, this.heatmaps, this.landscape, this.planning, this.sharing]) part.bind();
     const on = (sel, ev, fn) => this.$(sel).addEventListener(ev, fn);
     on("[name=env]", "change", (e) => this.setEnv(e.target.value));
     on(".err", "click", () => this.clearError());
-    on("[name=plan]", "click", (e) => this.plan(e.timeStamp));
-    on("[name=copy-link]", "click", () => this.copyLink());
     on("[name=models]", "change", () => this.setBusy(this.s.busy));
     on("[name=iter]", "input", (e) => {
       this.s.iter = Number(e.target.value);
@@ -616,13 +269,21 @@ class StraightedgeDemo extends HTMLElement {
       bodyBytes: all.reduce((s, r) => s + (r.encodedBodySize || 0), 0),
       resources: all,
       wasmMemoryBytes: w.memoryBytes,
-      warmup: this.warm ? { ...this.warm } : null,
-      plans: this.planTimings.map((p) => ({ ...p, phases: { ...p.phases }, spans: p.spans.map((x) => ({ ...x })) })),
+      warmup: this.planning.warm ? { ...this.planning.warm } : null,
+      plans: this.planning.timings.map((p) => ({ ...p, phases: { ...p.phases }, spans: p.spans.map((x) => ({ ...x })) })),
     };
   }
   /** Kills the worker from inside (to exercise recovery). */
   crashWorker() {
     return this.client.call("crash");
+  }
+  /** The case on show as text (the `case` attribute's and a link's fragment's format; demo/sharing.js). */
+  get caseText() {
+    return this.sharing.text;
+  }
+  /** A link to this page that opens the case on show (the page passes its fragment to `case`, as index.html does). */
+  caseLink() {
+    return this.sharing.link();
   }
   get start() {
     return this.s.start;
