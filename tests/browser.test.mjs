@@ -327,6 +327,27 @@ test("PushT: drag the block, rotate it, refuse an overlap, and plan once", async
   await page.close();
 });
 
+test("PushT: on the opening pair the straightened model's plan pushes the T toward the goal", async (t) => {
+  if (!hasWeights("pusht")) return t.skip("PushT weights are not in weights/manifest.json");
+  const { page, errors } = await open(server.url);
+  await waitReady(page, "umaze");
+  await setSelect(page, "env", "pusht");
+  await waitReady(page, "pusht");
+  await setSelect(page, "models", "straight");
+  const [start, goal] = await demo(page).evaluate((el) => [el.start, el.goal]);
+  const block = (s) => [s[2], s[3]];
+  const dist = (a, b) => Math.hypot(a[0] - b[0], a[1] - b[1]);
+  const done = await plan(page);
+  const end = done.results[0].finalState;
+  assert.equal(end.length, 7, "a PushT state has 7 numbers");
+  const [moved, before, after] = [dist(block(start), block(end)), dist(block(start), block(goal)), dist(block(end), block(goal))];
+  assert.ok(moved >= 30, `the block moved ${moved.toFixed(1)} px`);
+  assert.ok(after <= before - 30, `the block is ${after.toFixed(1)} px from its goal, from ${before.toFixed(1)} px`);
+  await page.screenshot({ path: join(ARTIFACTS, "5-pusht-push.png"), fullPage: true });
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
 test("embedded under a sub-path, the element plans; tampered weights are refused naming the file", async () => {
   const { page, errors } = await open(`${site.url}blog/post/`, { width: 390, height: 1400 });
   await waitReady(page, "umaze");
