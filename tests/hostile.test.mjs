@@ -4,8 +4,7 @@
 // (WebAssembly.RuntimeError, e.g. `unreachable` from a panic) or corrupt later calls: a normal
 // plan after the barrage equals the one before it. Each refusal must also name the bad argument
 // (its parameter name as the TypeScript declarations spell it, or for an options object one of
-// the object's fields, in the message or the error's code): a subtest marked TODO until the
-// wasm errors do; HOSTILE_STRICT=1 makes it a failure.
+// the object's fields, in the message or the error's code).
 import { test } from "node:test";
 import assert from "node:assert/strict";
 import { readFileSync } from "node:fs";
@@ -167,14 +166,10 @@ test("every export survives hostile arguments, and a plan afterwards is unchange
   env.free();
   other.free();
 
-  await t.test(
-    "every refusal names the bad argument",
-    { todo: process.env.HOSTILE_STRICT ? false : "the wasm errors do not name every bad argument yet" },
-    () => {
-      const report = [...unnamed].map(([key, cases]) => `${key}: ${cases.length} refusals, e.g. ${cases[0]}`);
-      assert.equal(report.length, 0, `${report.length} parameters are refused without being named:\n  ${report.join("\n  ")}`);
-    },
-  );
+  await t.test("every refusal names the bad argument", () => {
+    const report = [...unnamed].map(([key, cases]) => `${key}: ${cases.length} refusals, e.g. ${cases[0]}`);
+    assert.equal(report.length, 0, `${report.length} parameters are refused without being named:\n  ${report.join("\n  ")}`);
+  });
 });
 
 function describe(v) {
