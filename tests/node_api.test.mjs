@@ -89,10 +89,14 @@ test("the planner, MPC, heatmap, decoder, conditioning and landscape work from J
   assert.deepEqual(model.plan(env, start, goal, { planner: "gd" }).actions, plan.actions);
   const states = env.rollout(start, Float32Array.from(plan.actions));
   assert.equal(states.length, 26 * 4);
-  // The executed plan ends where the shipped weights' plan was recorded to end (simulator and
-  // planner are deterministic across targets; a retrained model records its own).
-  const end = Array.from(states.slice(-4));
-  [0.6, 3.4, 0, 0].forEach((v, k) => assert.ok(Math.abs(end[k] - v) < 1e-4, `executed plan ends at ${end}, recorded [0.6, 3.4, 0, 0]`));
+  // The executed plan passes through and ends at the states recorded for the shipped weights
+  // (simulator and planner are deterministic across targets; a retrained model records its
+  // own). It ends pinned in a corner, so the steps on the way are checked too.
+  const recorded = { 5: [2.3756, 2.9674, -2.1868, -0.3716], 10: [1.5248, 3.1006, -4.4906, 1.3438], 25: [0.6, 3.4, 0, 0] };
+  for (const [t, want] of Object.entries(recorded)) {
+    const got = Array.from(states.slice(4 * t, 4 * t + 4));
+    want.forEach((v, k) => assert.ok(Math.abs(got[k] - v) < 1e-3, `executed state ${t} is ${got}, recorded ${want}`));
+  }
   assert.deepEqual(Array.from(env.state()), before, "rollout must not move the caller's simulator");
 
   const two = model.planBatch(env, Float32Array.from([...start, ...start]), Float32Array.from([...goal, ...goal]), 2, {});
