@@ -25,8 +25,8 @@ const ALL_RESTARTS: usize = 4;
 const REFERENCE: &str = "straight-line distance (reference)";
 
 /// The paragraph under "Two pair protocols".
-const PROTOCOLS: &str = "*Paper pairs* (every table but this one): a held-out episode of the data's random policy \
-    and length (Wall 50 steps, the others 100) at a uniform offset, its 25 actions replayed; start = the segment's \
+const PROTOCOLS: &str = "*Paper pairs* (every table but this one): a held-out episode of the data's policy \
+    (random; PushT's scripted expert) and length (Wall 50 steps, the others 100) at a uniform offset, its 25 actions replayed; start = the segment's \
     first state, goal = its last; no filter, no redraw (the paper's `goal_source: dset`, `goal_H: 25`). *Crossing \
     pairs* (`eval --pairs crossing`): each env's own harder sampler — Wall's are 25-step walks that pass through \
     the door, the mazes' and PushT's 25-step walks from a fresh start — with pairs whose start already meets the \
@@ -37,7 +37,7 @@ const WITHIN: &str = "The paper's success over MPC steps: the episodes that reac
     model steps, 5k env steps), % (mean over seeds; `replans` per episode in the JSON).\n";
 
 /// The paragraph under "Why open-loop GD fails".
-const CAUSES: &str = "Every pair is cut from a random trajectory, so the actions that really took the simulator \
+const CAUSES: &str = "Every pair is cut from a trajectory, so the actions that really took the simulator \
     from start to goal are known. The model prices them with the planner's own cost (`reference_cost` in `eval \
     --json`). A failed episode is the model's error when GD returned a plan the model rates cheaper than those \
     actions (it found what the model asked for, and the model was wrong), and the optimiser's when it did not (a \
