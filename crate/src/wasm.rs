@@ -368,9 +368,9 @@ fn state_of(env: &Env, value: &JsValue, param: &'static str) -> Result<Vec<f32>,
     Ok(state)
 }
 
-/// Square RGBA bytes as an `ImageData` (its side from the length).
-fn image_data(rgba: &[u8]) -> Result<web_sys::ImageData, ApiError> {
-    let side = ((rgba.len() / 4) as f64).sqrt() as u32;
+/// `side × side` RGBA bytes as an `ImageData`.
+fn image_data(rgba: &[u8], side: usize) -> Result<web_sys::ImageData, ApiError> {
+    let side = side as u32;
     web_sys::ImageData::new_with_u8_clamped_array_and_sh(wasm_bindgen::Clamped(rgba), side, side)
         .map_err(|e| ApiError::internal(format!("ImageData: {e:?}")))
 }
@@ -493,7 +493,8 @@ impl Env {
         &self,
         #[wasm_bindgen(unchecked_param_type = "number")] size: JsValue,
     ) -> Result<web_sys::ImageData, ApiError> {
-        image_data(&self.0.render(frame_size(&size)?))
+        let size = frame_size(&size)?;
+        image_data(&self.0.render(size), size)
     }
 
     /// Any state as a `size × size` `ImageData`, without changing the simulator.
@@ -503,8 +504,8 @@ impl Env {
         #[wasm_bindgen(unchecked_param_type = "Float32Array | Float64Array | number[]")] state: JsValue,
         #[wasm_bindgen(unchecked_param_type = "number")] size: JsValue,
     ) -> Result<web_sys::ImageData, ApiError> {
-        let state = state_of(self, &state, "state")?;
-        image_data(&self.0.render_state(&state, frame_size(&size)?))
+        let (state, size) = (state_of(self, &state, "state")?, frame_size(&size)?);
+        image_data(&self.0.render_state(&state, size), size)
     }
 
     /// `{ low: [x, y], high: [x, y] }`.
@@ -862,7 +863,7 @@ impl Model {
     /// (raw env actions, flat [ax, ay, …]), chunks (normalised), losses (per iteration, then the
     /// result's), iterates (raw actions per iteration, if `recordIterates`), predicted (latents,
     /// (horizon + 1) × latentDim), finalLoss, ms }`. Options (all optional): `planner` "gd" |
-    /// "cem", `horizon`, `steps`, `lr`, `cost` "terminal" | "weighted", `recordIterates`,
+    /// "cem", `horizon`, `steps`, `lr`, `cost` "terminal" | "weighted" | "staged", `recordIterates`,
     /// `keepBest`, `samples`, `elites`, `iterations`, `initStd`, `seed`.
     pub fn plan(
         &self,
@@ -974,7 +975,7 @@ impl Model {
     /// end of a chunk to be at the goal (as the paper's evaluator) or `budget` replans (default
     /// 20, the paper's) are spent. Returns `{ states (flat), actions (flat),
     /// success, replans, budget, ms }`. Options as for `plan` (the cost defaults to "weighted",
-    /// "terminal" on PushT), plus `budget` and `warmStart` (default true: each replan starts from the
+    /// "staged" on PushT: `Cost::mpc_for`), plus `budget` and `warmStart` (default true: each replan starts from the
     /// previous plan without the chunk executed, as the paper's code does; false: from the zero
     /// action).
     pub fn mpc(

@@ -18,22 +18,27 @@ export const ENV_LABEL = Object.fromEntries(ENVS);
  * env loads, before anything is drawn.
  */
 const GEOMETRY = Object.create(null);
+/** An arrow key's move, in world units (a page matter, not the simulator's). */
+const ARROW_STEP = { wall: 1, umaze: 0.1, teleport: 0.1, medium: 0.1, pusht: 8 };
+/**
+ * Keeps `geometry` for `env`, with what the drawing code reads per point and per frame worked out
+ * once: the view (`x0`, `extent`, the arrow step) and PushT's handle offset.
+ */
 export function setGeometry(env, geometry) {
-  GEOMETRY[env] = geometry;
+  const view = Object.freeze({ x0: geometry.x0, extent: geometry.extent, step: ARROW_STEP[env] });
+  // PushT: the rotation handle sits 22 px below the stem's end, in the T's frame.
+  const handle = geometry.tParts?.length ? [0, Math.max(...geometry.tParts.map(([, cy, , hy]) => cy + hy)) + 22] : null;
+  GEOMETRY[env] = { ...geometry, view, handle };
 }
 function geometry(env) {
   const g = GEOMETRY[env];
   if (!g) throw new Error(`no geometry for ${env} yet: load the env first`);
   return g;
 }
-/** An arrow key's move, in world units (a page matter, not the simulator's). */
-const ARROW_STEP = { wall: 1, umaze: 0.1, teleport: 0.1, medium: 0.1, pusht: 8 };
 /** `{ x0, extent, step }`: the world square `env`'s frame shows and an arrow key's move. */
-export const view = (env) => ({ x0: geometry(env).x0, extent: geometry(env).extent, step: ARROW_STEP[env] });
+export const view = (env) => geometry(env).view;
 /** Wall: the wall band and the door's half height and range, `{ x0, x1, half, lo, hi }`. */
 export const wallGeometry = () => geometry("wall").wall;
-/** PushT: where the rotation handle sits in the T's frame: 22 px below the stem's end. */
-const handleOffset = () => [0, Math.max(...geometry("pusht").tParts.map(([, cy, , hy]) => cy + hy)) + 22];
 
 /** World (x, y) of a pointer event over `canvas`, which shows `env`'s frame. */
 export function toWorld(env, canvas, ev) {
@@ -61,7 +66,7 @@ export function insideT(state, x, y, margin = 0) {
 /** PushT: world position of the T's rotation handle in `state`. */
 export function handlePos(state) {
   const [c, s] = [Math.cos(state[4]), Math.sin(state[4])];
-  const [hx, hy] = handleOffset();
+  const [hx, hy] = geometry("pusht").handle;
   return [state[2] + c * hx - s * hy, state[3] + s * hx + c * hy];
 }
 
