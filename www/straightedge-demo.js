@@ -16,7 +16,7 @@
 // sharing.js reads and opens cases). The parts share the element's state `s`.
 import { VARIANTS, resourceTimings } from "./worker-protocol.js";
 import { Editor, ROTATE_STEP } from "./demo/editor.js";
-import { ENV_LABEL, setGeometry } from "./demo/envs.js";
+import { ENV_LABEL, OPENING_SEED, setGeometry } from "./demo/envs.js";
 import { Heatmaps } from "./demo/heatmaps.js";
 import { Landscape } from "./demo/landscape.js";
 import { Models } from "./demo/models.js";
@@ -28,13 +28,6 @@ import { TEMPLATE } from "./demo/template.js";
 import { WorkerClient } from "./demo/worker-client.js";
 import { HelperPool } from "./demo/worker-pool.js";
 
-/**
- * The evaluation pair (sampleStartGoal seed) each env opens with: ones where open-loop GD with
- * the straightened model reaches the goal and its twin does not (UMaze: 1.2 units short;
- * Teleport: 0.55 short; the straightened plan takes the connecting arm, not the teleport), checked
- * through pkg-node with the shipped models. Chosen to show the effect; Random pair is unbiased.
- */
-const OPENING_SEED = { umaze: 29, teleport: 4 };
 
 class StraightedgeDemo extends HTMLElement {
   static observedAttributes = ["env", "case"];

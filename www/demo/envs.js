@@ -12,6 +12,14 @@ export const ENVS = [
 export const ENV_LABEL = Object.fromEntries(ENVS);
 
 /**
+ * The evaluation pair (`sampleStartGoal` seed) an env opens with, where it is not seed 1: one
+ * where open-loop GD with the shipped straightened model reaches the goal and its twin does not
+ * (UMaze: the twin ends 0.91 from the goal; Teleport: 1.38), as tests/node_api.test.mjs checks
+ * with the shipped weights. Chosen to show the effect; Random pair is unbiased.
+ */
+export const OPENING_SEED = Object.freeze({ umaze: 28, teleport: 9 });
+
+/**
  * Each env's scene geometry as the wasm package serves it (`Env.geometry()`, through the worker's
  * `envInfo`): the world square its frame shows (`x0`, `extent`; x right, y down), Wall's band and
  * door (`wall`), PushT's T boxes in the block's frame (`tParts`). Set by `setGeometry` when the
