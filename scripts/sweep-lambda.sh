@@ -27,10 +27,7 @@ table="runs/sweep-$env.md"
   echo "|---|---|---|---|"
   for lambda in "$@"; do
     model="runs/sweep-$env-l$lambda.safetensors"
-    rate() {
-      CANDLE_NUM_THREADS=1 nice -n 10 "$BIN" eval --env "$env" --models "$model" --mode "$1" --validation \
-        --seeds 0,1 --episodes 50 --json | python3 -c 'import json,sys; print("%.1f" % (100 * json.load(sys.stdin)["results"][0]["success_mean"]))'
-    }
+    rate() { STRAIGHTEDGE_BIN="$BIN" "$ROOT/scripts/val-success.sh" "$env" "$model" "$1"; }
     cos=$(python3 -c 'import json,sys; print("%.3f" % json.loads(open(sys.argv[1]).read().splitlines()[-1])["val_cos"])' "runs/sweep-$env-l$lambda.jsonl")
     echo "| $lambda | $(rate mpc) | $(rate open-loop) | $cos |"
   done

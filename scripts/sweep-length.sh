@@ -19,13 +19,12 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 env=$1 lambda=$2 from_straight=$3 from_plain=$4
 shift 4
-BIN="${STRAIGHTEDGE_BIN:-$ROOT/target/release/straightedge}"
-export STRAIGHTEDGE_BIN="$BIN"
 runs=()
-train() { # NAME LAMBDA FROM
+train() { # NAME LAMBDA FROM EPOCHS...
   local name=$1 lam=$2 from=$3
+  shift 3
   [ -f "runs/$name.ckpt" ] || cp "runs/$from.ckpt" "runs/$name.ckpt"
-  for e in $epochs; do
+  for e in "$@"; do
     if [ ! -f "runs/$name-e$e.safetensors" ]; then
       RECIPE=paper-hinge "$ROOT/scripts/train-paper.sh" "$env" "$lam" "$e" 2 "$name" >>"runs/$name.log" 2>&1
       cp "runs/$name.safetensors" "runs/$name-e$e.safetensors"
@@ -33,19 +32,15 @@ train() { # NAME LAMBDA FROM
     runs+=("$name-e$e")
   done
 }
-epochs="$*"
-train "${NAME:-$env-long-straight}" "$lambda" "$from_straight"
-[ "$from_plain" != "-" ] && train "$env-long-plain" 0 "$from_plain"
+train "${NAME:-$env-long-straight}" "$lambda" "$from_straight" "$@"
+[ "$from_plain" != "-" ] && train "$env-long-plain" 0 "$from_plain" "$@"
 [ -n "${TRAIN_ONLY:-}" ] && exit 0
 table="runs/sweep-length-$env.md"
 {
   echo "| run | epochs | val MPC % | val open-loop % | val L_pred | val cosine |"
   echo "|---|---|---|---|---|---|"
   for run in "${runs[@]}"; do
-    rate() {
-      CANDLE_NUM_THREADS=1 nice -n 10 "$BIN" eval --env "$env" --models "runs/$run.safetensors" --mode "$1" --validation \
-        --seeds 0,1 --episodes 50 --json | python3 -c 'import json,sys; print("%.1f" % (100 * json.load(sys.stdin)["results"][0]["success_mean"]))'
-    }
+    rate() { "$ROOT/scripts/val-success.sh" "$env" "runs/$run.safetensors" "$1"; }
     name=${run%-e*} e=${run##*-e}
     stats=$(python3 -c 'import json,sys
 for l in open(sys.argv[1]):

@@ -7,6 +7,11 @@ import { join } from "node:path";
 import { ROOT, loadNodePackage } from "./helpers.mjs";
 
 const se = loadNodePackage();
+const MANIFEST = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+/** A shipped model from weights/ by its manifest entry (checked against the manifest's sha256). */
+const loadShipped = (entry) => se.Model.fromManifest(readFileSync(join(ROOT, "weights", entry.file)), entry);
+/** The manifest entry of `env`'s shipped `variant` model. */
+const shippedEntry = (env, variant) => MANIFEST.models.find((m) => m.env === env && m.variant === variant);
 
 test("every environment resets, steps and renders from JS", () => {
   assert.deepEqual(se.envNames(), ["wall", "umaze", "medium", "teleport", "pusht"]);
@@ -66,13 +71,8 @@ test("a shipped model loads from bytes, encodes, and refuses bad bytes", async (
   env.free();
 });
 
-test("the planner, MPC, heatmap, decoder, conditioning and landscape work from JS and refuse bad input", async () => {
-  const { readFileSync } = await import("node:fs");
-  const { join } = await import("node:path");
-  const { ROOT } = await import("./helpers.mjs");
-  const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
-  const entry = manifest.models.find((m) => m.env === "umaze" && m.variant === "straight");
-  const model = se.Model.fromManifest(readFileSync(join(ROOT, "weights", entry.file)), entry);
+test("the planner, MPC, heatmap, decoder, conditioning and landscape work from JS and refuse bad input", () => {
+  const model = loadShipped(shippedEntry("umaze", "straight"));
   const env = new se.Env("umaze");
   const { start, goal } = env.sampleStartGoal(4);
   const before = Array.from(env.state());
@@ -240,10 +240,10 @@ test("GD lowers the cost on every shipped model: final at most first on 7 of 8 p
   // once ended one of these eight pairs at 2.9 times its first cost. How far GD gets differs by
   // model (the shipped Wall twin's median is 0.65, every other's 0.20 or less), but a GD that did not
   // descend (a flipped gradient, a step that never applies or one 100× too small) fails.
-  const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
-  for (const entry of manifest.models) {
+  const medians = [];
+  for (const entry of MANIFEST.models) {
     const env = new se.Env(entry.env);
-    const model = se.Model.fromManifest(readFileSync(join(ROOT, "weights", entry.file)), entry);
+    const model = loadShipped(entry);
     const ratios = [];
     for (let k = 0; k < 8; k++) {
       const { start, goal } = env.sampleStartGoal(100 + k);
@@ -252,15 +252,18 @@ test("GD lowers the cost on every shipped model: final at most first on 7 of 8 p
     }
     const shown = ratios.map((r) => r.toFixed(3)).join(" ");
     assert.ok(ratios.filter((r) => r <= 1).length >= 7, `${entry.file}: final / first cost ${shown}`);
-    assert.ok([...ratios].sort((a, b) => a - b)[3] < 0.9, `${entry.file}: median final / first cost over 0.9: ${shown}`);
+    const median = [...ratios].sort((a, b) => a - b)[3];
+    assert.ok(median < 0.9, `${entry.file}: median final / first cost over 0.9: ${shown}`);
+    medians.push(`${entry.file.replace(".safetensors", "")} ${median.toFixed(3)}`);
     model.free();
     env.free();
   }
+  // The figures (docs/evaluation.md): how far GD gets, per model.
+  console.log(`# median final / first cost over the 8 pairs: ${medians.join(", ")}`);
 });
 
 test("the demo's opening pairs show what they were chosen for: the straightened plan reaches the goal, its twin's does not", async () => {
   const { OPENING_SEED } = await import("../www/demo/envs.js");
-  const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
   assert.ok(Object.keys(OPENING_SEED).length > 0);
   for (const [name, seed] of Object.entries(OPENING_SEED)) {
     const env = new se.Env(name);
@@ -268,8 +271,7 @@ test("the demo's opening pairs show what they were chosen for: the straightened 
     const stride = env.stateNames().length;
     const reached = {};
     for (const variant of ["straight", "plain"]) {
-      const entry = manifest.models.find((m) => m.env === name && m.variant === variant);
-      const model = se.Model.fromManifest(readFileSync(join(ROOT, "weights", entry.file)), entry);
+      const model = loadShipped(shippedEntry(name, variant));
       // The page's planner: GD at the wasm package's defaults, open loop.
       const states = env.rollout(start, model.plan(env, start, goal, { planner: "gd" }).actions);
       const final = states.slice(states.length - stride);

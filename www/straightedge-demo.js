@@ -28,7 +28,6 @@ import { TEMPLATE } from "./demo/template.js";
 import { WorkerClient } from "./demo/worker-client.js";
 import { HelperPool } from "./demo/worker-pool.js";
 
-
 class StraightedgeDemo extends HTMLElement {
   static observedAttributes = ["env", "case"];
 
