@@ -136,15 +136,17 @@ test("the planner, MPC, heatmap, decoder, conditioning and landscape work from J
   const cond = model.conditioning(env, start);
   assert.ok(cond.condition >= 1 && cond.singularValues.length > 0);
 
-  // The loss landscape: row blocks compose to the whole grid; bad grids are refused.
-  const whole = model.landscape(env, start, goal, 4, 0, 4, { steps: 20 });
+  // The loss landscape: blocks of cells (here starting and ending inside rows) compose to the
+  // whole grid; bad grids are refused.
+  const whole = model.landscape(env, start, goal, 4, 0, 16, { steps: 20 });
   assert.equal(whole.values.length, 16);
   assert.deepEqual([whole.low, whole.high], [[-1, -1], [1, 1]]);
   assert.ok(whole.values.every((v) => Number.isFinite(v) && v >= 0));
-  const parts = [...model.landscape(env, start, goal, 4, 0, 1, { steps: 20 }).values, ...model.landscape(env, start, goal, 4, 1, 4, { steps: 20 }).values];
-  parts.forEach((v, k) => assert.ok(Math.abs(v - whole.values[k]) <= 1e-4 * Math.max(1e-3, whole.values[k]), `row blocks differ at ${k}: ${v} vs ${whole.values[k]}`));
-  assert.throws(() => model.landscape(env, start, goal, 4, 3, 9, {}), /rowEnd must be|rows 3..9/);
-  assert.throws(() => model.landscape(env, start, goal, 4, 2, 2, {}), /rows 2..2/);
+  const parts = [[0, 5], [5, 6], [6, 16]].flatMap(([a, b]) => [...model.landscape(env, start, goal, 4, a, b, { steps: 20 }).values]);
+  assert.equal(parts.length, 16);
+  parts.forEach((v, k) => assert.ok(Math.abs(v - whole.values[k]) <= 1e-4 * Math.max(1e-3, whole.values[k]), `cell blocks differ at ${k}: ${v} vs ${whole.values[k]}`));
+  assert.throws(() => model.landscape(env, start, goal, 4, 12, 17, {}), /cellStart, cellEnd: .*cells 12..17/);
+  assert.throws(() => model.landscape(env, start, goal, 4, 2, 2, {}), /cells 2..2/);
   assert.throws(() => model.landscape(env, start, goal, 2.5, 0, 1, {}), /side must be an integer/);
   assert.throws(() => model.landscape(env, start, goal, 4, 0, 4, { planner: "cem" }), /GD planner only/);
 
@@ -179,7 +181,7 @@ test("the TypeScript declarations name every parameter in camelCase, as the docs
       if (name) params.push(name);
     }
   }
-  assert.ok(params.includes("rowStart") && params.includes("envName") && params.includes("seed"), params.join(" "));
+  assert.ok(params.includes("cellStart") && params.includes("envName") && params.includes("seed"), params.join(" "));
   assert.deepEqual(params.filter((p) => p.includes("_")), []);
 });
 

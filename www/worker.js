@@ -703,7 +703,7 @@ const commands = Object.assign(Object.create(null), {
       return warmUp(name, variants, start, goal, options, "open", spans);
     },
   },
-  /** Rows `rowStart..rowEnd` of the action-space loss landscape of one model (GD options). */
+  /** Cells `cellStart..cellEnd` (row by row) of the action-space loss landscape of one model (GD options). */
   landscape: {
     args: {
       env: arg.env,
@@ -711,12 +711,12 @@ const commands = Object.assign(Object.create(null), {
       start: arg.state,
       goal: arg.state,
       side: arg.number(),
-      rowStart: arg.number(),
-      rowEnd: arg.number(),
+      cellStart: arg.number(),
+      cellEnd: arg.number(),
       options: arg.options,
     },
-    run({ env: name, variant, start, goal, side, rowStart, rowEnd, options }) {
-      const out = model(name, variant).landscape(env(name), start, goal, side, rowStart, rowEnd, options);
+    run({ env: name, variant, start, goal, side, cellStart, cellEnd, options }) {
+      const out = model(name, variant).landscape(env(name), start, goal, side, cellStart, cellEnd, options);
       return { ...out, values: Float32Array.from(out.values) };
     },
   },

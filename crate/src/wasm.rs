@@ -1066,11 +1066,12 @@ impl Model {
 
     /// The paper's action-space loss landscape from `start` to `goal`: the first action is fixed
     /// to each cell of a `side × side` grid over the action box (constant over its chunk), the
-    /// rest of the plan is optimised by GD (all cells of the rows in one batch), and each cell
-    /// gets the lowest cost reached. Only grid rows `rowStart..rowEnd` are computed, so a caller
-    /// can report progress between calls. Returns `{ side, rowStart, rowEnd, low, high (the action
-    /// box: cell (i, j) has first action low + (i + ½, j + ½)/side · (high − low)), values (per
-    /// cell, row-major within the rows), ms }`. Options as for `plan` (GD only; `horizon` ≥ 2).
+    /// rest of the plan is optimised by GD (all the cells asked for in one batch), and each cell
+    /// gets the lowest cost reached. Only cells `cellStart..cellEnd` are computed, numbered row by
+    /// row (cell (i, j) is `j · side + i`), so a caller can split the grid into blocks and report
+    /// progress between them. Returns `{ side, cellStart, cellEnd, low, high (the action box: cell
+    /// (i, j) has first action low + (i + ½, j + ½)/side · (high − low)), values (one per cell, in
+    /// order), ms }`. Options as for `plan` (GD only; `horizon` ≥ 2).
     // The JS signature: positional arguments as the worker calls them.
     #[allow(clippy::too_many_arguments)]
     pub fn landscape(
@@ -1079,13 +1080,13 @@ impl Model {
         #[wasm_bindgen(unchecked_param_type = "Float32Array | Float64Array | number[]")] start: JsValue,
         #[wasm_bindgen(unchecked_param_type = "Float32Array | Float64Array | number[]")] goal: JsValue,
         #[wasm_bindgen(unchecked_param_type = "number")] side: JsValue,
-        #[wasm_bindgen(js_name = "rowStart", unchecked_param_type = "number")] row_start: JsValue,
-        #[wasm_bindgen(js_name = "rowEnd", unchecked_param_type = "number")] row_end: JsValue,
+        #[wasm_bindgen(js_name = "cellStart", unchecked_param_type = "number")] cell_start: JsValue,
+        #[wasm_bindgen(js_name = "cellEnd", unchecked_param_type = "number")] cell_end: JsValue,
         options: JsValue,
     ) -> Result<JsValue, ApiError> {
         let (start, goal) = (floats(&start, "start")?, floats(&goal, "goal")?);
         let side = whole(&side, "side", 0, 64)?;
-        let (r0, r1) = (whole(&row_start, "rowStart", 0, 64)?, whole(&row_end, "rowEnd", 0, 64)?);
+        let (c0, c1) = (whole(&cell_start, "cellStart", 0, 64 * 64)?, whole(&cell_end, "cellEnd", 0, 64 * 64)?);
         let opts = plan_options(options)?;
         let Planner::Gd(gd) = opts.planner(Cost::Terminal) else {
             return Err(ApiError::new("planner: the landscape is defined for the GD planner only"));
@@ -1101,18 +1102,18 @@ impl Model {
             &narrow(0)?,
             &narrow(1)?,
             &bounds,
-            &plan::landscape::Grid { side, rows: r0..r1, low: space.low, high: space.high },
+            &plan::landscape::Grid { side, cells: c0..c1, low: space.low, high: space.high },
             |ax, ay| self.model.normalize_actions(&[ax, ay].repeat(fs)),
             &gd,
         )
         .map_err(|e| {
-            // The grid the core refused: its side, the plan's horizon (an option) or the rows.
+            // The grid the core refused: its side, the plan's horizon (an option) or the cells.
             if !(2..=64).contains(&side) {
                 about("side", e)
             } else if gd.horizon < 2 {
                 about("horizon", e)
-            } else if r0 >= r1 || r1 > side {
-                about("rowStart, rowEnd", e)
+            } else if c0 >= c1 || c1 > side * side {
+                about("cellStart, cellEnd", e)
             } else {
                 err(e)
             }
@@ -1121,8 +1122,8 @@ impl Model {
         #[serde(rename_all = "camelCase")]
         struct LandscapeOut {
             side: usize,
-            row_start: usize,
-            row_end: usize,
+            cell_start: usize,
+            cell_end: usize,
             low: [f32; 2],
             high: [f32; 2],
             values: Vec<f32>,
@@ -1130,8 +1131,8 @@ impl Model {
         }
         js(&LandscapeOut {
             side,
-            row_start: r0,
-            row_end: r1,
+            cell_start: c0,
+            cell_end: c1,
             low: space.low,
             high: space.high,
             values,

@@ -427,10 +427,11 @@ fn plans_are_identical_natively_and_in_wasm() {
 /// The action-space landscape on the straight linear toy, whose goal needs every action at +1
 /// along x: fixing the first action's x lower leaves a deficit no later action can make up, so
 /// the minimum cost falls monotonically towards the right column, to the analytic residual,
-/// while the first action's y can be undone later. Computed row by row it equals the whole grid.
+/// while the first action's y can be undone later. Computed in blocks of cells it equals the whole
+/// grid.
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
 #[cfg_attr(not(target_arch = "wasm32"), test)]
-fn the_landscape_is_lowest_where_the_first_action_must_be_and_rows_compose() {
+fn the_landscape_is_lowest_where_the_first_action_must_be_and_cell_blocks_compose() {
     use straightedge::plan::landscape::{landscape, Grid};
     let m = linear(true);
     let z0 = [0.2, -0.1, 0.4];
@@ -439,19 +440,19 @@ fn the_landscape_is_lowest_where_the_first_action_must_be_and_rows_compose() {
     let goal: Vec<f32> = z.narrow(1, 5, 1).unwrap().flatten_all().unwrap().to_vec1().unwrap();
     let bounds = Bounds { low: vec![-1.0; C], high: vec![1.0; C], zero: vec![0.0; C] };
     let side = 5;
-    let run = |rows: std::ops::Range<usize>| {
+    let run = |cells: std::ops::Range<usize>| {
         landscape(
             &m,
             &t(&z0, 1),
             &t(&goal, 1),
             &bounds,
-            &Grid { side, rows, low: [-1.0; 2], high: [1.0; 2] },
+            &Grid { side, cells, low: [-1.0; 2], high: [1.0; 2] },
             |ax, ay| vec![ax, ay],
             &GdOptions::default(),
         )
         .unwrap()
     };
-    let whole = run(0..side);
+    let whole = run(0..side * side);
     assert_eq!(whole.len(), side * side);
     for j in 0..side {
         let row = &whole[j * side..(j + 1) * side];
@@ -467,20 +468,22 @@ fn the_landscape_is_lowest_where_the_first_action_must_be_and_rows_compose() {
             row[side - 1]
         );
     }
-    let pieces: Vec<f32> = [0..2, 2..3, 3..5].into_iter().flat_map(run).collect();
+    // Blocks that start and end inside rows, as the browser's helpers take them.
+    let pieces: Vec<f32> = [0..7, 7..8, 8..19, 19..25].into_iter().flat_map(run).collect();
+    assert_eq!(pieces.len(), whole.len());
     for (a, b) in whole.iter().zip(&pieces) {
-        assert!((a - b).abs() <= 1e-5 * a.abs().max(1e-3), "row-by-row {b} differs from the whole grid's {a}");
+        assert!((a - b).abs() <= 1e-5 * a.abs().max(1e-3), "block by block {b} differs from the whole grid's {a}");
     }
     let bad = landscape(
         &m,
         &t(&z0, 1),
         &t(&goal, 1),
         &bounds,
-        &Grid { side, rows: 3..7, low: [-1.0; 2], high: [1.0; 2] },
+        &Grid { side, cells: 20..26, low: [-1.0; 2], high: [1.0; 2] },
         |ax, ay| vec![ax, ay],
         &GdOptions::default(),
     );
-    assert!(bad.unwrap_err().to_string().contains("rows 3..7"));
+    assert!(bad.unwrap_err().to_string().contains("cells 20..26"));
 }
 
 /// z_{t+1} = z_t + cos(3a) − 1: the zero plan is a stationary point of every goal's cost (the

@@ -1,6 +1,6 @@
 // The action-space loss landscape, on request, for the current start and goal: a grid of fixed
-// first actions, the rest of each plan optimised by GD with the plan's settings. Its rows go in
-// blocks of a few (one batched GD each) to the helper workers (demo/worker-pool.js), each helper
+// first actions, the rest of each plan optimised by GD with the plan's settings. Its cells go in
+// equal blocks (one batched GD each) to the helper workers (demo/worker-pool.js), each helper
 // taking the next block when it is free, so the progress bar moves, the main worker stays free
 // for plans, and with two free cores a model's landscape takes half the time. Moving the start or
 // goal stops it and marks the picture as belonging to the earlier pair.
@@ -9,13 +9,21 @@ import { LABELS } from "../worker-protocol.js";
 
 /** Landscape grid: cells per action axis. */
 export const LAND_SIDE = 15;
-/** Grid rows per helper request: the batch of one GD (the progress bar moves between blocks). */
-const LAND_ROWS = 4;
+/**
+ * Blocks of cells per helper: the grid goes out in `helpers × LAND_BLOCKS` equal blocks (one
+ * batched GD each; the progress bar moves between them). Whole rows could not be shared evenly
+ * (15 rows between two helpers is 8 against 7: a landscape took the time of 8 rows); a batch of
+ * 14 cells plans as fast per cell as one of 60 (docs/performance.md).
+ */
+const LAND_BLOCKS = 8;
 /** Side of each model's picture (px). */
 const PICTURE = 180;
 
-/** The grid's rows in blocks of LAND_ROWS: [start, end) each. */
-const BLOCKS = Array.from({ length: Math.ceil(LAND_SIDE / LAND_ROWS) }, (_, i) => [i * LAND_ROWS, Math.min(LAND_SIDE, (i + 1) * LAND_ROWS)]);
+/** The grid's cells `0..side²` in `n` blocks of equal size (±1): [start, end) each. */
+export function cellBlocks(side, n) {
+  const cells = side * side;
+  return Array.from({ length: n }, (_, k) => [Math.floor((k * cells) / n), Math.floor(((k + 1) * cells) / n)]).filter(([a, b]) => b > a);
+}
 
 export class Landscape {
   /** `demo` is the element: its state `s`, `$`, `helpers`, `variants()`, `loadedVariants()`, `plannerOptions()` and messages. */
@@ -64,8 +72,9 @@ export class Landscape {
     const options = { horizon, steps, lr };
     const land = { env, start: Array.from(start), goal: Array.from(goal), side: LAND_SIDE, low: null, high: null, maps: {}, pictures: {}, ms: {}, wasmMs: {}, done: false };
     this.land = land;
-    const total = variants.length * LAND_SIDE;
-    let rows = 0;
+    const cells = LAND_SIDE * LAND_SIDE;
+    const blocks = cellBlocks(LAND_SIDE, demo.helpers.size * LAND_BLOCKS);
+    let done = 0;
     bar.hidden = false;
     bar.value = 0;
     this.button.disabled = true;
@@ -85,18 +94,18 @@ export class Landscape {
         let next = 0;
         await Promise.all(
           Array.from({ length: demo.helpers.size }, async (_, i) => {
-            while (next < BLOCKS.length && !gone()) {
-              const [r0, rowEnd] = BLOCKS[next++];
-              const out = await demo.helpers.call(i, env, loaded, "landscape", { env, variant, start, goal, side: LAND_SIDE, rowStart: r0, rowEnd, options });
+            while (next < blocks.length && !gone()) {
+              const [cellStart, cellEnd] = blocks[next++];
+              const out = await demo.helpers.call(i, env, loaded, "landscape", { env, variant, start, goal, side: LAND_SIDE, cellStart, cellEnd, options });
               if (gone()) return; // superseded, an env switch, or the start or goal moved
-              values.set(out.values, r0 * LAND_SIDE);
+              values.set(out.values, cellStart);
               land.pictures[variant] = picture(values, LAND_SIDE);
               land.low = out.low;
               land.high = out.high;
               land.wasmMs[variant] += out.ms;
-              rows += rowEnd - r0;
-              bar.value = rows / total;
-              text.textContent = `${LABELS[variant]}: ${rows % LAND_SIDE || LAND_SIDE} / ${LAND_SIDE} rows`;
+              done += cellEnd - cellStart;
+              bar.value = done / (variants.length * cells);
+              text.textContent = `${LABELS[variant]}: ${done % cells || cells} / ${cells} cells`;
               this.draw();
             }
           }),
@@ -108,7 +117,7 @@ export class Landscape {
           return;
         }
         land.ms[variant] = performance.now() - t0;
-        // The whole landscape of one model, request to last row (docs/performance.md).
+        // The whole landscape of one model, request to last cell (docs/performance.md).
         performance.measure("straightedge.landscape", { start: t0, end: performance.now(), detail: { variant, side: LAND_SIDE, helpers: demo.helpers.size, wasmMs: land.wasmMs[variant] } });
       }
       land.done = true;
@@ -145,7 +154,7 @@ export class Landscape {
     const current = this.current();
     for (const v of variants) {
       const fig = box.querySelector(`[data-kind=${v}]`);
-      if (!l.pictures[v]) continue; // its first rows are still on their way
+      if (!l.pictures[v]) continue; // its first cells are still on their way
       const values = l.maps[v];
       const { canvas, lo, hi } = l.pictures[v];
       const ctx = fig.querySelector("canvas").getContext("2d");

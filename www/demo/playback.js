@@ -94,8 +94,8 @@ export class Playback {
   drawFrame() {
     const { env, goal, results } = this.s;
     const t = Math.max(0, Math.min(this.t, this.length()));
-    this.demo.$("[name=frame]").value = String(t);
-    this.demo.$(".ftext").textContent = results.length ? `step ${Math.round(t)} / ${this.length()}` : "no plan yet";
+    this.demo.$("[name=frame]").value = String(Math.floor(t));
+    this.demo.$(".ftext").textContent = results.length ? `step ${Math.floor(t)} / ${this.length()}` : "no plan yet";
     for (const r of results) {
       const steps = r.path.length / 2 - 1;
       const tt = Math.min(Math.floor(t), steps);
@@ -149,9 +149,12 @@ export class Playback {
       if (!this.playing) return;
       const speed = Number(this.demo.$("[name=speed]").value);
       const dt = last == null ? 0 : Math.max(0, now - last); // rAF times can precede performance.now()
+      const shown = last == null ? -1 : Math.floor(this.t);
       this.t = Math.min(this.length(), this.t + (dt / 1000) * STEPS_PER_SECOND * speed);
       last = now;
-      this.drawFrame();
+      // The cards change once per env step: redrawing them on every animation frame (60 a
+      // second against 10 steps) only took the cores from a plan asked for meanwhile.
+      if (Math.floor(this.t) !== shown) this.drawFrame();
       if (this.t >= this.length()) this.stop();
       else this.raf = requestAnimationFrame(tick);
     };

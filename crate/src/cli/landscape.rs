@@ -70,7 +70,12 @@ impl LandscapeArgs {
                 &z0,
                 &zg,
                 &bounds,
-                &plan::landscape::Grid { side: self.side, rows: 0..self.side, low: space.low, high: space.high },
+                &plan::landscape::Grid {
+                    side: self.side,
+                    cells: 0..self.side * self.side,
+                    low: space.low,
+                    high: space.high,
+                },
                 |ax, ay| m.model.normalize_actions(&[ax, ay].repeat(fs)),
                 &GdOptions::default(),
             )?;

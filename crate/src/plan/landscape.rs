@@ -1,7 +1,7 @@
 //! The paper's action-space loss landscape: fix the first action chunk on a grid of constant
 //! raw actions, optimise the rest of the sequence by GD (all grid cells in one batch), and map
-//! the minimum cost reached from each cell. Rows of the grid can be computed separately (the
-//! browser does a few at a time, reporting progress between them).
+//! the minimum cost reached from each cell. Blocks of cells can be computed separately (the
+//! browser splits the grid between its helper workers and reports progress between blocks).
 
 use std::ops::Range;
 
@@ -34,15 +34,15 @@ impl Dynamics for WithPrefix<'_> {
     }
 }
 
-/// A `side × side` grid of first chunks, of which the rows `rows` (values of j) are computed.
-/// Cell (i, j) holds the raw action `low + (i + ½)/side · (high − low)` per axis (i along x, j
-/// along y).
+/// A `side × side` grid of first chunks, of which the cells `cells` are computed, numbered row by
+/// row (cell `j · side + i`). Cell (i, j) holds the raw action `low + (i + ½)/side · (high − low)`
+/// per axis (i along x, j along y).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Grid {
     /// Cells per axis (2..=64).
     pub side: usize,
-    /// The grid rows to compute.
-    pub rows: Range<usize>,
+    /// The cells to compute (row-major numbers, `0..side²` for the whole grid).
+    pub cells: Range<usize>,
     /// The raw action at the grid's low corner.
     pub low: [f32; 2],
     /// The raw action at the grid's high corner.
@@ -50,7 +50,7 @@ pub struct Grid {
 }
 
 /// The landscape on `grid`: `first(ax, ay)` gives the normalised chunk of a cell's raw action.
-/// Returns the computed rows' per-cell minimum cost, row-major (`(j − rows.start) · side + i`).
+/// Returns the per-cell minimum cost of the computed cells, in their order.
 pub fn landscape(
     dynamics: &dyn Dynamics,
     z0: &Tensor,
@@ -60,34 +60,35 @@ pub fn landscape(
     first: impl Fn(f32, f32) -> Vec<f32>,
     opts: &GdOptions,
 ) -> Result<Vec<f32>> {
-    let Grid { side, ref rows, low, high } = *grid;
+    let Grid { side, ref cells, low, high } = *grid;
     if !(2..=64).contains(&side) || opts.horizon < 2 {
         return Err(Error::InvalidArgument(format!(
             "landscape needs a grid side of 2..=64 and a horizon ≥ 2 (got {side}, {})",
             opts.horizon
         )));
     }
-    if rows.start >= rows.end || rows.end > side {
+    if cells.start >= cells.end || cells.end > side * side {
         return Err(Error::InvalidArgument(format!(
-            "landscape rows {}..{} are not a non-empty range within 0..{side}",
-            rows.start, rows.end
+            "landscape cells {}..{} are not a non-empty range within 0..{} (side {side} squared)",
+            cells.start,
+            cells.end,
+            side * side
         )));
     }
-    let (n, c, d) = (side * rows.len(), dynamics.chunk_dim(), dynamics.latent_dim());
+    let (n, c, d) = (cells.len(), dynamics.chunk_dim(), dynamics.latent_dim());
     let mut prefix = Vec::with_capacity(n * c);
-    for j in rows.clone() {
-        for i in 0..side {
-            let ax = low[0] + (i as f32 + 0.5) / side as f32 * (high[0] - low[0]);
-            let ay = low[1] + (j as f32 + 0.5) / side as f32 * (high[1] - low[1]);
-            let chunk = first(ax, ay);
-            if chunk.len() != c {
-                return Err(Error::InvalidArgument(format!(
-                    "first chunk has {} values, the model's have {c}",
-                    chunk.len()
-                )));
-            }
-            prefix.extend(chunk);
+    for cell in cells.clone() {
+        let (i, j) = (cell % side, cell / side);
+        let ax = low[0] + (i as f32 + 0.5) / side as f32 * (high[0] - low[0]);
+        let ay = low[1] + (j as f32 + 0.5) / side as f32 * (high[1] - low[1]);
+        let chunk = first(ax, ay);
+        if chunk.len() != c {
+            return Err(Error::InvalidArgument(format!(
+                "first chunk has {} values, the model's have {c}",
+                chunk.len()
+            )));
         }
+        prefix.extend(chunk);
     }
     let wrapped = WithPrefix { inner: dynamics, prefix: Tensor::from_vec(prefix, (n, 1, c), &Device::Cpu)? };
     let z0 = z0.broadcast_as((n, d))?.contiguous()?;
