@@ -188,3 +188,56 @@ fn gd_through_the_fast_rollout_returns_the_reference_plans() {
         }
     }
 }
+
+/// The fused rollout without its fixed-first-step path: the landscape then prepends the first
+/// chunk to every rollout, as for any other dynamics.
+struct Prepending<'a>(&'a FastRollout);
+
+impl Dynamics for Prepending<'_> {
+    fn latent_dim(&self) -> usize {
+        self.0.latent_dim()
+    }
+    fn chunk_dim(&self) -> usize {
+        self.0.chunk_dim()
+    }
+    fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor, straightedge::Error> {
+        self.0.rollout(z0, chunks)
+    }
+    fn cost_weights(&self) -> Option<Vec<f32>> {
+        self.0.cost_weights()
+    }
+}
+
+/// The landscape computes each cell's fixed first step once and skips it in the backward pass:
+/// the same minimum costs as prepending the first chunk to every rollout, bit for bit, and the
+/// rollouts of the fixed step refuse another start.
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn the_landscape_with_its_first_step_computed_once_is_the_same() {
+    use straightedge::plan::landscape::{landscape, Grid};
+    let model = weights::load(UMAZE, Some(EnvKind::Umaze)).unwrap();
+    let fast = FastRollout::new(&model).unwrap();
+    let sim = env::make(EnvKind::Umaze);
+    let pair = &straightedge::eval::pairs(EnvKind::Umaze, 5, 1, straightedge::eval::VALIDATION_SALT).unwrap()[0];
+    let z0 = plan::observe(&model, sim.as_ref(), &[&pair.start]).unwrap();
+    let zg = plan::observe(&model, sim.as_ref(), &[&pair.goal]).unwrap();
+    let space = sim.action_space();
+    let bounds = Bounds::for_model(&model, &space);
+    let fs = model.cfg.frameskip;
+    let opts = GdOptions { steps: 30, ..GdOptions::default() };
+    let grid = Grid { side: 4, cells: 3..14, low: space.low, high: space.high };
+    let run = |d: &dyn Dynamics| {
+        landscape(d, &z0, &zg, &bounds, &grid, |ax, ay| model.normalize_actions(&[ax, ay].repeat(fs)), &opts).unwrap()
+    };
+    let (once, prepended) = (run(&fast), run(&Prepending(&fast)));
+    assert_eq!(once.len(), 11);
+    assert_eq!(once, prepended);
+    assert!(once.iter().any(|&v| v != once[0]), "a flat landscape tests nothing: {once:?}");
+
+    let first = Tensor::zeros((1, 1, model.cfg.chunk_dim()), DType::F32, &Device::Cpu).unwrap();
+    let fixed = fast.fixing_first(&z0, &first).unwrap().expect("the fused rollout fixes its first step");
+    let rest = Tensor::zeros((1, 2, model.cfg.chunk_dim()), DType::F32, &Device::Cpu).unwrap();
+    assert_eq!(fixed.rollout(&z0, &rest).unwrap().dims(), &[1, 4, model.cfg.latent_dim]);
+    let elsewhere = (&z0 + 1.0).unwrap();
+    assert!(fixed.rollout(&elsewhere, &rest).unwrap_err().to_string().contains("must start where it does"));
+}

@@ -12,6 +12,10 @@
 //! adds one token and attends to the cached keys and values of the earlier ones), and every later
 //! step is a fresh window of K tokens whose positions have shifted, of which only the last token's
 //! output is used (so the last layer runs its attention and MLP for that token only).
+//!
+//! When every plan's first chunk is fixed (the action-space landscape), the first token's
+//! activations and the latent it predicts are the same in every rollout: [`FastRollout::fixing_first`]
+//! computes them once, and the rollouts copy them in and skip that token's backward pass.
 
 use std::sync::{Arc, Mutex};
 
@@ -336,6 +340,44 @@ struct Cache {
     segments: Vec<Segment>,
 }
 
+/// The first model step of rollouts whose starts and first chunks are fixed: token 0's
+/// activations (a one-token segment) and the latent it predicts, with its input projection.
+struct FirstStep {
+    b: usize,
+    z0: Vec<f32>,
+    /// The first chunk of every plan, `[B][C]`.
+    chunk: Vec<f32>,
+    seg: Segment,
+    z1: Vec<f32>,
+    zin1: Vec<f32>,
+}
+
+impl FirstStep {
+    /// Token 0's rows into the first segment of a longer rollout (`seg`, of `seg.len` key slots).
+    fn copy_into(&self, seg: &mut Segment, heads: usize) {
+        let (b, len) = (self.b, seg.len);
+        for (dst, src) in seg.blocks.iter_mut().zip(&self.seg.blocks) {
+            for (d, s) in [
+                (&mut dst.xh1, &src.xh1),
+                (&mut dst.r1, &src.r1),
+                (&mut dst.qkv, &src.qkv),
+                (&mut dst.xh2, &src.xh2),
+                (&mut dst.r2, &src.r2),
+                (&mut dst.u, &src.u),
+                (&mut dst.th, &src.th),
+            ] {
+                d[..s.len()].copy_from_slice(s);
+            }
+            // Attention weights: token 0 attends to itself only (key slot 0 of `len`).
+            for rh in 0..b * heads {
+                dst.p[rh * len] = src.p[rh];
+            }
+        }
+        seg.xhf[..self.seg.xhf.len()].copy_from_slice(&self.seg.xhf);
+        seg.rf[..b].copy_from_slice(&self.seg.rf);
+    }
+}
+
 fn segments_for(h: usize, k: usize) -> Vec<(usize, usize, bool)> {
     let first = h.min(k);
     let mut s = vec![(0, first, true)];
@@ -397,7 +439,9 @@ impl Weights {
 
     // ── Forward ──
 
-    fn forward(&self, z0: &[f32], chunks: &[f32], b: usize, h: usize) -> (Vec<f32>, Cache) {
+    /// The rollout of `chunks` `[B, H, C]` from `z0` `[B, D]`; with `first`, its token 0 is
+    /// copied in instead of computed (`z0` and the first chunks are then `first`'s).
+    fn forward(&self, z0: &[f32], chunks: &[f32], b: usize, h: usize, first: Option<&FirstStep>) -> (Vec<f32>, Cache) {
         let (d, a, p) = (self.d, self.a, self.p);
         // Action encoder, and its share of the predictor's input (with the input bias).
         let mut fc = vec![0f32; b * h * a];
@@ -415,6 +459,12 @@ impl Weights {
         for (lo, len, all_out) in segments_for(h, self.k) {
             let mut seg = self.new_segment(lo, len, all_out, b);
             for (j0, j1) in seg.token_blocks() {
+                if let (Some(f), 0, 0) = (first, lo, j0) {
+                    f.copy_into(&mut seg, self.heads);
+                    zs.push(f.z1.clone());
+                    zin.push(f.zin1.clone());
+                    continue;
+                }
                 let mut x = vec![0f32; (j1 - j0) * b * p];
                 for j in j0..j1 {
                     let s = lo + j;
@@ -564,7 +614,9 @@ impl Weights {
     // ── Backward ──
 
     /// Gradients of `Σ grad · output` with respect to z0 `[B, D]` and the chunks `[B, H, C]`.
-    fn backward(&self, cache: &Cache, grad: &[f32]) -> (Vec<f32>, Vec<f32>) {
+    /// With `first_fixed` token 0 is skipped: the gradients of z0 and the first chunks are then
+    /// not computed (their values are meaningless), every other chunk's is.
+    fn backward(&self, cache: &Cache, grad: &[f32], first_fixed: bool) -> (Vec<f32>, Vec<f32>) {
         let (b, h, d, p) = (cache.b, cache.h, self.d, self.p);
         // dz[s]: gradient of latent s (rows per plan); dxin[s]: of the predictor inputs of the
         // tokens carrying latent s, summed over the windows they appear in.
@@ -581,6 +633,9 @@ impl Weights {
         for seg in cache.segments.iter().rev() {
             let mut dkv: Vec<Vec<f32>> = vec![vec![0f32; seg.len * b * 2 * p]; self.blocks.len()];
             for (j0, j1) in seg.token_blocks().into_iter().rev() {
+                if first_fixed && seg.lo == 0 && j0 == 0 {
+                    continue; // constant: nothing before it is optimised
+                }
                 let o0 = if seg.all_out { j0 } else { j1 - 1 };
                 let mut dx = vec![0f32; (j1 - j0) * b * p];
                 for j in o0..j1 {
@@ -704,10 +759,12 @@ impl Weights {
 
 // ── The op and the Dynamics ──────────────────────────────────────────────────
 
-/// One rollout: the forward pass fills the cache its backward pass reads.
+/// One rollout: the forward pass fills the cache its backward pass reads. With `first`, the
+/// chunks are those after the fixed first ones and z0 must be `first`'s.
 struct RolloutOp {
     w: Arc<Weights>,
     cache: Mutex<Option<Cache>>,
+    first: Option<Arc<FirstStep>>,
 }
 
 fn contiguous<'a>(s: &'a CpuStorage, l: &Layout, what: &str) -> candle_core::Result<&'a [f32]> {
@@ -734,12 +791,28 @@ impl CustomOp2 for RolloutOp {
         l2: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (b, d) = l1.shape().dims2()?;
-        let (b2, h, c) = l2.shape().dims3()?;
-        if b != b2 || d != self.w.d || c != self.w.c || h == 0 {
+        let (b2, given, c) = l2.shape().dims3()?;
+        if b != b2 || d != self.w.d || c != self.w.c || (given == 0 && self.first.is_none()) {
             candle_core::bail!("fast rollout: z0 {:?} and chunks {:?} do not fit the model", l1.shape(), l2.shape());
         }
         let (z0, chunks) = (contiguous(s1, l1, "z0")?, contiguous(s2, l2, "chunks")?);
-        let (out, cache) = self.w.forward(z0, chunks, b, h);
+        let (out, cache) = match self.first.as_deref() {
+            None => self.w.forward(z0, chunks, b, given, None),
+            Some(f) => {
+                if f.b != b || f.z0 != z0 {
+                    candle_core::bail!("fast rollout: the rollouts of a fixed first step must start where it does");
+                }
+                // Every plan's chunks: its fixed first one, then the given ones.
+                let h = given + 1;
+                let mut all = Vec::with_capacity(b * h * c);
+                for bi in 0..b {
+                    all.extend_from_slice(&f.chunk[bi * c..(bi + 1) * c]);
+                    all.extend_from_slice(&chunks[bi * given * c..(bi + 1) * given * c]);
+                }
+                self.w.forward(z0, &all, b, h, Some(f))
+            }
+        };
+        let h = cache.h;
         *self.cache.lock().map_err(|_| candle_core::Error::Msg("fast rollout: cache poisoned".into()))? = Some(cache);
         Ok((CpuStorage::F32(out), Shape::from((b, h + 1, d))))
     }
@@ -755,11 +828,18 @@ impl CustomOp2 for RolloutOp {
         let guard = self.cache.lock().map_err(|_| candle_core::Error::Msg("fast rollout: cache poisoned".into()))?;
         let cache =
             guard.as_ref().ok_or_else(|| candle_core::Error::Msg("fast rollout: backward before forward".into()))?;
-        let (dz0, dchunks) = self.w.backward(cache, &g);
-        Ok((
-            Some(Tensor::from_vec(dz0, z0.shape(), z0.device())?),
-            Some(Tensor::from_vec(dchunks, chunks.shape(), chunks.device())?),
-        ))
+        let (dz0, dchunks) = self.w.backward(cache, &g, self.first.is_some());
+        if self.first.is_none() {
+            return Ok((
+                Some(Tensor::from_vec(dz0, z0.shape(), z0.device())?),
+                Some(Tensor::from_vec(dchunks, chunks.shape(), chunks.device())?),
+            ));
+        }
+        // The fixed start and first chunks are constants: only the later chunks get gradients.
+        let (h, c) = (cache.h, self.w.c);
+        let rest: Vec<f32> =
+            (0..cache.b).flat_map(|bi| dchunks[(bi * h + 1) * c..(bi + 1) * h * c].iter().copied()).collect();
+        Ok((None, Some(Tensor::from_vec(rest, chunks.shape(), chunks.device())?)))
     }
 }
 
@@ -793,13 +873,59 @@ impl Dynamics for FastRollout {
     }
     fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor> {
         let (z0, chunks) = (z0.to_dtype(DType::F32)?.contiguous()?, chunks.to_dtype(DType::F32)?.contiguous()?);
-        Ok(z0.apply_op2(&chunks, RolloutOp { w: self.w.clone(), cache: Mutex::new(None) })?)
+        Ok(z0.apply_op2(&chunks, RolloutOp { w: self.w.clone(), cache: Mutex::new(None), first: None })?)
     }
     fn agg_head(&self) -> Option<&AggHead> {
         self.agg.as_ref()
     }
     fn cost_weights(&self) -> Option<Vec<f32>> {
         self.cost_weights.clone()
+    }
+    fn fixing_first(&self, z0: &Tensor, first: &Tensor) -> Result<Option<Box<dyn Dynamics + '_>>> {
+        let ((b, d), (b2, one, c)) = (z0.dims2()?, first.dims3()?);
+        if b2 != b || one != 1 || c != self.w.c || d != self.w.d {
+            return Err(Error::InvalidArgument(format!(
+                "a fixed first step needs starts [B, {}] and first chunks [B, 1, {}], got {:?} and {:?}",
+                self.w.d,
+                self.w.c,
+                z0.dims(),
+                first.dims()
+            )));
+        }
+        let (z0, chunk) = (flat(z0)?, flat(first)?);
+        let (out, mut cache) = self.w.forward(&z0, &chunk, b, 1, None);
+        let z1: Vec<f32> = (0..b).flat_map(|bi| out[(2 * bi + 1) * d..(2 * bi + 2) * d].iter().copied()).collect();
+        let mut zin1 = vec![0f32; b * self.w.p];
+        self.w.in_z.fwd(&z1, &mut zin1);
+        let seg = cache.segments.swap_remove(0);
+        let step = Arc::new(FirstStep { b, z0, chunk, seg, z1, zin1 });
+        Ok(Some(Box::new(FirstFixed { inner: self, step })))
+    }
+}
+
+/// [`FastRollout`] over the chunks after fixed first ones (see [`Dynamics::fixing_first`]).
+struct FirstFixed<'a> {
+    inner: &'a FastRollout,
+    step: Arc<FirstStep>,
+}
+
+impl Dynamics for FirstFixed<'_> {
+    fn latent_dim(&self) -> usize {
+        self.inner.w.d
+    }
+    fn chunk_dim(&self) -> usize {
+        self.inner.w.c
+    }
+    fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor> {
+        let (z0, chunks) = (z0.to_dtype(DType::F32)?.contiguous()?, chunks.to_dtype(DType::F32)?.contiguous()?);
+        let op = RolloutOp { w: self.inner.w.clone(), cache: Mutex::new(None), first: Some(self.step.clone()) };
+        Ok(z0.apply_op2(&chunks, op)?)
+    }
+    fn agg_head(&self) -> Option<&AggHead> {
+        self.inner.agg_head()
+    }
+    fn cost_weights(&self) -> Option<Vec<f32>> {
+        self.inner.cost_weights()
     }
 }
 

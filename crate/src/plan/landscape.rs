@@ -61,6 +61,12 @@ pub fn landscape(
     opts: &GdOptions,
 ) -> Result<Vec<f32>> {
     let Grid { side, ref cells, low, high } = *grid;
+    if opts.restarts != 1 {
+        return Err(Error::InvalidArgument(format!(
+            "the landscape runs one descent per cell: restarts must be 1, got {}",
+            opts.restarts
+        )));
+    }
     if !(2..=64).contains(&side) || opts.horizon < 2 {
         return Err(Error::InvalidArgument(format!(
             "landscape needs a grid side of 2..=64 and a horizon ≥ 2 (got {side}, {})",
@@ -90,11 +96,16 @@ pub fn landscape(
         }
         prefix.extend(chunk);
     }
-    let wrapped = WithPrefix { inner: dynamics, prefix: Tensor::from_vec(prefix, (n, 1, c), &Device::Cpu)? };
+    let prefix = Tensor::from_vec(prefix, (n, 1, c), &Device::Cpu)?;
     let z0 = z0.broadcast_as((n, d))?.contiguous()?;
     let goal = goal.broadcast_as((n, d))?.contiguous()?;
+    // The fused rollout computes the fixed first step once for the whole descent.
+    let wrapped = match dynamics.fixing_first(&z0, &prefix)? {
+        Some(fixed) => fixed,
+        None => Box::new(WithPrefix { inner: dynamics, prefix }),
+    };
     let plans = gd(
-        &wrapped,
+        wrapped.as_ref(),
         &z0,
         &goal,
         bounds,

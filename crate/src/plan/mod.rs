@@ -40,6 +40,13 @@ pub trait Dynamics {
     ///
     /// [`Config::cost_weights`]: crate::model::Config::cost_weights
     fn cost_weights(&self) -> Option<Vec<f32>>;
+    /// Dynamics over the chunks after the first, for rollouts from `z0` `[B, D]` whose first
+    /// chunks are fixed to `first` `[B, 1, C]` (the action-space landscape), or `None` where
+    /// there is no quicker way than prepending `first` to every rollout. Their rollouts must
+    /// start from `z0`, and give no gradient for it.
+    fn fixing_first(&self, _z0: &Tensor, _first: &Tensor) -> Result<Option<Box<dyn Dynamics + '_>>> {
+        Ok(None)
+    }
 }
 
 impl Dynamics for WorldModel {
