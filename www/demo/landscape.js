@@ -1,6 +1,6 @@
 // The action-space loss landscape, on request, for the current start and goal: a grid of fixed
 // first actions, the rest of each plan optimised by GD with the plan's settings. Its cells go in
-// equal blocks (one batched GD each) to the helper workers (demo/worker-pool.js), each helper
+// shrinking blocks (one batched GD each) to the helper workers (demo/worker-pool.js), each helper
 // taking the next block when it is free, so the progress bar moves, the main worker stays free
 // for plans, and with two free cores a model's landscape takes half the time. Moving the start or
 // goal stops it and marks the picture as belonging to the earlier pair.
@@ -10,19 +10,26 @@ import { LABELS } from "../worker-protocol.js";
 /** Landscape grid: cells per action axis. */
 export const LAND_SIDE = 15;
 /**
- * Blocks of cells per helper: the grid goes out in `helpers × LAND_BLOCKS` equal blocks (one
- * batched GD each; the progress bar moves between them). Whole rows could not be shared evenly
- * (15 rows between two helpers is 8 against 7: a landscape took the time of 8 rows); a batch of
- * 14 cells plans as fast per cell as one of 60 (docs/performance.md).
+ * The smallest block of cells a helper is given. Blocks shrink as the grid is used up (each takes
+ * 1 / (2 × helpers) of the cells left), so the helpers finish within a small block of each other
+ * (with equal blocks, one waited up to a whole block at the end); whole rows could not be shared
+ * evenly at all (15 rows between two helpers is 8 against 7). Per cell, a batch of 4 plans about
+ * as fast as one of 60 (docs/performance.md).
  */
-const LAND_BLOCKS = 8;
+const LAND_MIN_BLOCK = 4;
 /** Side of each model's picture (px). */
 const PICTURE = 180;
 
-/** The grid's cells `0..side²` in `n` blocks of equal size (±1): [start, end) each. */
-export function cellBlocks(side, n) {
+/** The grid's cells `0..side²` in blocks for `helpers` helpers, shrinking: [start, end) each. */
+export function cellBlocks(side, helpers) {
   const cells = side * side;
-  return Array.from({ length: n }, (_, k) => [Math.floor((k * cells) / n), Math.floor(((k + 1) * cells) / n)]).filter(([a, b]) => b > a);
+  const blocks = [];
+  for (let a = 0; a < cells; ) {
+    const b = Math.min(cells, a + Math.max(LAND_MIN_BLOCK, Math.ceil((cells - a) / (2 * helpers))));
+    blocks.push([a, b]);
+    a = b;
+  }
+  return blocks;
 }
 
 export class Landscape {
@@ -73,7 +80,7 @@ export class Landscape {
     const land = { env, start: Array.from(start), goal: Array.from(goal), side: LAND_SIDE, low: null, high: null, maps: {}, pictures: {}, ms: {}, wasmMs: {}, done: false };
     this.land = land;
     const cells = LAND_SIDE * LAND_SIDE;
-    const blocks = cellBlocks(LAND_SIDE, demo.helpers.size * LAND_BLOCKS);
+    const blocks = cellBlocks(LAND_SIDE, demo.helpers.size);
     let done = 0;
     bar.hidden = false;
     bar.value = 0;
