@@ -86,6 +86,17 @@ fn flat(t: &Tensor) -> Vec<f32> {
     t.flatten_all().unwrap().to_vec1().unwrap()
 }
 
+/// The start and goal latents of `n` UMaze validation pairs from `seed`, and the action box.
+fn validation_latents(model: &WorldModel, seed: u64, n: usize) -> (Tensor, Tensor, Bounds) {
+    let sim = env::make(EnvKind::Umaze);
+    let pairs = straightedge::eval::pairs(EnvKind::Umaze, seed, n, straightedge::eval::VALIDATION_SALT).unwrap();
+    let starts: Vec<&[f32]> = pairs.iter().map(|p| p.start.as_slice()).collect();
+    let goals: Vec<&[f32]> = pairs.iter().map(|p| p.goal.as_slice()).collect();
+    let z0 = plan::observe(model, sim.as_ref(), &starts).unwrap();
+    let zg = plan::observe(model, sim.as_ref(), &goals).unwrap();
+    (z0, zg, Bounds::for_model(model, &sim.action_space()))
+}
+
 /// Forward and the gradients of a random linear functional, through both rollouts.
 fn check_against_reference(model: &WorldModel, label: &str, z_scale: f32) {
     let fast = FastRollout::new(model).unwrap();
@@ -165,13 +176,7 @@ fn fast_rollout_matches_the_reference_on_a_shipped_model() {
 fn gd_through_the_fast_rollout_returns_the_reference_plans() {
     let model = weights::load(UMAZE, Some(EnvKind::Umaze)).unwrap();
     let fast = FastRollout::new(&model).unwrap();
-    let sim = env::make(EnvKind::Umaze);
-    let pairs = straightedge::eval::pairs(EnvKind::Umaze, 3, 3, straightedge::eval::VALIDATION_SALT).unwrap();
-    let starts: Vec<&[f32]> = pairs.iter().map(|p| p.start.as_slice()).collect();
-    let goals: Vec<&[f32]> = pairs.iter().map(|p| p.goal.as_slice()).collect();
-    let z0 = plan::observe(&model, sim.as_ref(), &starts).unwrap();
-    let zg = plan::observe(&model, sim.as_ref(), &goals).unwrap();
-    let bounds = Bounds::for_model(&model, &sim.action_space());
+    let (z0, zg, bounds) = validation_latents(&model, 3, 3);
     for cost in [Cost::Terminal, Cost::Weighted] {
         let opts = GdOptions { cost, ..GdOptions::default() };
         let reference = plan::gd(&model, &z0, &zg, &bounds, &opts).unwrap();
@@ -217,12 +222,8 @@ fn the_landscape_with_its_first_step_computed_once_is_the_same() {
     use straightedge::plan::landscape::{landscape, Grid};
     let model = weights::load(UMAZE, Some(EnvKind::Umaze)).unwrap();
     let fast = FastRollout::new(&model).unwrap();
-    let sim = env::make(EnvKind::Umaze);
-    let pair = &straightedge::eval::pairs(EnvKind::Umaze, 5, 1, straightedge::eval::VALIDATION_SALT).unwrap()[0];
-    let z0 = plan::observe(&model, sim.as_ref(), &[&pair.start]).unwrap();
-    let zg = plan::observe(&model, sim.as_ref(), &[&pair.goal]).unwrap();
-    let space = sim.action_space();
-    let bounds = Bounds::for_model(&model, &space);
+    let (z0, zg, bounds) = validation_latents(&model, 5, 1);
+    let space = env::make(EnvKind::Umaze).action_space();
     let fs = model.cfg.frameskip;
     let opts = GdOptions { steps: 30, ..GdOptions::default() };
     let grid = Grid { side: 4, cells: 3..14, low: space.low, high: space.high };

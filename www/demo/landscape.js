@@ -13,15 +13,16 @@ export const LAND_SIDE = 15;
  * The smallest block of cells a helper is given. Blocks shrink as the grid is used up (each takes
  * 1 / (2 × helpers) of the cells left), so the helpers finish within a small block of each other
  * (with equal blocks, one waited up to a whole block at the end); whole rows could not be shared
- * evenly at all (15 rows between two helpers is 8 against 7). Per cell, a batch of 4 plans about
- * as fast as one of 60 (docs/performance.md).
+ * evenly at all (15 rows between two helpers is 8 against 7). The last, small blocks cost more per
+ * cell (3–4 cells: 14–18 ms a cell in wasm, against 12–13 ms for 14 or 57: docs/performance.md),
+ * but they are 15 of the 225 cells.
  */
 const LAND_MIN_BLOCK = 4;
 /** Side of each model's picture (px). */
 const PICTURE = 180;
 
 /** The grid's cells `0..side²` in blocks for `helpers` helpers, shrinking: [start, end) each. */
-export function cellBlocks(side, helpers) {
+function cellBlocks(side, helpers) {
   const cells = side * side;
   const blocks = [];
   for (let a = 0; a < cells; ) {

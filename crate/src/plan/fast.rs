@@ -862,6 +862,12 @@ impl FastRollout {
             cost_weights: model.cfg.cost_weights(),
         })
     }
+
+    /// The rollout op on `z0` and `chunks` (after `first`'s fixed chunks, if given).
+    fn run(&self, z0: &Tensor, chunks: &Tensor, first: Option<Arc<FirstStep>>) -> Result<Tensor> {
+        let (z0, chunks) = (z0.to_dtype(DType::F32)?.contiguous()?, chunks.to_dtype(DType::F32)?.contiguous()?);
+        Ok(z0.apply_op2(&chunks, RolloutOp { w: self.w.clone(), cache: Mutex::new(None), first })?)
+    }
 }
 
 impl Dynamics for FastRollout {
@@ -872,8 +878,7 @@ impl Dynamics for FastRollout {
         self.w.c
     }
     fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor> {
-        let (z0, chunks) = (z0.to_dtype(DType::F32)?.contiguous()?, chunks.to_dtype(DType::F32)?.contiguous()?);
-        Ok(z0.apply_op2(&chunks, RolloutOp { w: self.w.clone(), cache: Mutex::new(None), first: None })?)
+        self.run(z0, chunks, None)
     }
     fn agg_head(&self) -> Option<&AggHead> {
         self.agg.as_ref()
@@ -911,15 +916,13 @@ struct FirstFixed<'a> {
 
 impl Dynamics for FirstFixed<'_> {
     fn latent_dim(&self) -> usize {
-        self.inner.w.d
+        self.inner.latent_dim()
     }
     fn chunk_dim(&self) -> usize {
-        self.inner.w.c
+        self.inner.chunk_dim()
     }
     fn rollout(&self, z0: &Tensor, chunks: &Tensor) -> Result<Tensor> {
-        let (z0, chunks) = (z0.to_dtype(DType::F32)?.contiguous()?, chunks.to_dtype(DType::F32)?.contiguous()?);
-        let op = RolloutOp { w: self.inner.w.clone(), cache: Mutex::new(None), first: Some(self.step.clone()) };
-        Ok(z0.apply_op2(&chunks, op)?)
+        self.inner.run(z0, chunks, Some(self.step.clone()))
     }
     fn agg_head(&self) -> Option<&AggHead> {
         self.inner.agg_head()
