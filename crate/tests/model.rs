@@ -9,7 +9,7 @@
 use std::collections::HashMap;
 
 use candle_core::{DType, Device, Tensor, Var};
-use straightedge::env::dataset::{self, Dataset};
+use straightedge::env::dataset::{self, Dataset, Frames, Policy};
 use straightedge::env::EnvKind;
 use straightedge::model::{weights, Config, Observation};
 use straightedge::train::adamw::{AdamW, AdamWParams};
@@ -814,6 +814,49 @@ fn the_inverse_dynamics_loss_trains_the_encoder_and_stays_out_of_weight_files() 
     assert!(snapshot(&first) == snapshot(&resumed), "the resumed run differs");
     let e = Trainer::new(tiny(EnvKind::Wall), &data, TrainOptions { idm: f32::NAN, ..opts }).err().unwrap().to_string();
     assert!(e.contains("inverse-dynamics"), "{e}");
+}
+
+/// A dataset that keeps its states only (`gen-data --frames rendered`) renders every frame
+/// exactly as the stored dataset holds it, is a fraction of its size, survives its file, and
+/// trains exactly as the stored one: the same batches, the same epoch, bit for bit. Bad `frames`
+/// metadata is refused.
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn a_dataset_of_states_only_renders_and_trains_as_the_stored_one() {
+    let gen =
+        |frames| dataset::generate_with_policy(EnvKind::Pusht, Policy::Expert, frames, 12, 16, 2, 64, 0.0, |_| {});
+    let (stored, rendered) = (gen(Frames::Stored).unwrap(), gen(Frames::Rendered).unwrap());
+    assert!(rendered.obs.is_empty() && stored.obs.len() == 12 * 17 * 64 * 64 * 3);
+    assert_eq!((&rendered.states, &rendered.actions), (&stored.states, &stored.actions));
+    for (e, t) in [(0, 0), (3, 7), (11, 16)] {
+        assert_eq!(rendered.frame(e, t), stored.frame(e, t), "frame {t} of episode {e}");
+    }
+    assert_eq!(rendered.frames(5), stored.frames(5));
+    let bytes = rendered.to_safetensors().unwrap();
+    assert!(bytes.len() * 20 < stored.to_safetensors().unwrap().len(), "{} bytes", bytes.len());
+    let back = Dataset::from_safetensors(&bytes).unwrap();
+    assert_eq!(back, rendered);
+    assert_eq!(back.metadata()["frames"], "rendered");
+    let opts = TrainOptions { epochs: 1, ..options(0.1) };
+    let mut a = Trainer::new(tiny(EnvKind::Pusht), &stored, opts.clone()).unwrap();
+    let mut b = Trainer::new(tiny(EnvKind::Pusht), &back, opts).unwrap();
+    let windows = [(0, 0), (4, 1), (10, 2)];
+    let (oa, ob) = (a.batch_for(&windows).unwrap().0, b.batch_for(&windows).unwrap().0);
+    let flat = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    assert_eq!(flat(&oa.frames), flat(&ob.frames));
+    let (la, lb) = (a.run_epoch(|_, _, _| {}).unwrap(), b.run_epoch(|_, _, _| {}).unwrap());
+    assert_eq!((la.train_pred, la.val_pred, la.val_cos), (lb.train_pred, lb.val_pred, lb.val_cos));
+    assert!(snapshot(&a) == snapshot(&b), "the runs differ");
+    let tensors = safetensors::SafeTensors::deserialize(&bytes).unwrap().tensors();
+    let mut meta = rendered.metadata();
+    meta.insert("frames".into(), "painted".into());
+    let bad = safetensors::serialize(tensors.iter().map(|(n, v)| (n.clone(), v.clone())), Some(meta)).unwrap();
+    assert!(Dataset::from_safetensors(&bad).unwrap_err().to_string().contains("frames 'painted'"));
+    // A file that says it stores its frames but has none is refused, not read as empty.
+    let mut meta = rendered.metadata();
+    meta.insert("frames".into(), "stored".into());
+    let bad = safetensors::serialize(tensors.iter().map(|(n, v)| (n.clone(), v.clone())), Some(meta)).unwrap();
+    assert!(Dataset::from_safetensors(&bad).unwrap_err().to_string().contains("obs"));
 }
 
 /// PushT's models see the pusher's own state beside each frame (the paper's proprio encoder: x,

@@ -199,7 +199,9 @@ fn expert_episodes_are_reproducible_from_their_seed() {
     // A dataset's episode e is the expert's episode of derive_seed(seed, e), and the file says
     // which policy made it.
     let (seed, steps) = (11, 20);
-    let d = dataset::generate_with_policy(EnvKind::Pusht, Policy::Expert, 3, steps, seed, 16, 0.0, |_| {}).unwrap();
+    let d =
+        dataset::generate_with_policy(EnvKind::Pusht, Policy::Expert, Frames::Stored, 3, steps, seed, 16, 0.0, |_| {})
+            .unwrap();
     assert_eq!(d.policy, Policy::Expert);
     for e in 0..3 {
         let t = expert_trajectory(env.as_mut(), rng::derive_seed(seed, e as u64), steps).unwrap();
@@ -249,13 +251,14 @@ fn datasets_without_a_policy_read_as_random() {
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 fn the_expert_policy_is_refused_for_other_envs() {
     for kind in [EnvKind::Wall, EnvKind::Umaze, EnvKind::Medium, EnvKind::Teleport] {
-        let err =
-            dataset::generate_with_policy(kind, Policy::Expert, 2, 4, 0, 16, 0.0, |_| {}).unwrap_err().to_string();
+        let err = dataset::generate_with_policy(kind, Policy::Expert, Frames::Stored, 2, 4, 0, 16, 0.0, |_| {})
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("only for pusht") && err.contains(kind.name()), "{kind}: {err}");
         let err = expert_trajectory(make(kind).as_mut(), 0, 4).unwrap_err().to_string();
         assert!(err.contains("only for pusht"), "{kind}: {err}");
     }
-    let err = dataset::generate_with_policy(EnvKind::Pusht, Policy::Expert, 2, 4, 0, 16, 0.5, |_| {})
+    let err = dataset::generate_with_policy(EnvKind::Pusht, Policy::Expert, Frames::Stored, 2, 4, 0, 16, 0.5, |_| {})
         .unwrap_err()
         .to_string();
     assert!(err.contains("random policy"), "{err}");

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use straightedge::env::dataset::{self, Policy};
+use straightedge::env::dataset::{self, Frames, Policy};
 use straightedge::env::EnvKind;
 
 /// `gen-data`'s arguments.
@@ -33,6 +33,10 @@ pub struct GenDataArgs {
     /// pusher that keeps the block moving).
     #[arg(long, value_enum, default_value_t = Policy::Random)]
     policy: Policy,
+    /// stored (every frame in the file) or rendered (states only, each frame rendered from its
+    /// state when training reads it: for data too large to hold as pixels).
+    #[arg(long, value_enum, default_value_t = Frames::Stored)]
+    frames: Frames,
     /// Output path (.safetensors).
     #[arg(long)]
     out: PathBuf,
@@ -41,7 +45,7 @@ pub struct GenDataArgs {
 impl GenDataArgs {
     /// Generates the episodes (with a progress bar) and writes the dataset.
     pub fn run(self) -> Result<()> {
-        let GenDataArgs { env, episodes, steps, seed, image_size, cross_rate, policy, out } = self;
+        let GenDataArgs { env, episodes, steps, seed, image_size, cross_rate, policy, frames, out } = self;
         if policy == Policy::Expert && env != EnvKind::Pusht {
             bail!("--policy expert is for --env pusht only (a scripted pusher); {env} has the random policy only");
         }
@@ -52,9 +56,10 @@ impl GenDataArgs {
         );
         bar.set_prefix(format!("gen-data {env}"));
         let t0 = std::time::Instant::now();
-        let data = dataset::generate_with_policy(env, policy, episodes, steps, seed, image_size, cross_rate, |n| {
-            bar.set_position(n as u64)
-        })?;
+        let data =
+            dataset::generate_with_policy(env, policy, frames, episodes, steps, seed, image_size, cross_rate, |n| {
+                bar.set_position(n as u64)
+            })?;
         bar.finish();
         let gen_s = t0.elapsed().as_secs_f64();
         let bytes = data.to_safetensors()?;
@@ -68,7 +73,11 @@ impl GenDataArgs {
             gen_s,
             t0.elapsed().as_secs_f64() - gen_s
         );
-        eprintln!("{policy} policy: {:.1} episodes/s at {image_size} px", episodes as f64 / gen_s);
+        eprintln!(
+            "{policy} policy: {:.1} episodes/s at {image_size} px, frames {}",
+            episodes as f64 / gen_s,
+            frames.name()
+        );
         if let Some(f) = data.block_moving_fraction() {
             eprintln!(
                 "the block moves in {:.1} % of the {} env steps (origin > 0.5 px or angle > 0.01 rad)",

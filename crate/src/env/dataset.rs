@@ -4,18 +4,21 @@
 //!
 //! | tensor | dtype | shape | meaning |
 //! |---|---|---|---|
-//! | `obs` | U8 | `[episodes, steps + 1, size, size, 3]` | RGB frames of states s_0 … s_T |
+//! | `obs` | U8 | `[episodes, steps + 1, size, size, 3]` | RGB frames of states s_0 … s_T (absent with `frames` `rendered`) |
 //! | `actions` | F32 | `[episodes, steps, 2]` | actions a_0 … a_{T−1} (clipped) |
 //! | `states` | F32 | `[episodes, steps + 1, state_dim]` | true simulator states |
 //!
 //! and string metadata `format`, `env`, `seed`, `episodes`, `steps`, `image_size`,
-//! `state_names` (comma-separated), `cross_rate`, `policy`. Episode `e` is
+//! `state_names` (comma-separated), `cross_rate`, `policy`, `frames` (`stored`, or `rendered`: the
+//! file holds no pixels and each frame is rendered from its state when it is read; files without
+//! `frames` store them). Episode `e` is
 //! `random_trajectory(derive_seed(seed, e))`, or `crossing_trajectory` of the same seed if it is
 //! among the `cross_rate` fraction drawn to cross (Wall only; files without `cross_rate` have
 //! none), or, with `policy` `expert` (PushT only; files without `policy` are `random`),
 //! [`expert_trajectory`](super::pusht_expert::expert_trajectory) of that seed, so any episode
 //! can be regenerated on its own.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 use std::fmt;
 use std::str::FromStr;
@@ -86,6 +89,30 @@ impl FromStr for Policy {
     }
 }
 
+/// How a dataset holds its frames.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Frames {
+    /// Every frame rendered once and kept (`obs`): 1.2 MB an episode of 101 frames at 64 px.
+    #[default]
+    Stored,
+    /// Only the states are kept; a frame is rendered from its state when it is read, the same
+    /// bytes as a stored one. For data too large to hold as pixels (PushT's 18,500 episodes:
+    /// 23 GB of frames, 52 MB of states).
+    Rendered,
+}
+
+impl Frames {
+    /// The CLI / metadata spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Frames::Stored => "stored",
+            Frames::Rendered => "rendered",
+        }
+    }
+}
+
 /// A dataset of trajectories, held in memory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dataset {
@@ -105,7 +132,9 @@ pub struct Dataset {
     pub cross_rate: f32,
     /// The policy that drove the episodes.
     pub policy: Policy,
-    /// `[episodes, steps + 1, size, size, 3]` RGB bytes.
+    /// Whether `obs` holds the frames or they are rendered from `states` when read.
+    pub frames: Frames,
+    /// `[episodes, steps + 1, size, size, 3]` RGB bytes; empty for [`Frames::Rendered`].
     pub obs: Vec<u8>,
     /// `[episodes, steps, 2]`.
     pub actions: Vec<f32>,
@@ -125,15 +154,42 @@ impl Dataset {
     }
 
     /// Every frame of episode `e`, in order (`steps + 1` frames).
-    pub fn frames(&self, e: usize) -> &[u8] {
-        let n = (self.steps + 1) * self.frame_len();
-        &self.obs[e * n..][..n]
+    pub fn frames(&self, e: usize) -> Cow<'_, [u8]> {
+        match self.frames {
+            Frames::Stored => {
+                let n = (self.steps + 1) * self.frame_len();
+                Cow::Borrowed(&self.obs[e * n..][..n])
+            }
+            Frames::Rendered => {
+                let sim = make(self.env);
+                let mut out = Vec::with_capacity((self.steps + 1) * self.frame_len());
+                (0..=self.steps).for_each(|t| self.push_frame(sim.as_ref(), e, t, &mut out));
+                Cow::Owned(out)
+            }
+        }
     }
 
-    /// Frame `t` of episode `e`.
-    pub fn frame(&self, e: usize, t: usize) -> &[u8] {
-        let n = self.frame_len();
-        &self.obs[(e * (self.steps + 1) + t) * n..][..n]
+    /// Frame `t` of episode `e` (a rendered dataset renders it with a simulator of its own:
+    /// [`push_frame`](Self::push_frame) reuses one).
+    pub fn frame(&self, e: usize, t: usize) -> Cow<'_, [u8]> {
+        match self.frames {
+            Frames::Stored => {
+                let n = self.frame_len();
+                Cow::Borrowed(&self.obs[(e * (self.steps + 1) + t) * n..][..n])
+            }
+            Frames::Rendered => {
+                Cow::Owned(rgba_to_rgb(&make(self.env).render_state(self.state(e, t), self.image_size)))
+            }
+        }
+    }
+
+    /// Appends frame `t` of episode `e` to `out`: the stored bytes, or `sim`'s rendering of the
+    /// state (`sim` an environment of this dataset's kind).
+    pub fn push_frame(&self, sim: &dyn Environment, e: usize, t: usize, out: &mut Vec<u8>) {
+        match self.frames {
+            Frames::Stored => out.extend_from_slice(&self.frame(e, t)),
+            Frames::Rendered => out.extend(rgba_to_rgb(&sim.render_state(self.state(e, t), self.image_size))),
+        }
     }
 
     /// State `t` of episode `e`.
@@ -171,11 +227,13 @@ impl Dataset {
         fn view(dtype: Dtype, shape: Vec<usize>, data: &[u8]) -> Result<TensorView<'_>> {
             TensorView::new(dtype, shape, data).map_err(|e| Error::InvalidFile(e.to_string()))
         }
-        let tensors = vec![
-            ("obs", view(Dtype::U8, vec![n, t + 1, s, s, 3], &self.obs)?),
+        let mut tensors = vec![
             ("actions", view(Dtype::F32, vec![n, t, 2], &actions)?),
             ("states", view(Dtype::F32, vec![n, t + 1, d], &states)?),
         ];
+        if self.frames == Frames::Stored {
+            tensors.push(("obs", view(Dtype::U8, vec![n, t + 1, s, s, 3], &self.obs)?));
+        }
         safetensors::serialize(tensors, Some(self.metadata())).map_err(|e| Error::InvalidFile(e.to_string()))
     }
 
@@ -191,6 +249,7 @@ impl Dataset {
             ("state_names".into(), self.state_names.join(",")),
             ("cross_rate".into(), self.cross_rate.to_string()),
             ("policy".into(), self.policy.name().into()),
+            ("frames".into(), self.frames.name().into()),
         ])
     }
 
@@ -221,6 +280,11 @@ impl Dataset {
             None => Policy::Random,
             Some(v) => v.parse().map_err(|_| bad(format!("policy '{v}' is not random or expert")))?,
         };
+        let frames = match meta.get("frames").map(String::as_str) {
+            None | Some("stored") => Frames::Stored,
+            Some("rendered") => Frames::Rendered,
+            Some(v) => return Err(bad(format!("frames '{v}' is not stored or rendered"))),
+        };
         let tensor = |name: &str, dtype: Dtype, shape: Vec<usize>| {
             let t = st.tensor(name).map_err(|e| bad(format!("{name}: {e}")))?;
             if t.dtype() != dtype || t.shape() != shape.as_slice() {
@@ -231,7 +295,10 @@ impl Dataset {
         let f32s = |b: Vec<u8>| b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
         let d = state_names.len();
         Ok(Dataset {
-            obs: tensor("obs", Dtype::U8, vec![episodes, steps + 1, image_size, image_size, 3])?,
+            obs: match frames {
+                Frames::Stored => tensor("obs", Dtype::U8, vec![episodes, steps + 1, image_size, image_size, 3])?,
+                Frames::Rendered => Vec::new(),
+            },
             actions: f32s(tensor("actions", Dtype::F32, vec![episodes, steps, 2])?),
             states: f32s(tensor("states", Dtype::F32, vec![episodes, steps + 1, d])?),
             env,
@@ -242,6 +309,7 @@ impl Dataset {
             state_names,
             cross_rate,
             policy,
+            frames,
         })
     }
 }
@@ -271,15 +339,17 @@ pub fn generate_with_crossings(
     cross_rate: f32,
     progress: impl FnMut(usize),
 ) -> Result<Dataset> {
-    generate_with_policy(env, Policy::Random, episodes, steps, seed, image_size, cross_rate, progress)
+    generate_with_policy(env, Policy::Random, Frames::Stored, episodes, steps, seed, image_size, cross_rate, progress)
 }
 
-/// [`generate_with_crossings`] with a choice of policy: [`Policy::Expert`] is PushT's only (other
-/// environments refuse it) and draws no crossings.
+/// [`generate_with_crossings`] with a choice of policy and of frame storage: [`Policy::Expert`] is
+/// PushT's only (other environments refuse it) and draws no crossings; [`Frames::Rendered`] keeps
+/// the states only.
 #[allow(clippy::too_many_arguments)]
 pub fn generate_with_policy(
     env: EnvKind,
     policy: Policy,
+    frames: Frames,
     episodes: usize,
     steps: usize,
     seed: u64,
@@ -312,7 +382,8 @@ pub fn generate_with_policy(
     }
     let state_names: Vec<String> = sim.state_names().iter().map(|s| s.to_string()).collect();
     let frame = image_size * image_size * 3;
-    let mut obs = Vec::with_capacity(episodes * (steps + 1) * frame);
+    let stored = frames == Frames::Stored;
+    let mut obs = Vec::with_capacity(if stored { episodes * (steps + 1) * frame } else { 0 });
     let mut actions = Vec::with_capacity(episodes * steps * 2);
     let mut states = Vec::with_capacity(episodes * (steps + 1) * state_names.len());
     for e in 0..episodes {
@@ -325,11 +396,26 @@ pub fn generate_with_policy(
             policy.trajectory(sim.as_mut(), episode_seed, steps)?
         };
         for s in &traj.states {
-            obs.extend(rgba_to_rgb(&sim.render_state(s, image_size)));
+            if stored {
+                obs.extend(rgba_to_rgb(&sim.render_state(s, image_size)));
+            }
             states.extend_from_slice(s);
         }
         actions.extend(traj.actions.iter().flatten());
         progress(e + 1);
     }
-    Ok(Dataset { env, seed, episodes, steps, image_size, state_names, cross_rate, policy, obs, actions, states })
+    Ok(Dataset {
+        env,
+        seed,
+        episodes,
+        steps,
+        image_size,
+        state_names,
+        cross_rate,
+        policy,
+        frames,
+        obs,
+        actions,
+        states,
+    })
 }

@@ -39,7 +39,7 @@ impl Trainer<'_> {
             .iter()
             .map(|&e| {
                 let states: Vec<&[f32]> = (0..t).map(|k| self.data.state(e, k)).collect();
-                Ok(self.model.encode_rgb(self.data.frames(e), &self.model.proprio_of(&states), t)?.detach())
+                Ok(self.model.encode_rgb(&self.data.frames(e), &self.model.proprio_of(&states), t)?.detach())
             })
             .collect::<Result<Vec<_>>>()?;
         let z = Tensor::cat(&parts, 0)?;

@@ -17,6 +17,7 @@ use super::options::TrainOptions;
 use super::WINDOW;
 use crate::env::dataset::Dataset;
 use crate::env::rng::{self as erng};
+use crate::env::{make, Environment};
 use crate::model::{Config, Observation, WorldModel, GROUPS, PROPRIO_GROUP};
 use crate::{Error, Result};
 
@@ -96,6 +97,8 @@ pub struct Trainer<'a> {
     pub(super) latents: Option<Tensor>,
     /// The inverse-dynamics head, when `options.idm > 0`.
     pub(super) idm: Option<IdmHead>,
+    /// Renders the frames of a dataset that keeps its states only.
+    renderer: Box<dyn Environment>,
 }
 
 pub(super) fn span(cfg: &Config) -> usize {
@@ -269,6 +272,7 @@ impl<'a> Trainer<'a> {
             val_windows,
             latents: None,
             idm,
+            renderer: make(data.env),
         })
     }
 
@@ -318,7 +322,7 @@ impl<'a> Trainer<'a> {
         let mut raw = Vec::with_capacity(windows.len() * (WINDOW - 1) * cfg.chunk_dim());
         for &(e, t0) in windows {
             for k in 0..WINDOW {
-                rgb.extend_from_slice(self.data.frame(e, t0 + k * fs));
+                self.data.push_frame(self.renderer.as_ref(), e, t0 + k * fs, &mut rgb);
                 if cfg.proprio_dim > 0 {
                     proprio.extend(cfg.env.proprio(self.data.state(e, t0 + k * fs)));
                 }
