@@ -1,10 +1,9 @@
 #!/usr/bin/env bash
 # Trains world models with the paper's own regime (`train --recipe paper`: stop-gradient alone, no
 # variance hinge, global encoder lr 1e-6, predictor / action / proprio encoders 5e-4, decoder 3e-4,
-# batch 32; every env's model sees the agent's proprio) on the paper's data (random-policy
-# episodes: Wall 1,920 x 50, UMaze and Teleport 2,000 x 100, Medium 4,000 x 100; the maze episodes
-# start with a random velocity; PushT: 18,500 x 100 of the scripted noisy expert, kept as states and
-# rendered as training reads them). Resumes from runs/<name>.ckpt; rerun to continue.
+# batch 32; every env's model sees the agent's proprio) on the env's paper data (`gen-data --paper`:
+# random-policy episodes, the mazes' starting with a random velocity; PushT's scripted noisy
+# expert). Resumes from runs/<name>.ckpt; rerun to continue.
 #
 # Usage: [RECIPE=paper-hinge] scripts/train-paper.sh ENV LAMBDA EPOCHS WINDOWS OUT_NAME
 #   LAMBDA 0 trains the unstraightened twin. An epoch draws WINDOWS random windows per training
@@ -24,17 +23,14 @@ else
 fi
 export CANDLE_NUM_THREADS="${CANDLE_NUM_THREADS:-1}"
 mkdir -p data runs
-# Episodes, steps, policy and frame storage of each env's data. PushT's 18,500 expert episodes
-# would take 23 GB as 64 px frames: the file keeps the states (67 MB) and training renders them.
-declare -A DATA=([wall]="1920 50 random stored" [umaze]="2000 100 random stored"
-  [medium]="4000 100 random stored" [teleport]="2000 100 random stored" [pusht]="18500 100 expert rendered")
-read -r episodes steps policy frames <<<"${DATA[$env]}"
-data="data/$env-$episodes-$policy-paper.safetensors"
+# The env's paper data (`gen-data --paper`: the crate's dataset::PaperData holds its sizes; PushT's
+# 18,500 expert episodes keep their states only, 67 MB against 23 GB of 64 px frames).
+data="data/$env-paper.safetensors"
 # Twins started side by side share the data: the first generates it, the other waits on the lock.
 exec 9>"$data.lock"
 flock 9
 if [ ! -f "$data" ]; then
-  "$BIN" gen-data --env "$env" --policy "$policy" --episodes "$episodes" --steps "$steps" --frames "$frames" --seed 0 --out "$data.part"
+  "$BIN" gen-data --env "$env" --paper --seed 0 --out "$data.part"
   mv "$data.part" "$data"
 fi
 flock -u 9

@@ -3,7 +3,7 @@
 //! gravity, the T stays put once released; and the scripted expert's episodes keep the block
 //! moving, stay in bounds, regenerate from their seed, and exist for PushT only.
 
-use straightedge::env::dataset::{self, Dataset, Policy};
+use straightedge::env::dataset::{self, Dataset, Frames, Policy};
 use straightedge::env::pusht::{self, block_in_arena, t_distance, BLOCK_COG};
 use straightedge::env::pusht_expert::{self, block_moving_fraction, expert_trajectory};
 use straightedge::env::{make, rng, EnvKind, Environment};
@@ -304,6 +304,23 @@ fn gen_data_takes_a_policy_and_refuses_expert_outside_pusht() {
     assert!(ok.status.success(), "{err}");
     assert!(err.contains("the block moves in") && err.contains("episodes/s"), "{err}");
     let d = Dataset::from_safetensors(&std::fs::read(out).unwrap()).unwrap();
-    assert_eq!((d.policy, d.episodes, d.steps), (Policy::Expert, 3, 30));
+    assert_eq!((d.policy, d.episodes, d.steps, d.frames), (Policy::Expert, 3, 30, Frames::Stored));
+    // --frames rendered keeps the states only; the frames read back as the stored file's.
+    let rendered_path = dir.join("rendered.safetensors");
+    let args = ["gen-data", "--env", "pusht", "--policy", "expert", "--episodes", "3", "--steps", "30"];
+    let ok =
+        run(&[&args[..], &["--image-size", "16", "--frames", "rendered", "--out", rendered_path.to_str().unwrap()]]
+            .concat());
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let r = Dataset::from_safetensors(&std::fs::read(&rendered_path).unwrap()).unwrap();
+    assert_eq!((r.frames, r.obs.len(), &r.states), (Frames::Rendered, 0, &d.states));
+    assert_eq!(r.frame(2, 30), d.frame(2, 30));
+    // --paper takes the sizes from the crate and refuses them beside it; without it they are needed.
+    let bad = run(&["gen-data", "--env", "wall", "--paper", "--episodes", "2", "--out", out]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && err.contains("--paper") && err.contains("--episodes"), "{err}");
+    let bad = run(&["gen-data", "--env", "wall", "--steps", "3", "--out", out]);
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && err.contains("--episodes"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use straightedge::env::dataset::{self, Frames, Policy};
+use straightedge::env::dataset::{self, Frames, PaperData, Policy};
 use straightedge::env::EnvKind;
 
 /// `gen-data`'s arguments.
@@ -14,12 +14,16 @@ pub struct GenDataArgs {
     /// wall, umaze, medium, teleport or pusht.
     #[arg(long)]
     env: EnvKind,
+    /// The env's paper data (`dataset::PaperData`: its episodes, steps, policy and frame
+    /// storage), in place of --episodes, --steps, --policy and --frames.
+    #[arg(long, conflicts_with_all = ["episodes", "steps", "policy", "frames"])]
+    paper: bool,
     /// Number of trajectories.
-    #[arg(long)]
-    episodes: usize,
+    #[arg(long, required_unless_present = "paper")]
+    episodes: Option<usize>,
     /// Actions per trajectory.
-    #[arg(long)]
-    steps: usize,
+    #[arg(long, required_unless_present = "paper")]
+    steps: Option<usize>,
     /// Base seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -45,7 +49,16 @@ pub struct GenDataArgs {
 impl GenDataArgs {
     /// Generates the episodes (with a progress bar) and writes the dataset.
     pub fn run(self) -> Result<()> {
-        let GenDataArgs { env, episodes, steps, seed, image_size, cross_rate, policy, frames, out } = self;
+        let GenDataArgs { env, paper, episodes, steps, seed, image_size, cross_rate, mut policy, mut frames, out } =
+            self;
+        let (episodes, steps) = if paper {
+            let d = PaperData::of(env);
+            (policy, frames) = (d.policy, d.frames);
+            (d.episodes, d.steps)
+        } else {
+            // clap requires both without --paper.
+            (episodes.context("--episodes is required")?, steps.context("--steps is required")?)
+        };
         if policy == Policy::Expert && env != EnvKind::Pusht {
             bail!("--policy expert is for --env pusht only (a scripted pusher); {env} has the random policy only");
         }

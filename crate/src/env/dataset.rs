@@ -113,6 +113,37 @@ impl Frames {
     }
 }
 
+/// The training data of an env's shipped models: the paper's (Wall 1,920 episodes of 50 steps,
+/// UMaze 2,000 and Medium 4,000 of 100, PushT 18,500 of 100 expert pushes, where the paper's run
+/// 100–300; Teleport, not in the paper, UMaze's), driven by [`Policy::paper`] and of
+/// [`EnvKind::episode_steps`] steps, so its held-out episodes are what the paper evaluation
+/// pairs are cut from. PushT's are too many to keep as pixels: [`Frames::Rendered`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PaperData {
+    /// Number of episodes.
+    pub episodes: usize,
+    /// Actions per episode.
+    pub steps: usize,
+    /// Who acts.
+    pub policy: Policy,
+    /// How the file holds its frames.
+    pub frames: Frames,
+}
+
+impl PaperData {
+    /// The paper data of `env`.
+    pub fn of(env: EnvKind) -> PaperData {
+        let episodes = match env {
+            EnvKind::Wall => 1920,
+            EnvKind::Umaze | EnvKind::Teleport => 2000,
+            EnvKind::Medium => 4000,
+            EnvKind::Pusht => 18_500,
+        };
+        let frames = if env == EnvKind::Pusht { Frames::Rendered } else { Frames::Stored };
+        PaperData { episodes, steps: env.episode_steps(), policy: Policy::paper(env), frames }
+    }
+}
+
 /// A dataset of trajectories, held in memory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Dataset {
