@@ -5,6 +5,7 @@
 use std::process::{Command, Output};
 
 use straightedge::env::dataset::Dataset;
+use straightedge::env::EnvKind;
 
 fn run(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_straightedge")).args(args).output().expect("run straightedge")
@@ -158,6 +159,12 @@ fn geodesic_prints_the_documented_json() {
     let seeded = run(&["geodesic", "--env", "medium", "--goal-seed", "9", "--json"]);
     assert!(seeded.status.success());
     assert_eq!(seeded.stdout, run(&["geodesic", "--env", "medium", "--goal-seed", "9", "--json"]).stdout);
+    // --goal-seed S is the goal of evaluation pair S, as heatmap's.
+    let v: serde_json::Value = serde_json::from_slice(&seeded.stdout).unwrap();
+    let g = straightedge::env::make(EnvKind::Medium).sample_start_goal(9).unwrap().goal;
+    assert_eq!(v["goal"], serde_json::json!([g[0], g[1]]));
+    let both = run(&["geodesic", "--env", "medium", "--goal-seed", "9", "--goal", "1,1"]);
+    assert!(!both.status.success() && String::from_utf8_lossy(&both.stderr).contains("--goal"));
 }
 
 /// `bench` runs candle on one thread unless told otherwise; `CANDLE_NUM_THREADS` reaches candle's

@@ -3,14 +3,14 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Args;
 use serde::Serialize;
 use straightedge::env::{self, EnvKind};
 use straightedge::eval::{figure, heatmap};
 use web_time::Instant;
 
-use super::{load, model_paths, parse_xy, Loaded};
+use super::{load, model_paths, GoalArgs, Loaded};
 
 /// `heatmap`'s arguments.
 #[derive(Args)]
@@ -18,12 +18,8 @@ pub struct HeatmapArgs {
     /// wall, umaze, medium, teleport or pusht.
     #[arg(long)]
     env: EnvKind,
-    /// Goal "X,Y" in world units.
-    #[arg(long, conflicts_with = "goal_seed", allow_hyphen_values = true)]
-    goal: Option<String>,
-    /// Draw a random free goal from this seed instead.
-    #[arg(long)]
-    goal_seed: Option<u64>,
+    #[command(flatten)]
+    goal: GoalArgs,
     /// Seed of the reset that fixes the rest of the scene (door, block).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -102,14 +98,7 @@ impl HeatmapArgs {
     pub fn run(self) -> Result<()> {
         let mut sim = env::make(self.env);
         let context = sim.reset(self.seed);
-        let [gx, gy] = match (&self.goal, self.goal_seed) {
-            (Some(g), _) => parse_xy(g)?,
-            (None, Some(s)) => {
-                let g = sim.sample_start_goal(s)?.goal;
-                [g[0], g[1]]
-            }
-            (None, None) => bail!("give --goal X,Y or --goal-seed S"),
-        };
+        let [gx, gy] = self.goal.xy(sim.as_mut())?;
         let goal = sim.place_agent(&context, gx, gy)?;
         let paths = model_paths(self.models.as_deref(), &self.weights, self.env)?;
         let mut panels = Vec::new();

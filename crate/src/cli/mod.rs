@@ -1,6 +1,6 @@
 //! The subcommands of the `straightedge` CLI, one file each (an `XArgs` struct with
 //! `fn run(self)`), and what they share: loading weights files, the shipped models of an env,
-//! comma-separated lists, `X,Y` goals and atomic writes.
+//! comma-separated lists, goals (`--goal X,Y` or `--goal-seed S`) and atomic writes.
 
 pub mod bench;
 pub mod conditioning;
@@ -19,7 +19,7 @@ pub mod train;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use straightedge::env::EnvKind;
+use straightedge::env::{EnvKind, Environment};
 use straightedge::model::{weights, WorldModel};
 
 /// A weights file loaded for evaluation.
@@ -52,8 +52,35 @@ pub fn parse_list<T: std::str::FromStr>(s: &str, what: &str) -> Result<Vec<T>> {
         .collect()
 }
 
+/// Where a command's goal is: `--goal X,Y`, or `--goal-seed S`, the goal of evaluation pair S
+/// (the agent's position in `sample_start_goal(S).goal`), so `geodesic` and `heatmap` of one
+/// seed share a goal.
+#[derive(clap::Args)]
+pub struct GoalArgs {
+    /// Goal position "X,Y" in world units.
+    #[arg(long, conflicts_with = "goal_seed", allow_hyphen_values = true)]
+    goal: Option<String>,
+    /// The goal of evaluation pair S instead (the agent's position in it).
+    #[arg(long)]
+    goal_seed: Option<u64>,
+}
+
+impl GoalArgs {
+    /// The goal's position in `sim`'s world units.
+    pub fn xy(&self, sim: &mut dyn Environment) -> Result<[f32; 2]> {
+        match (&self.goal, self.goal_seed) {
+            (Some(g), _) => parse_xy(g),
+            (None, Some(s)) => {
+                let g = sim.sample_start_goal(s)?.goal;
+                Ok([g[0], g[1]])
+            }
+            (None, None) => bail!("give --goal X,Y or --goal-seed S"),
+        }
+    }
+}
+
 /// A `--goal X,Y` in world units.
-pub fn parse_xy(s: &str) -> Result<[f32; 2]> {
+fn parse_xy(s: &str) -> Result<[f32; 2]> {
     let parts: Vec<&str> = s.split(',').collect();
     if parts.len() != 2 {
         bail!("--goal must be X,Y (two numbers), got '{s}'");
