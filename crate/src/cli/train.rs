@@ -31,6 +31,10 @@ pub struct TrainArgs {
     /// flatten are the same cosine; agg needs spatial latents.
     #[arg(long)]
     curv: Option<CurvKind>,
+    /// Size of a global model's visual latent (default: the preset's 64; the paper's global
+    /// latents are 384-d). The proprio embedding, if any, comes on top.
+    #[arg(long)]
+    visual_dim: Option<usize>,
     /// Residual predictor: it outputs the latent's change (see `Config::residual`).
     #[arg(long)]
     residual: bool,
@@ -114,10 +118,16 @@ impl TrainArgs {
     /// file; prints the run's summary (also stored in the file's metadata).
     pub fn run(self) -> Result<()> {
         let env = self.env;
-        let base = match self.latent {
+        let mut base = match self.latent {
             LatentKind::Global => Config::global(env),
             LatentKind::Spatial => Config::spatial(env),
         };
+        if let Some(v) = self.visual_dim {
+            if self.latent != LatentKind::Global || v == 0 {
+                bail!("--visual-dim sizes a global latent (a positive count); spatial latents are token grids");
+            }
+            base.latent_dim = v + base.proprio_emb;
+        }
         let curv = self.curv.unwrap_or(base.curv);
         if curv == CurvKind::Agg && self.latent == LatentKind::Global {
             bail!("--curv agg needs spatial latents (a learned head over tokens); use flatten with global latents");
