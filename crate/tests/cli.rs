@@ -87,6 +87,29 @@ fn train_refuses_a_recipe_beside_an_option_it_sets() {
     assert_one_line_error(&result, "cannot read missing.safetensors");
 }
 
+/// `--visual-dim N` sizes a global model's visual latent (the proprio embedding on top); zero or
+/// a spatial latent is refused before any data is read.
+#[test]
+fn train_sizes_the_visual_latent_with_visual_dim() {
+    let out = tmp("vdim.safetensors");
+    for args in [&["--visual-dim", "0"][..], &["--visual-dim", "32", "--latent", "spatial"][..]] {
+        let base = ["train", "--env", "wall", "--lambda", "0", "--data", "missing.safetensors", "--out", &out];
+        assert_one_line_error(&run(&[&base[..], args].concat()), "--visual-dim");
+    }
+    let data = tmp("vdim-data.safetensors");
+    let gen = run(&["gen-data", "--env", "wall", "--episodes", "12", "--steps", "24", "--seed", "1", "--out", &data]);
+    assert!(gen.status.success(), "{}", String::from_utf8_lossy(&gen.stderr));
+    let ckpt = tmp("vdim.ckpt");
+    let args = ["--lambda", "0", "--epochs", "1", "--windows", "1", "--batch", "4", "--visual-dim", "24"];
+    let train =
+        run(&[&["train", "--env", "wall"], &args[..], &["--data", &data, "--out", &out, "--checkpoint", &ckpt]]
+            .concat());
+    assert!(train.status.success(), "{}", String::from_utf8_lossy(&train.stderr));
+    let model = straightedge::model::weights::load(&std::fs::read(&out).unwrap(), Some(EnvKind::Wall)).unwrap();
+    assert_eq!((model.cfg.visual_dim(), model.cfg.latent_dim), (24, 24 + model.cfg.proprio_emb));
+    assert_eq!(model.cfg.proprio_emb, 10);
+}
+
 /// `eval --json` on the shipped UMaze models: the planner options are the one planner-options
 /// type's flags, and the JSON has the documented shape.
 #[test]
