@@ -137,6 +137,9 @@ pub struct SeedRun {
     pub success: Vec<bool>,
     /// Per-episode distance of the final agent position to the goal's (world units).
     pub final_distance: Vec<f32>,
+    /// Per-episode state the episode ended in (with the pair's goal, what the success test
+    /// judged: e.g. PushT's block pose beside its pusher's position).
+    pub final_states: Vec<Vec<f32>>,
     /// Per-episode cost the model predicts for the plan it returned (open loop only: an MPC
     /// episode makes many plans). Comparing planners on it separates how well each optimises
     /// the model's objective from how well the model's optimum does in the simulator.
@@ -247,7 +250,16 @@ pub fn run_pairs(
     };
     let final_distance =
         finals.iter().zip(&goals).map(|(s, g)| ((s[0] - g[0]).powi(2) + (s[1] - g[1]).powi(2)).sqrt()).collect();
-    Ok(SeedRun { seed, success, final_distance, plan_cost, reference_cost, replans, plan_ms_mean: plan_ms })
+    Ok(SeedRun {
+        seed,
+        success,
+        final_distance,
+        final_states: finals,
+        plan_cost,
+        reference_cost,
+        replans,
+        plan_ms_mean: plan_ms,
+    })
 }
 
 /// The model's cost, under `planner`'s objective, of the actions that made each pair (empty
@@ -345,6 +357,7 @@ mod tests {
             seed: 0,
             success: vec![true, false, false, false],
             final_distance: vec![0.0; 4],
+            final_states: vec![],
             plan_cost,
             reference_cost,
             replans: vec![],
@@ -363,6 +376,7 @@ mod tests {
             seed: 0,
             success: vec![true, true, false, true],
             final_distance: vec![0.0; 4],
+            final_states: vec![],
             plan_cost: vec![],
             reference_cost: vec![],
             replans: vec![1, 3, 20, 20],
