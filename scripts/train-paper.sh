@@ -25,12 +25,13 @@ export CANDLE_NUM_THREADS="${CANDLE_NUM_THREADS:-1}"
 mkdir -p data runs
 # The env's paper data (`gen-data --paper`: the crate's dataset::PaperData holds its sizes; PushT's
 # 18,500 expert episodes keep their states only, 67 MB against 23 GB of 64 px frames).
-data="data/$env-paper.safetensors"
+# EPISODES=N takes its first N episodes (the shipped PushT models: EPISODES=5000).
+data="data/$env-paper${EPISODES:+-$EPISODES}.safetensors"
 # Twins started side by side share the data: the first generates it, the other waits on the lock.
 exec 9>"$data.lock"
 flock 9
 if [ ! -f "$data" ]; then
-  "$BIN" gen-data --env "$env" --paper --seed 0 --out "$data.part"
+  "$BIN" gen-data --env "$env" --paper ${EPISODES:+--episodes "$EPISODES"} --seed 0 --out "$data.part"
   mv "$data.part" "$data"
 fi
 flock -u 9

@@ -3,7 +3,7 @@
 //! gravity, the T stays put once released; and the scripted expert's episodes keep the block
 //! moving, stay in bounds, regenerate from their seed, and exist for PushT only.
 
-use straightedge::env::dataset::{self, Dataset, Frames, Policy};
+use straightedge::env::dataset::{self, Dataset, Frames, PaperData, Policy};
 use straightedge::env::pusht::{self, block_in_arena, t_distance, BLOCK_COG};
 use straightedge::env::pusht_expert::{self, block_moving_fraction, expert_trajectory};
 use straightedge::env::{make, rng, EnvKind, Environment};
@@ -315,10 +315,16 @@ fn gen_data_takes_a_policy_and_refuses_expert_outside_pusht() {
     let r = Dataset::from_safetensors(&std::fs::read(&rendered_path).unwrap()).unwrap();
     assert_eq!((r.frames, r.obs.len(), &r.states), (Frames::Rendered, 0, &d.states));
     assert_eq!(r.frame(2, 30), d.frame(2, 30));
-    // --paper takes the sizes from the crate and refuses them beside it; without it they are needed.
-    let bad = run(&["gen-data", "--env", "wall", "--paper", "--episodes", "2", "--out", out]);
+    // --paper takes the data's make-up from the crate and refuses it beside it (--episodes N
+    // keeps its first N episodes); without it the sizes are needed.
+    let bad = run(&["gen-data", "--env", "pusht", "--paper", "--steps", "30", "--out", out]);
     let err = String::from_utf8_lossy(&bad.stderr);
-    assert!(!bad.status.success() && err.contains("--paper") && err.contains("--episodes"), "{err}");
+    assert!(!bad.status.success() && err.contains("--paper") && err.contains("--steps"), "{err}");
+    let ok = run(&["gen-data", "--env", "pusht", "--paper", "--episodes", "3", "--image-size", "16", "--out", out]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let p = Dataset::from_safetensors(&std::fs::read(out).unwrap()).unwrap();
+    let paper = PaperData::of(EnvKind::Pusht);
+    assert_eq!((p.episodes, p.steps, p.policy, p.frames), (3, paper.steps, paper.policy, paper.frames));
     let bad = run(&["gen-data", "--env", "wall", "--steps", "3", "--out", out]);
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(!bad.status.success() && err.contains("--episodes"), "{err}");

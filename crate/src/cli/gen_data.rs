@@ -15,8 +15,9 @@ pub struct GenDataArgs {
     #[arg(long)]
     env: EnvKind,
     /// The env's paper data (`dataset::PaperData`: its episodes, steps, policy and frame
-    /// storage), in place of --episodes, --steps, --policy and --frames.
-    #[arg(long, conflicts_with_all = ["episodes", "steps", "policy", "frames"])]
+    /// storage), in place of --steps, --policy and --frames; --episodes N takes the first N
+    /// of its episodes instead of all.
+    #[arg(long, conflicts_with_all = ["steps", "policy", "frames"])]
     paper: bool,
     /// Number of trajectories.
     #[arg(long, required_unless_present = "paper")]
@@ -54,7 +55,7 @@ impl GenDataArgs {
         let (episodes, steps) = if paper {
             let d = PaperData::of(env);
             (policy, frames) = (d.policy, d.frames);
-            (d.episodes, d.steps)
+            (episodes.unwrap_or(d.episodes), d.steps)
         } else {
             // clap requires both without --paper.
             (episodes.context("--episodes is required")?, steps.context("--steps is required")?)
