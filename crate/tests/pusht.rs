@@ -3,7 +3,7 @@
 //! gravity, the T stays put once released; and the scripted expert's episodes keep the block
 //! moving, stay in bounds, regenerate from their seed, and exist for PushT only.
 
-use straightedge::env::dataset::{self, Dataset, Frames, PaperData, Policy};
+use straightedge::env::dataset::{self, Dataset, Frames, Policy};
 use straightedge::env::pusht::{self, block_in_arena, t_distance, BLOCK_COG};
 use straightedge::env::pusht_expert::{self, block_moving_fraction, expert_trajectory};
 use straightedge::env::{make, rng, EnvKind, Environment};
@@ -272,6 +272,7 @@ fn the_expert_policy_is_refused_for_other_envs() {
 #[test]
 fn gen_data_takes_a_policy_and_refuses_expert_outside_pusht() {
     use std::process::Command;
+    use straightedge::env::dataset::PaperData;
     let dir = std::env::temp_dir().join(format!("straightedge-pusht-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out_path = dir.join("expert.safetensors");
