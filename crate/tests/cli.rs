@@ -108,6 +108,11 @@ fn train_sizes_the_visual_latent_with_visual_dim() {
     let model = straightedge::model::weights::load(&std::fs::read(&out).unwrap(), Some(EnvKind::Wall)).unwrap();
     assert_eq!((model.cfg.visual_dim(), model.cfg.latent_dim), (24, 24 + model.cfg.proprio_emb));
     assert_eq!(model.cfg.proprio_emb, 10);
+    // A resumed run keeps its checkpoint's λ: another one is refused, not ignored.
+    let resume = ["--epochs", "1", "--data", &data, "--out", &out, "--resume", &ckpt];
+    assert_one_line_error(&run(&[&["train", "--env", "wall", "--lambda", "1"], &resume[..]].concat()), "λ = 0");
+    let again = run(&[&["train", "--env", "wall", "--lambda", "0"], &resume[..]].concat());
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
 }
 
 /// `eval --json` on the shipped UMaze models: the planner options are the one planner-options

@@ -107,6 +107,15 @@ impl TrainArgs {
             }
             (Some(path), _) => {
                 let t = Trainer::resume(&read(path)?, dataset)?;
+                if t.options.lambda != self.options.lambda {
+                    bail!(
+                        "{} trains with λ = {}; --lambda {} would be ignored (a resumed run keeps its \
+                         checkpoint's options)",
+                        path.display(),
+                        t.options.lambda,
+                        self.options.lambda
+                    );
+                }
                 eprintln!("resumed {} at epoch {} (step {})", path.display(), t.epoch, t.steps);
                 t
             }
