@@ -1,7 +1,8 @@
 // What does a PushT model's visual latent know? A linear probe (ridge regression with a bias,
 // penalty 1e-3 per training sample) from the visual part of z (the proprio embedding left out) to
 // the block's x, y, its angle (sin θ, cos θ) and the pusher's x, y, fitted on 2,400 random reset
-// states and scored by R² on 600 others. The success test needs the block's pose within 20 px and
+// states and scored by R² on 600 others; and a non-linear one, the mean of the 10 training
+// states nearest in the latent (Euclidean), scored the same way. The success test needs the block's pose within 20 px and
 // π/9: a latent without the angle cannot be planned to it.
 // Usage: node scripts/pusht-probe.mjs MODEL.safetensors ...   (needs pkg-node/, built by scripts/test.sh)
 import { readFileSync } from "node:fs";
@@ -53,6 +54,19 @@ for (const file of process.argv.slice(2)) {
   for (let i = 0; i < TRAIN; i++) for (let p = 0; p < d; p++) for (let q = 0; q < d; q++) A[p][q] += X[i][p] * X[i][q];
   for (let p = 0; p < dim; p++) A[p][p] += RIDGE * TRAIN;
   const scores = {};
+  const knn = {};
+  const K = 10;
+  const nearest = [];
+  for (let i = TRAIN; i < N; i++) {
+    const dist = [];
+    for (let j = 0; j < TRAIN; j++) {
+      let s2 = 0;
+      for (let p = 0; p < dim; p++) s2 += (X[i][p] - X[j][p]) ** 2;
+      dist.push([s2, j]);
+    }
+    dist.sort((a, b) => a[0] - b[0]);
+    nearest.push(dist.slice(0, K).map((e) => e[1]));
+  }
   for (const [name, f] of Object.entries(TARGETS)) {
     const y = states.map(f);
     const b = new Array(d).fill(0);
@@ -68,6 +82,12 @@ for (const file of process.argv.slice(2)) {
       st += (y[i] - mean) ** 2;
     }
     scores[name] = Number((1 - ss / st).toFixed(3));
+    let sk = 0;
+    nearest.forEach((idx, n) => {
+      const pred = idx.reduce((a, j) => a + y[j], 0) / K;
+      sk += (pred - y[TRAIN + n]) ** 2;
+    });
+    knn[name] = Number((1 - sk / st).toFixed(3));
   }
-  console.log(JSON.stringify({ model: basename(file), visual_dim: dim, held_out_r2: scores }));
+  console.log(JSON.stringify({ model: basename(file), visual_dim: dim, held_out_r2: scores, knn_r2: knn }));
 }
