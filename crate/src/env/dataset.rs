@@ -90,16 +90,15 @@ impl FromStr for Policy {
 }
 
 /// How a dataset holds its frames.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
-#[serde(rename_all = "lowercase")]
 pub enum Frames {
     /// Every frame rendered once and kept (`obs`): 1.2 MB an episode of 101 frames at 64 px.
     #[default]
     Stored,
     /// Only the states are kept; a frame is rendered from its state when it is read, the same
     /// bytes as a stored one. For data too large to hold as pixels (PushT's 18,500 episodes:
-    /// 23 GB of frames, 52 MB of states).
+    /// 23 GB of frames, a 67 MB file of states and actions).
     Rendered,
 }
 
@@ -208,9 +207,7 @@ impl Dataset {
                 let n = self.frame_len();
                 Cow::Borrowed(&self.obs[(e * (self.steps + 1) + t) * n..][..n])
             }
-            Frames::Rendered => {
-                Cow::Owned(rgba_to_rgb(&make(self.env).render_state(self.state(e, t), self.image_size)))
-            }
+            Frames::Rendered => Cow::Owned(rgb_frame(make(self.env).as_ref(), self.state(e, t), self.image_size)),
         }
     }
 
@@ -219,7 +216,7 @@ impl Dataset {
     pub fn push_frame(&self, sim: &dyn Environment, e: usize, t: usize, out: &mut Vec<u8>) {
         match self.frames {
             Frames::Stored => out.extend_from_slice(&self.frame(e, t)),
-            Frames::Rendered => out.extend(rgba_to_rgb(&sim.render_state(self.state(e, t), self.image_size))),
+            Frames::Rendered => out.extend(rgb_frame(sim, self.state(e, t), self.image_size)),
         }
     }
 
@@ -345,6 +342,11 @@ impl Dataset {
     }
 }
 
+/// The frame of `state` as a dataset holds it: `sim`'s `size × size` rendering, RGB.
+fn rgb_frame(sim: &dyn Environment, state: &[f32], size: usize) -> Vec<u8> {
+    rgba_to_rgb(&sim.render_state(state, size))
+}
+
 /// Generates `episodes` random trajectories of `steps` actions, rendering every state at
 /// `image_size`. `progress` is called after each episode with the number done.
 pub fn generate(
@@ -428,7 +430,7 @@ pub fn generate_with_policy(
         };
         for s in &traj.states {
             if stored {
-                obs.extend(rgba_to_rgb(&sim.render_state(s, image_size)));
+                obs.extend(rgb_frame(sim.as_ref(), s, image_size));
             }
             states.extend_from_slice(s);
         }
