@@ -141,6 +141,15 @@ fn fast_rollout_matches_the_reference_on_random_models() {
     // A residual predictor (ẑ_{t+1} = z_t + f): the identity path's gradient too.
     check_against_reference(&random_model(2, 3, true), "2 blocks, K=3, residual", 1.0);
     check_against_reference(&random_model(1, 2, true), "1 block, K=2, residual", 1.0);
+    // A prediction ending in LayerNorm (`Config::pred_out_norm`), with and without the residual.
+    for residual in [true, false] {
+        let cfg = Config { pred_out_norm: true, ..random_model(2, 3, residual).cfg };
+        check_against_reference(
+            &randomised(cfg),
+            &format!("2 blocks, K=3, output LayerNorm, residual {residual}"),
+            1.0,
+        );
+    }
 }
 
 #[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]

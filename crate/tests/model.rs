@@ -949,3 +949,114 @@ fn pusht_models_encode_the_pushers_proprio_beside_each_frame() {
     old.validate().unwrap();
     assert_eq!((old.proprio_dim, old.visual_dim()), (0, 64));
 }
+
+/// The paper's two timescales' parts, on one tiny run: a BatchNorm'd encoder, the predictor's
+/// output LayerNorm and its dropout.
+fn two_timescales_options() -> TrainOptions {
+    TrainOptions {
+        var_weight: 0.0,
+        dropout: 0.1,
+        lr: LearningRates { encoder: 3e-5, ..options(0.1).lr },
+        ..options(0.1)
+    }
+}
+
+fn two_timescales_config() -> Config {
+    Config { batch_norm: true, pred_out_norm: true, residual: true, ..tiny(EnvKind::Umaze) }
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn a_batch_normed_encoder_ships_folded_into_its_convolutions() {
+    let data = dataset::generate(EnvKind::Umaze, 12, 16, 2, 64, |_| {}).unwrap();
+    let mut t = Trainer::new(two_timescales_config(), &data, two_timescales_options()).unwrap();
+    // Copied out: a variable's tensor shares its storage, which the running update overwrites.
+    let flat = |t: &Tensor| -> Vec<f32> { t.flatten_all().unwrap().to_vec1().unwrap() };
+    let before: HashMap<String, Vec<f32>> = t.vars().unwrap().iter().map(|(k, v)| (k.clone(), flat(v))).collect();
+    t.run_epoch(|_, _, _| {}).unwrap();
+    let after = t.vars().unwrap();
+    // The running statistics moved toward the batches' (they get no gradient: the step did it).
+    let names: Vec<&String> = after.keys().filter(|k| k.ends_with(".bn.running_mean")).collect();
+    let convs = after
+        .keys()
+        .filter(|k| k.starts_with("encoder.stage") && k.ends_with(".weight") && !k.contains(".bn."))
+        .count();
+    assert!(convs >= 4, "the tiny trunk has its stages' convolutions: {convs}");
+    assert_eq!(names.len(), convs, "one BatchNorm per trunk convolution: {names:?}");
+    for name in names {
+        let (a, b) = (&before[name], flat(&after[name]));
+        assert!(a.iter().zip(&b).any(|(x, y)| x != y), "{name} did not move");
+    }
+    let bytes = t.export(DType::F32, &serde_json::json!({})).unwrap();
+    let folded = weights::load(&bytes, Some(EnvKind::Umaze)).unwrap();
+    assert!(!folded.cfg.batch_norm && folded.cfg.pred_out_norm, "{:?}", folded.cfg);
+    let raw: HashMap<String, Tensor> = candle_core::safetensors::load_buffer(&bytes, &Device::Cpu).unwrap();
+    assert!(raw.keys().all(|k| !k.contains(".bn.")), "BatchNorm tensors left in the file");
+    // Folded against unfolded (running statistics): the same latents within 1e-5.
+    let mut env = straightedge::env::make(EnvKind::Umaze);
+    let n = 6;
+    let mut rgb = Vec::new();
+    for i in 0..n {
+        env.reset(i as u64);
+        rgb.extend(straightedge::env::render::rgba_to_rgb(&env.render(64)));
+    }
+    let unfolded: Vec<f32> = t.model.encode_rgb(&rgb, &[], n).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    let shipped: Vec<f32> = folded.encode_rgb(&rgb, &[], n).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    let worst = unfolded.iter().zip(&shipped).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(worst <= 1e-5, "folded latents differ from the BatchNorm'd encoder's by {worst}");
+    // The output LayerNorm: every predicted latent is normalised (mean 0, variance 1 before its
+    // gain and bias, here still 1 and 0 up to one small step).
+    let z = folded.encode_rgb(&rgb, &[], n).unwrap().reshape((n, 1, 16)).unwrap();
+    let chunks = Tensor::zeros((n, 1, 10), DType::F32, &Device::Cpu).unwrap();
+    let pred: Vec<f32> = folded.predict(&z, &chunks).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+    for row in pred.chunks(16) {
+        let mean = row.iter().sum::<f32>() / 16.0;
+        assert!(mean.abs() < 0.05, "prediction mean {mean}");
+    }
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn a_run_with_batch_norm_and_dropout_resumes_bit_for_bit() {
+    let data = tiny_data();
+    let cfg = cfg_wall_tt();
+    let opts = TrainOptions { epochs: 2, ..two_timescales_options() };
+    let mut whole = Trainer::new(cfg.clone(), &data, opts.clone()).unwrap();
+    whole.run_epoch(|_, _, _| {}).unwrap();
+    whole.run_epoch(|_, _, _| {}).unwrap();
+    let mut first = Trainer::new(cfg, &data, opts.clone()).unwrap();
+    first.run_epoch(|_, _, _| {}).unwrap();
+    let mut resumed = Trainer::resume(&first.checkpoint().unwrap(), &data).unwrap();
+    resumed.run_epoch(|_, _, _| {}).unwrap();
+    let (a, b) = (whole.vars().unwrap(), resumed.vars().unwrap());
+    for (name, ta) in &a {
+        let va: Vec<f32> = ta.flatten_all().unwrap().to_vec1().unwrap();
+        let vb: Vec<f32> = b[name].flatten_all().unwrap().to_vec1().unwrap();
+        assert!(va == vb, "{name} differs after resume");
+    }
+    // Dropout is on in training: the same run without it ends elsewhere.
+    let mut undropped = Trainer::new(cfg_wall_tt(), &data, TrainOptions { dropout: 0.0, ..opts }).unwrap();
+    undropped.run_epoch(|_, _, _| {}).unwrap();
+    undropped.run_epoch(|_, _, _| {}).unwrap();
+    assert_ne!(whole.logs.last().unwrap().train_pred, undropped.logs.last().unwrap().train_pred);
+}
+
+fn cfg_wall_tt() -> Config {
+    Config { batch_norm: true, pred_out_norm: true, residual: true, ..tiny(EnvKind::Wall) }
+}
+
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn the_trainer_refuses_a_non_finite_lambda_and_a_dropout_rate_outside_0_to_1() {
+    let data = tiny_data();
+    let refused = |o: TrainOptions| match Trainer::new(tiny(EnvKind::Wall), &data, o) {
+        Ok(_) => panic!("accepted"),
+        Err(e) => e.to_string(),
+    };
+    for lambda in [f32::NAN, f32::INFINITY, -1.0] {
+        assert!(refused(options(lambda)).contains("λ"), "λ = {lambda}");
+    }
+    for dropout in [1.0, -0.1, f32::NAN] {
+        assert!(refused(TrainOptions { dropout, ..options(0.1) }).contains("dropout"), "dropout {dropout}");
+    }
+}

@@ -38,6 +38,13 @@ pub struct TrainArgs {
     /// Residual predictor: it outputs the latent's change (see `Config::residual`).
     #[arg(long)]
     residual: bool,
+    /// BatchNorm after every convolution of the encoder's trunk (see `Config::batch_norm`);
+    /// the weights file holds them folded into the convolutions.
+    #[arg(long)]
+    batch_norm: bool,
+    /// The prediction ends in a LayerNorm over the latent (see `Config::pred_out_norm`).
+    #[arg(long)]
+    pred_out_norm: bool,
     /// Dataset from gen-data.
     #[arg(long)]
     data: PathBuf,
@@ -156,7 +163,16 @@ impl TrainArgs {
         let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "model".into());
         let ckpt_path = self.checkpoint.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("{stem}.ckpt")));
         let log_path = ckpt_path.with_extension("jsonl");
-        let mut trainer = self.trainer(&dataset, Config { residual: self.residual, curv, ..base })?;
+        let mut trainer = self.trainer(
+            &dataset,
+            Config {
+                residual: self.residual,
+                curv,
+                batch_norm: self.batch_norm,
+                pred_out_norm: self.pred_out_norm,
+                ..base
+            },
+        )?;
         let epochs = self.options.epochs;
         let from_weights = self.from_weights.is_some();
         let fixed_length = trainer.options.schedule != LrSchedule::Constant
@@ -227,6 +243,8 @@ fn summary(trainer: &Trainer, dataset: &Dataset) -> Result<serde_json::Value> {
         "variant": if trainer.options.lambda > 0.0 { "straight" } else { "plain" },
         "lambda": trainer.options.lambda,
         "curv": trainer.model.cfg.curv.name(),
+        // The file's config says false once the BatchNorms are folded; this says how it trained.
+        "encoder_batch_norm": trainer.model.cfg.batch_norm,
         "dataset": info,
         "train_seconds": last.seconds,
         "epochs": trainer.epoch,
@@ -304,6 +322,8 @@ mod tests {
             "5",
             "--idm-weight",
             "10",
+            "--dropout",
+            "0.1",
         ];
         let want = TrainOptions {
             lambda: 2.0,
@@ -323,6 +343,7 @@ mod tests {
             predictor_batch: 64,
             predictor_windows: 5,
             idm: 10.0,
+            dropout: 0.1,
         };
         assert_eq!(parse(&flags).unwrap().new_run_options(), want);
     }

@@ -81,6 +81,18 @@ pub struct Config {
     /// Per-component std of the proprio inputs in the training data.
     #[serde(default)]
     pub proprio_std: Vec<f32>,
+    /// BatchNorm after every convolution of the encoder's trunk (the paper's `resblock`: conv →
+    /// BN → activation), so that a slowly trained or frozen trunk still gives normalised
+    /// features. Training checkpoints only: a shipped file has each BatchNorm folded into its
+    /// convolution (`weights::fold_batch_norm`) and this false. (Absent in older files: false.)
+    #[serde(default)]
+    pub batch_norm: bool,
+    /// The predictor's prediction ends in a LayerNorm over the whole latent (the paper's
+    /// `Transformer` returns `self.norm(x)`), so it lives on the scale of the LayerNorm'd targets:
+    /// ẑ_{t+1} = LN(z_t + f(·)) for a residual predictor, LN(f(·)) otherwise. (Absent in older
+    /// files: false.)
+    #[serde(default)]
+    pub pred_out_norm: bool,
 }
 
 /// The encoder's output kind.
@@ -193,6 +205,8 @@ impl Config {
             proprio_emb: 0,
             proprio_mean: Vec::new(),
             proprio_std: Vec::new(),
+            batch_norm: false,
+            pred_out_norm: false,
         }
         .with_proprio()
     }

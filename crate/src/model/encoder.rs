@@ -7,40 +7,78 @@ use candle_nn::{linear, Linear, VarBuilder};
 use super::conv::Conv;
 use super::relu::relu;
 
-use super::norm::{layer_norm, LayerNorm};
+use super::norm::{batch_norm, layer_norm, BatchNorm, BatchStats, LayerNorm};
 
 use super::config::LatentKind;
 use super::Config;
 
-/// A 3×3 residual block: x + conv(relu(conv(x))), then ReLU.
-struct ResBlock {
-    a: Conv,
-    b: Conv,
+/// A convolution, then (in a BatchNorm'd trunk, `Config::batch_norm`) its BatchNorm.
+struct ConvBn {
+    conv: Conv,
+    bn: Option<BatchNorm>,
 }
 
-impl ResBlock {
-    fn new(c: usize, vb: VarBuilder) -> Result<Self> {
-        Ok(ResBlock { a: Conv::new(c, c, 3, 1, 1, vb.pp("a"))?, b: Conv::new(c, c, 3, 1, 1, vb.pp("b"))? })
+impl ConvBn {
+    fn new(
+        c_in: usize,
+        c_out: usize,
+        k: usize,
+        stride: usize,
+        padding: usize,
+        bn: bool,
+        vb: VarBuilder,
+    ) -> Result<Self> {
+        Ok(ConvBn {
+            conv: Conv::new(c_in, c_out, k, stride, padding, vb.clone())?,
+            bn: if bn { Some(batch_norm(c_out, vb.pp("bn"))?) } else { None },
+        })
+    }
+
+    /// With `stats`, BatchNorm normalises by the batch's statistics and appends them there
+    /// (training); without, by its running statistics.
+    fn forward(&self, x: &Tensor, stats: &mut Option<&mut Vec<BatchStats>>) -> Result<Tensor> {
+        let y = self.conv.forward(x)?;
+        match (&self.bn, stats) {
+            (None, _) => Ok(y),
+            (Some(bn), Some(out)) => {
+                let (y, s) = bn.forward_train(&y)?;
+                out.push(s);
+                Ok(y)
+            }
+            (Some(bn), None) => bn.forward(&y),
+        }
     }
 }
 
-impl Module for ResBlock {
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        relu(&(x + self.b.forward(&relu(&self.a.forward(x)?)?)?)?)
+/// A 3×3 residual block: x + conv(relu(conv(x))), then ReLU (BatchNorm after each convolution
+/// in a BatchNorm'd trunk, as the paper's `resblock`).
+struct ResBlock {
+    a: ConvBn,
+    b: ConvBn,
+}
+
+impl ResBlock {
+    fn new(c: usize, bn: bool, vb: VarBuilder) -> Result<Self> {
+        Ok(ResBlock { a: ConvBn::new(c, c, 3, 1, 1, bn, vb.pp("a"))?, b: ConvBn::new(c, c, 3, 1, 1, bn, vb.pp("b"))? })
+    }
+
+    fn forward(&self, x: &Tensor, stats: &mut Option<&mut Vec<BatchStats>>) -> Result<Tensor> {
+        let h = relu(&self.a.forward(x, stats)?)?;
+        relu(&(x + self.b.forward(&h, stats)?)?)
     }
 }
 
 /// One stage: a stride-2 4×4 convolution (halving the side), ReLU, optionally a residual block.
 struct Stage {
-    down: Conv,
+    down: ConvBn,
     res: Option<ResBlock>,
 }
 
-impl Module for Stage {
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let x = relu(&self.down.forward(x)?)?;
+impl Stage {
+    fn forward(&self, x: &Tensor, stats: &mut Option<&mut Vec<BatchStats>>) -> Result<Tensor> {
+        let x = relu(&self.down.forward(x, stats)?)?;
         match &self.res {
-            Some(r) => r.forward(&x),
+            Some(r) => r.forward(&x, stats),
             None => Ok(x),
         }
     }
@@ -88,8 +126,8 @@ impl Encoder {
             .map(|(i, &c)| {
                 let vb = vb.pp(format!("stage{i}"));
                 let stage = Stage {
-                    down: Conv::new(c_in, c, 4, 2, 1, vb.pp("down"))?,
-                    res: if i >= first_res { Some(ResBlock::new(c, vb.pp("res"))?) } else { None },
+                    down: ConvBn::new(c_in, c, 4, 2, 1, cfg.batch_norm, vb.pp("down"))?,
+                    res: if i >= first_res { Some(ResBlock::new(c, cfg.batch_norm, vb.pp("res"))?) } else { None },
                 };
                 c_in = c;
                 Ok(stage)
@@ -123,11 +161,13 @@ impl Encoder {
     }
 }
 
-impl Module for Encoder {
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+impl Encoder {
+    /// Frames → latents; with `stats`, a BatchNorm'd trunk normalises by each batch's own
+    /// statistics and appends them there (training), otherwise by its running statistics.
+    pub fn forward_with(&self, x: &Tensor, mut stats: Option<&mut Vec<BatchStats>>) -> Result<Tensor> {
         let mut h = (x * 2.0)?.affine(1.0, -1.0)?; // [0, 1] → [-1, 1]
         for s in &self.stages {
-            h = s.forward(&h)?;
+            h = s.forward(&h, &mut stats)?;
         }
         match &self.head {
             Head::Global { fc1, fc2, norm } => norm.forward(&fc2.forward(&relu(&fc1.forward(&h.flatten_from(1)?)?)?)?),
@@ -138,5 +178,12 @@ impl Module for Encoder {
                 norm.forward(&t)?.reshape((b, hh * ww * c))
             }
         }
+    }
+}
+
+impl Module for Encoder {
+    /// Frames → latents (a BatchNorm'd trunk by its running statistics).
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        self.forward_with(x, None)
     }
 }

@@ -13,7 +13,8 @@ pub mod weights;
 pub use config::{Config, CurvKind, LatentKind};
 pub use decoder::Decoder;
 pub use encoder::{AggHead, Encoder};
-pub use predictor::{causal_mask, Predictor};
+pub use norm::BatchStats;
+pub use predictor::{causal_mask, Dropout, Predictor};
 
 use candle_core::{Device, Module, Result as CResult, Tensor, D};
 use candle_nn::{linear, Linear, VarBuilder};
@@ -201,7 +202,13 @@ impl WorldModel {
     /// Encodes an observation of `n` states to `[n, latent_dim]`: the visual latent, then (with a
     /// proprio encoder) the proprio embedding.
     pub fn encode(&self, obs: &Observation) -> Result<Tensor> {
-        let visual = self.encoder.forward(&obs.frames)?;
+        self.encode_with(obs, None)
+    }
+
+    /// [`encode`](Self::encode); with `stats`, a BatchNorm'd encoder normalises by the batch's
+    /// own statistics and appends them there (training).
+    pub fn encode_with(&self, obs: &Observation, stats: Option<&mut Vec<BatchStats>>) -> Result<Tensor> {
+        let visual = self.encoder.forward_with(&obs.frames, stats)?;
         match (&self.proprio_encoder, &obs.proprio) {
             (None, None) => Ok(visual),
             (Some(enc), Some(p)) => Ok(Tensor::cat(&[visual, enc.forward(p)?], D::Minus1)?),
@@ -250,8 +257,13 @@ impl WorldModel {
     /// One-step predictions: latents `[B, T, D]` and normalised chunks `[B, T, chunk]` →
     /// predicted next latents `[B, T, D]` (teacher forcing, causal).
     pub fn predict(&self, z: &Tensor, chunks: &Tensor) -> Result<Tensor> {
+        self.predict_with(z, chunks, None)
+    }
+
+    /// [`predict`](Self::predict), with the predictor's dropout when training.
+    pub fn predict_with(&self, z: &Tensor, chunks: &Tensor, drop: Option<&mut Dropout>) -> Result<Tensor> {
         let a = self.action_encoder.forward(chunks)?;
-        Ok(self.predictor.forward(z, &a)?)
+        Ok(self.predictor.forward_with(z, &a, drop)?)
     }
 
     /// Autoregressive rollout from `z0` `[B, D]` under normalised chunks `[B, H, chunk]`:

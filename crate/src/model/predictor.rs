@@ -8,6 +8,38 @@ use candle_nn::{linear, ops::softmax, Linear, VarBuilder};
 use super::norm::{layer_norm, LayerNorm};
 
 use super::Config;
+use crate::env::rng as erng;
+
+/// Dropout in training (DINO-WM's predictor: on the attention weights, the attention's output
+/// projection, the MLP's hidden activation and its output, each at rate `p`): each value is kept
+/// with probability 1 − p and scaled by 1 / (1 − p). The masks come from the seeded `rng`, so a
+/// run is reproducible and resumes bit for bit (candle's own CPU RNG cannot be seeded).
+pub struct Dropout {
+    /// Rate.
+    pub p: f32,
+    /// Source of the masks.
+    pub rng: rand_chacha::ChaCha8Rng,
+}
+
+impl Dropout {
+    fn apply(&mut self, x: &Tensor) -> Result<Tensor> {
+        if self.p <= 0.0 {
+            return Ok(x.clone());
+        }
+        let keep = 1.0 - self.p;
+        let n = x.elem_count();
+        let mask: Vec<f32> =
+            (0..n).map(|_| if erng::uniform(&mut self.rng, 0.0, 1.0) < keep { 1.0 / keep } else { 0.0 }).collect();
+        x * Tensor::from_vec(mask, x.shape(), x.device())?
+    }
+}
+
+fn maybe_drop(drop: &mut Option<&mut Dropout>, x: Tensor) -> Result<Tensor> {
+    match drop {
+        Some(d) => d.apply(&x),
+        None => Ok(x),
+    }
+}
 
 pub(crate) struct Block {
     pub(crate) norm1: LayerNorm,
@@ -33,8 +65,8 @@ impl Block {
         })
     }
 
-    /// `x`: [B, T, d]; `mask`: [T, T] additive (0 or −∞).
-    fn forward(&self, x: &Tensor, mask: &Tensor) -> Result<Tensor> {
+    /// `x`: [B, T, d]; `mask`: [T, T] additive (0 or −∞); `drop`: dropout in training.
+    fn forward(&self, x: &Tensor, mask: &Tensor, drop: &mut Option<&mut Dropout>) -> Result<Tensor> {
         let (b, t, d) = x.dims3()?;
         let hd = d / self.heads;
         let qkv = self.qkv.forward(&self.norm1.forward(x)?)?.reshape((b, t, 3, self.heads, hd))?;
@@ -42,9 +74,11 @@ impl Block {
         let k = qkv.narrow(2, 1, 1)?.squeeze(2)?.transpose(1, 2)?.contiguous()?;
         let v = qkv.narrow(2, 2, 1)?.squeeze(2)?.transpose(1, 2)?.contiguous()?;
         let att = (q.matmul(&k.t()?)? / (hd as f64).sqrt())?.broadcast_add(mask)?;
-        let y = softmax(&att, D::Minus1)?.matmul(&v)?.transpose(1, 2)?.reshape((b, t, d))?;
-        let x = (x + self.proj.forward(&y)?)?;
-        let h = self.fc2.forward(&self.fc1.forward(&self.norm2.forward(&x)?)?.gelu()?)?;
+        let att = maybe_drop(drop, softmax(&att, D::Minus1)?)?;
+        let y = att.matmul(&v)?.transpose(1, 2)?.reshape((b, t, d))?;
+        let x = (x + maybe_drop(drop, self.proj.forward(&y)?)?)?;
+        let g = maybe_drop(drop, self.fc1.forward(&self.norm2.forward(&x)?)?.gelu()?)?;
+        let h = maybe_drop(drop, self.fc2.forward(&g)?)?;
         x + h
     }
 }
@@ -59,6 +93,8 @@ pub struct Predictor {
     pub(crate) out: Linear,
     /// Adds the input latent to each output (see `Config::residual`).
     pub(crate) residual: bool,
+    /// The LayerNorm the prediction ends in (see `Config::pred_out_norm`).
+    pub(crate) out_norm: Option<LayerNorm>,
 }
 
 /// The additive block-causal mask for `t` frames of one token each.
@@ -81,23 +117,29 @@ impl Predictor {
             norm: layer_norm(d, 1e-5, vb.pp("norm"))?,
             out: linear(d, cfg.latent_dim, vb.pp("out"))?,
             residual: cfg.residual,
+            out_norm: if cfg.pred_out_norm { Some(layer_norm(cfg.latent_dim, 1e-5, vb.pp("norm_out"))?) } else { None },
         })
     }
 
     /// Predicts the next latent after each of the given frames.
     pub fn forward(&self, z: &Tensor, a: &Tensor) -> Result<Tensor> {
+        self.forward_with(z, a, None)
+    }
+
+    /// [`forward`](Self::forward), with dropout when training.
+    pub fn forward_with(&self, z: &Tensor, a: &Tensor, mut drop: Option<&mut Dropout>) -> Result<Tensor> {
         let t = z.dim(1)?;
         let x = self.input.forward(&Tensor::cat(&[z, a], D::Minus1)?)?;
         let mut x = x.broadcast_add(&self.pos.narrow(0, 0, t)?)?;
         let mask = causal_mask(t, z.device())?;
         for b in &self.blocks {
-            x = b.forward(&x, &mask)?;
+            x = b.forward(&x, &mask, &mut drop)?;
         }
         let delta = self.out.forward(&self.norm.forward(&x)?)?;
-        if self.residual {
-            z + delta
-        } else {
-            Ok(delta)
+        let pred = if self.residual { (z + delta)? } else { delta };
+        match &self.out_norm {
+            Some(n) => n.forward(&pred),
+            None => Ok(pred),
         }
     }
 }

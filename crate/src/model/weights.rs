@@ -115,6 +115,39 @@ pub fn to_safetensors(
         .map_err(|e| Error::InvalidFile(e.to_string()))
 }
 
+/// Folds every BatchNorm of a BatchNorm'd encoder (`Config::batch_norm`) into the convolution
+/// before it, in place: with s = γ / √(running var + ε), the kernel becomes W·s per output
+/// channel and the bias (b − running mean)·s + β. The model then computes what the BatchNorm'd
+/// one computes outside training (its running statistics), with the plain trunk's tensors and
+/// cost, and the config says so (`batch_norm` false). A config without BatchNorm is left as it is.
+pub fn fold_batch_norm(tensors: &mut HashMap<String, Tensor>, cfg: &mut Config) -> Result<()> {
+    if !cfg.batch_norm {
+        return Ok(());
+    }
+    let suffix = ".bn.running_mean";
+    let mut convs: Vec<String> = tensors.keys().filter_map(|k| k.strip_suffix(suffix)).map(str::to_string).collect();
+    convs.sort();
+    if convs.is_empty() {
+        return Err(Error::InvalidArgument("a BatchNorm'd config, but no BatchNorm tensors to fold".into()));
+    }
+    for conv in convs {
+        let mut take = |leaf: &str| {
+            tensors
+                .remove(&format!("{conv}.{leaf}"))
+                .ok_or_else(|| Error::InvalidArgument(format!("no tensor {conv}.{leaf}")))
+        };
+        let (gamma, beta, mean, var) =
+            (take("bn.weight")?, take("bn.bias")?, take("bn.running_mean")?, take("bn.running_var")?);
+        let (w, b) = (take("weight")?, take("bias")?);
+        let scale = (gamma / (var + super::norm::BN_EPS)?.sqrt()?)?;
+        let c = scale.dim(0)?;
+        tensors.insert(format!("{conv}.weight"), w.broadcast_mul(&scale.reshape((c, 1, 1, 1))?)?);
+        tensors.insert(format!("{conv}.bias"), ((b - mean)? * &scale)?.add(&beta)?);
+    }
+    cfg.batch_norm = false;
+    Ok(())
+}
+
 /// A metadata entry of a model file (e.g. `training`), if present.
 pub fn metadata_entry(bytes: &[u8], key: &str) -> Result<Option<String>> {
     let (_, meta) = SafeTensors::read_metadata(bytes).map_err(|e| Error::InvalidFile(format!("weights: {e}")))?;

@@ -281,6 +281,8 @@ struct Weights {
     out: Lin,
     /// The prediction is the previous latent plus the output head's (`Config::residual`).
     residual: bool,
+    /// The LayerNorm the prediction ends in (`Config::pred_out_norm`).
+    out_norm: Option<Norm>,
 }
 
 // ── The rollout's cache ──────────────────────────────────────────────────────
@@ -338,6 +340,10 @@ struct Cache {
     a_xhat: Vec<f32>,
     a_rstd: Vec<f32>,
     segments: Vec<Segment>,
+    /// With an output LayerNorm: x̂ `[B][D]` and 1/σ `[B]` of latent s's prediction, at s − 1
+    /// (empty for a latent copied from a fixed first step).
+    out_xhat: Vec<Vec<f32>>,
+    out_rstd: Vec<Vec<f32>>,
 }
 
 /// The first model step of rollouts whose starts and first chunks are fixed: token 0's
@@ -430,6 +436,7 @@ impl Weights {
             norm: Norm::new(&pr.norm)?,
             out: Lin::new(&pr.out)?,
             residual: cfg.residual,
+            out_norm: pr.out_norm.as_ref().map(Norm::new).transpose()?,
         };
         if w.pos.len() != w.k * p || p % heads != 0 || w.act_fc.i != w.c || w.act_fc.o != a || w.out.o != d {
             return Err(Error::InvalidArgument("world model weights do not match its config".into()));
@@ -456,6 +463,7 @@ impl Weights {
         self.in_z.fwd(z0, &mut zin[0]);
 
         let mut segments = Vec::new();
+        let (mut out_xhat, mut out_rstd) = (Vec::new(), Vec::new());
         for (lo, len, all_out) in segments_for(h, self.k) {
             let mut seg = self.new_segment(lo, len, all_out, b);
             for (j0, j1) in seg.token_blocks() {
@@ -463,6 +471,8 @@ impl Weights {
                     f.copy_into(&mut seg, self.heads);
                     zs.push(f.z1.clone());
                     zin.push(f.zin1.clone());
+                    out_xhat.push(Vec::new());
+                    out_rstd.push(Vec::new());
                     continue;
                 }
                 let mut x = vec![0f32; (j1 - j0) * b * p];
@@ -486,6 +496,13 @@ impl Weights {
                             *o += z;
                         }
                     }
+                    if let Some(norm) = &self.out_norm {
+                        let (mut xh, mut rs, mut y) = (vec![0f32; b * d], vec![0f32; b], vec![0f32; b * d]);
+                        norm.fwd(&pred, &mut xh, &mut rs, &mut y);
+                        pred = y;
+                        out_xhat.push(xh);
+                        out_rstd.push(rs);
+                    }
                     let mut zi = vec![0f32; b * p];
                     if lo + j + 1 < h {
                         self.in_z.fwd(&pred, &mut zi);
@@ -502,7 +519,7 @@ impl Weights {
                 out[(bi * (h + 1) + s) * d..][..d].copy_from_slice(&z[bi * d..][..d]);
             }
         }
-        (out, Cache { b, h, a_xhat, a_rstd, segments })
+        (out, Cache { b, h, a_xhat, a_rstd, segments, out_xhat, out_rstd })
     }
 
     fn new_segment(&self, lo: usize, len: usize, all_out: bool, b: usize) -> Segment {
@@ -645,11 +662,19 @@ impl Weights {
                         let (zs, xs) = (&mut dz[..], &dxin[s]);
                         self.in_z.bwd_acc(xs, &mut zs[s]);
                     }
-                    let dnf = self.out.bwd(&dz[s]);
+                    // The gradient of the prediction before the output LayerNorm, if any.
+                    let dpre = match &self.out_norm {
+                        Some(norm) => {
+                            let mut g = vec![0f32; b * d];
+                            norm.bwd_acc(&dz[s], &cache.out_xhat[s - 1], &cache.out_rstd[s - 1], &mut g);
+                            g
+                        }
+                        None => dz[s].clone(),
+                    };
+                    let dnf = self.out.bwd(&dpre);
                     if self.residual {
                         // Latent s − 1 feeds latent s directly too (its producer comes later here).
-                        let (lower, upper) = dz.split_at_mut(s);
-                        for (o, v) in lower[s - 1].iter_mut().zip(&upper[0]) {
+                        for (o, v) in dz[s - 1].iter_mut().zip(&dpre) {
                             *o += v;
                         }
                     }

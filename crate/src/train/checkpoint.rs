@@ -30,12 +30,16 @@ impl<'a> Trainer<'a> {
     }
 
     /// The trained model as a shipped weights file (f16 or f32), with the run's summary in the
-    /// metadata (`training`) so the manifest can be rebuilt from the files alone.
+    /// metadata (`training`) so the manifest can be rebuilt from the files alone; a BatchNorm'd
+    /// encoder's BatchNorms folded into its convolutions ([`weights::fold_batch_norm`]).
     /// The inverse-dynamics head is training-only and stays out of the file.
     pub fn export(&self, dtype: DType, summary: &serde_json::Value) -> Result<Vec<u8>> {
         let mut vars = self.named_vars()?;
         vars.retain(|k, _| !k.starts_with(&format!("{IDM_GROUP}.")));
-        weights::to_safetensors(&vars, &self.model.cfg, dtype, &[("training", summary.to_string())])
+        // A BatchNorm'd encoder ships folded: the same outputs outside training, today's cost.
+        let mut cfg = self.model.cfg.clone();
+        weights::fold_batch_norm(&mut vars, &mut cfg)?;
+        weights::to_safetensors(&vars, &cfg, dtype, &[("training", summary.to_string())])
     }
 
     /// Everything needed to continue bit for bit: weights (f32), optimiser moments, the

@@ -7,7 +7,8 @@ use candle_nn::VarBuilder;
 use super::options::VarKind;
 use super::trainer::Trainer;
 use super::{DECODED, WINDOW};
-use crate::model::{Config, Observation};
+use crate::env::rng as erng;
+use crate::model::{Config, Dropout, Observation};
 use crate::Result;
 
 /// weight files).
@@ -96,20 +97,34 @@ pub struct LossTerms {
 impl Trainer<'_> {
     /// The four loss terms on one batch, as tensors (so each can be differentiated alone).
     pub fn loss_terms(&self, frames: &Observation, chunks: &Tensor) -> Result<LossTerms> {
-        self.loss_terms_with(frames, chunks, true)
+        self.loss_terms_with(frames, chunks, true, true)
+    }
+
+    /// The predictor's dropout for the current optimiser step (none at rate 0 or outside
+    /// training): its masks are drawn from a generator seeded by the run's seed and the step, so
+    /// a resumed run draws the same ones without storing a generator's position.
+    fn dropout(&self, train: bool) -> Option<Dropout> {
+        (train && self.options.dropout > 0.0).then(|| Dropout {
+            p: self.options.dropout,
+            rng: erng::rng(erng::derive_seed(self.options.seed ^ 0xd40f, self.steps as u64)),
+        })
     }
 
     /// Teacher-forced L_pred of windows of latents `z` `[B, 4, D]` against their own
     /// stop-gradient next latents and, with `with_roll`, L_roll and its stay-put baseline (the
-    /// rollout sees only z_0, so its gradient reaches the encoder through z_0 alone).
+    /// rollout sees only z_0, so its gradient reaches the encoder through z_0 alone). With
+    /// `train`, the teacher-forced prediction has the predictor's dropout.
     pub(super) fn prediction_losses(
         &self,
         z: &Tensor,
         chunks: &Tensor,
         with_roll: bool,
+        train: bool,
     ) -> Result<(Tensor, Option<(Tensor, Tensor)>)> {
         let next = z.narrow(1, 1, WINDOW - 1)?.detach();
-        let pred = (self.model.predict(&z.narrow(1, 0, WINDOW - 1)?, chunks)? - &next)?.sqr()?.mean_all()?;
+        let mut drop = self.dropout(train);
+        let predicted = self.model.predict_with(&z.narrow(1, 0, WINDOW - 1)?, chunks, drop.as_mut())?;
+        let pred = (predicted - &next)?.sqr()?.mean_all()?;
         if !with_roll {
             return Ok((pred, None));
         }
@@ -122,11 +137,21 @@ impl Trainer<'_> {
 
     /// [`loss_terms`](Self::loss_terms), rolling the predictor out only if `with_roll` (a training
     /// step whose rollout weight is 0 has no use for it; `roll` and `roll_stay` are then 0).
-    fn loss_terms_with(&self, obs: &Observation, chunks: &Tensor, with_roll: bool) -> Result<LossTerms> {
+    /// With `train`, a BatchNorm'd encoder normalises by the batch's statistics (left in
+    /// `pending_stats` for the step to fold into the running ones) and the predictor drops out.
+    fn loss_terms_with(&self, obs: &Observation, chunks: &Tensor, with_roll: bool, train: bool) -> Result<LossTerms> {
         let cfg = &self.model.cfg;
         let b = chunks.dim(0)?;
-        let z = self.model.encode(obs)?.reshape((b, WINDOW, cfg.latent_dim))?;
-        let (pred_loss, rollout) = self.prediction_losses(&z, chunks, with_roll)?;
+        let z = if train && cfg.batch_norm {
+            let mut stats = Vec::new();
+            let z = self.model.encode_with(obs, Some(&mut stats))?;
+            *self.pending_stats.borrow_mut() = stats;
+            z
+        } else {
+            self.model.encode(obs)?
+        };
+        let z = z.reshape((b, WINDOW, cfg.latent_dim))?;
+        let (pred_loss, rollout) = self.prediction_losses(&z, chunks, with_roll, train)?;
         let (cos, mask) = self.model.curvature_cosines(&z, cfg.curv)?;
         let n_pairs = mask.sum_all()?.to_scalar::<f32>()?;
         let mean_cos = ((&cos * &mask)?.sum_all()? / f64::from(n_pairs.max(1.0)))?;
@@ -165,7 +190,7 @@ impl Trainer<'_> {
     /// Forward pass and losses on one batch; returns the total loss tensor and the numbers.
     pub(super) fn losses(&self, frames: &Observation, chunks: &Tensor, train: bool) -> Result<(Tensor, BatchLosses)> {
         let rollout = self.rollout_at(self.steps);
-        let t = self.loss_terms_with(frames, chunks, !train || rollout > 0.0)?;
+        let t = self.loss_terms_with(frames, chunks, !train || rollout > 0.0, train)?;
         let numbers = BatchLosses {
             pred: t.pred.to_scalar()?,
             curv: t.curv.to_scalar()?,

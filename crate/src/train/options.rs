@@ -251,6 +251,15 @@ pub struct TrainOptions {
         )
     )]
     pub idm: f32,
+    /// Dropout rate of the predictor in training (DINO-WM's predictor: 0.1; 0 in runs made
+    /// before it existed): on its attention weights, attention output, MLP hidden layer and MLP
+    /// output, in both phases.
+    #[serde(default)]
+    #[cfg_attr(
+        feature = "cli",
+        arg(long, default_value_t = TrainOptions::default().dropout, conflicts_with = "recipe")
+    )]
+    pub dropout: f32,
 }
 
 fn default_predictor_batch() -> usize {
@@ -324,6 +333,7 @@ impl Default for TrainOptions {
             predictor_batch: default_predictor_batch(),
             predictor_windows: 0,
             idm: 0.0,
+            dropout: 0.0,
         }
     }
 }

@@ -89,7 +89,7 @@ impl Trainer<'_> {
                 (w.len(), WINDOW - 1, cfg.chunk_dim()),
                 &Device::Cpu,
             )?;
-            let (pred, rollout) = self.prediction_losses(&z, &chunks, self.options.rollout > 0.0)?;
+            let (pred, rollout) = self.prediction_losses(&z, &chunks, self.options.rollout > 0.0, true)?;
             let mut total_loss = pred.clone();
             let mut roll_v = 0f32;
             if let Some((roll, _)) = rollout {

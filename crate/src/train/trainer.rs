@@ -1,6 +1,7 @@
 //! A training run in memory: set-up (initialisation, action and proprio statistics, the
 //! validation windows), batches, and the joint phase's epochs.
 
+use std::cell::RefCell;
 use std::collections::HashMap;
 
 use candle_core::{DType, Device, Tensor, Var};
@@ -18,7 +19,7 @@ use super::WINDOW;
 use crate::env::dataset::Dataset;
 use crate::env::rng::{self as erng};
 use crate::env::{make, Environment};
-use crate::model::{Config, Observation, WorldModel, GROUPS, PROPRIO_GROUP};
+use crate::model::{BatchStats, Config, Observation, WorldModel, GROUPS, PROPRIO_GROUP};
 use crate::{Error, Result};
 
 /// Losses and metrics of one epoch (one JSON line of the training log).
@@ -99,6 +100,9 @@ pub struct Trainer<'a> {
     pub(super) idm: Option<IdmHead>,
     /// Renders the frames of a dataset that keeps its states only.
     renderer: Box<dyn Environment>,
+    /// The BatchNorm statistics of the last training batch, folded into the running ones after
+    /// its optimiser step.
+    pub(super) pending_stats: RefCell<Vec<BatchStats>>,
 }
 
 pub(super) fn span(cfg: &Config) -> usize {
@@ -122,7 +126,9 @@ fn init_vars(maps: &[(String, VarMap)], seed: u64) -> Result<()> {
             let parent = name.rsplit('.').nth(1).unwrap_or("");
             let values: Vec<f32> = if leaf == "pos" {
                 (0..n).map(|_| 0.02 * erng::normal(&mut rng) as f32).collect()
-            } else if dims.len() == 1 && parent.starts_with("norm") && leaf == "weight" {
+            } else if dims.len() == 1 && (parent.starts_with("norm") || parent == "bn") && leaf == "weight"
+                || leaf == "running_var"
+            {
                 vec![1.0; n]
             } else if dims.len() == 1 {
                 vec![0.0; n]
@@ -190,6 +196,18 @@ impl<'a> Trainer<'a> {
             return Err(Error::InvalidArgument(
                 "batch, windows and the predictor phase's batch must be at least 1".into(),
             ));
+        }
+        if !(options.lambda >= 0.0 && options.lambda.is_finite()) {
+            return Err(Error::InvalidArgument(format!(
+                "the curvature weight λ must be a finite number ≥ 0, got {}",
+                options.lambda
+            )));
+        }
+        if !(0.0..1.0).contains(&options.dropout) {
+            return Err(Error::InvalidArgument(format!(
+                "the predictor's dropout rate must be in [0, 1), got {}",
+                options.dropout
+            )));
         }
         if !(options.idm >= 0.0 && options.idm.is_finite()) {
             return Err(Error::InvalidArgument(format!(
@@ -273,6 +291,7 @@ impl<'a> Trainer<'a> {
             latents: None,
             idm,
             renderer: make(data.env),
+            pending_stats: RefCell::new(Vec::new()),
         })
     }
 
@@ -369,6 +388,7 @@ impl<'a> Trainer<'a> {
                 opt.params.lr = self.options.lr.of(g) * factor;
                 opt.step(&grads)?;
             }
+            self.update_running_stats()?;
             self.steps += 1;
             sum.pred += l.pred;
             sum.curv += l.curv;
@@ -387,6 +407,27 @@ impl<'a> Trainer<'a> {
             ..BatchLosses::default()
         };
         self.finish_epoch(&means, false)
+    }
+
+    /// Moves every BatchNorm's running statistics toward the last batch's (momentum
+    /// [`BN_MOMENTUM`](crate::model::norm::BN_MOMENTUM)).
+    fn update_running_stats(&self) -> Result<()> {
+        let stats = std::mem::take(&mut *self.pending_stats.borrow_mut());
+        if stats.is_empty() {
+            return Ok(());
+        }
+        let map =
+            &self.maps.iter().find(|(g, _)| g == "encoder").ok_or_else(|| Error::Candle("no encoder group".into()))?.1;
+        let data = map.data().lock().map_err(|_| Error::Candle("var map lock poisoned".into()))?;
+        let m = crate::model::norm::BN_MOMENTUM;
+        for s in stats {
+            for (leaf, batch) in [("running_mean", &s.mean), ("running_var", &s.var)] {
+                let name = format!("{}.{leaf}", s.path);
+                let var = data.get(&name).ok_or_else(|| Error::Candle(format!("no variable {name}")))?;
+                var.set(&((var.as_tensor() * (1.0 - m))? + (batch * m)?)?)?;
+            }
+        }
+        Ok(())
     }
 
     /// Validates, counts the epoch and logs it with the training means of its batches.
