@@ -7,6 +7,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde::Serialize;
 use straightedge::env::{EnvKind, StartGoal};
+use straightedge::eval::paired::{Paired, Rate};
 use straightedge::eval::{self, Mode, PairProtocol, SeedRun, EVAL_SALT};
 use straightedge::plan::{Cost, PlanOptions, Planner};
 
@@ -116,6 +117,9 @@ pub struct Evaluation {
     pub pairs: Vec<Vec<StartGoal>>,
     /// One entry per model.
     pub results: Vec<ModelResult>,
+    /// With two models, the first against the second on the same episodes (`eval` only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub paired: Option<Paired>,
 }
 
 /// One model's success over the seeds of an [`Evaluation`].
@@ -196,7 +200,13 @@ pub fn evaluate(
         mpc_budget_replans: budget,
         pairs,
         results,
+        paired: None,
     })
+}
+
+/// Every episode's success of one model, seed after seed.
+fn episodes_of(r: &ModelResult) -> Vec<bool> {
+    r.per_seed.iter().flat_map(|s| s.success.iter().copied()).collect()
 }
 
 impl EvalArgs {
@@ -220,18 +230,32 @@ impl EvalArgs {
         let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
         let set = PairSet { episodes: self.episodes, seeds: &seeds, salt, protocol: self.pairs.into() };
         let planner = self.plan.planner(Cost::Terminal);
-        let out = evaluate(env, &models, &planner, self.mode, budget, &set)?;
+        let mut out = evaluate(env, &models, &planner, self.mode, budget, &set)?;
+        if let [a, b] = &out.results[..] {
+            out.paired = Some(Paired::of(&episodes_of(a), &episodes_of(b))?);
+        }
         if self.json {
             // Through a JSON value, as before: keys sorted, f32 values as their f64 expansion.
             println!("{}", serde_json::to_value(&out)?);
         } else {
             for r in &out.results {
+                let all = Rate::of(&episodes_of(r));
                 println!(
-                    "{:?}: {:.1} ± {:.1} % success, {:.1} ms/plan",
+                    "{:?}: {:.1} ± {:.1} % success (over seeds; {} of {}, 95 % interval {:.1}–{:.1} %), {:.1} ms/plan",
                     r.model,
                     100.0 * r.success_mean,
                     100.0 * r.success_std,
+                    all.successes,
+                    all.episodes,
+                    100.0 * all.ci95.0,
+                    100.0 * all.ci95.1,
                     r.plan_ms_mean
+                );
+            }
+            if let (Some(p), [a, b]) = (&out.paired, &out.results[..]) {
+                println!(
+                    "paired, same {} episodes: only {:?} {}, only {:?} {}; one-sided McNemar p = {:.2e} ({:?} better), {:.2e} ({:?} better)",
+                    p.first.episodes, a.model, p.only_first, b.model, p.only_second, p.p_first_better, a.model, p.p_second_better, b.model
                 );
             }
         }

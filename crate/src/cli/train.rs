@@ -396,7 +396,7 @@ mod tests {
             .filter(|a| !RUN.contains(&a.get_id().as_str()))
             .filter_map(|a| a.get_long().map(|l| format!("--{l}")))
             .collect();
-        assert_eq!(set.len(), 15, "{set:?}");
+        assert_eq!(set.len(), 16, "{set:?}");
         for long in set {
             let value = match long.as_str() {
                 "--var-kind" => "total",

@@ -6,6 +6,7 @@ pub mod curvature;
 pub mod figure;
 pub mod heatmap;
 pub mod mpc;
+pub mod paired;
 pub mod rollout;
 
 use candle_core::{Device, Tensor};
