@@ -364,7 +364,7 @@ impl Environment for WallEnv {
     /// Start and goal in different rooms, cut from a held-out random walk of the data's policy
     /// (from a uniform free start, the door at its reset place) that passes the door within 25 steps, so the walk's
     /// 25 actions take the start to the goal. Walks are drawn by seeds derived from `seed` until
-    /// one crosses (about one in 38: 106 of the first 4,000).
+    /// one crosses.
     fn sample_start_goal(&mut self, seed: u64) -> Result<StartGoal> {
         for k in 0..MAX_PAIR_WALKS {
             let t = self.random_trajectory(rng::derive_seed(seed, k), PAIR_STEPS)?;
@@ -392,7 +392,8 @@ impl Environment for WallEnv {
     /// is drawn around the direction of the door's near mouth, then of its far mouth, then of a
     /// uniform point in the other room (von Mises, κ = 5, the same step lengths), after which it
     /// walks freely as above. PLDM's Two-Rooms data makes 60 % of its trajectories cross
-    /// (`cross_wall_rate`); in uniform random walks of 50 steps about 1 in 10 does.
+    /// (`cross_wall_rate`); uniform random walks of 50 steps seldom do (`env_contract`'s
+    /// crossing test: at most 10 of 40).
     fn crossing_trajectory(&mut self, seed: u64, steps: usize) -> Result<Trajectory> {
         let mut r = rng::rng(seed);
         self.reset(rng::derive_seed(seed, 1));
