@@ -31,7 +31,7 @@ fn fingerprint(kind: EnvKind) -> String {
 }
 
 const FINGERPRINTS: [(EnvKind, &str); 5] = [
-    (EnvKind::Wall, "0fe3e6c26d302b716d6efb9c5ccb4dbcbc9c0b4e5bda7eb72927bef8ca8f2753"),
+    (EnvKind::Wall, "4f07c40625f8c9b12a8b7d4140d81318a6d6f259265412dfe9adacb6279c84f6"),
     (EnvKind::Umaze, "ba77eed4063da9b5d15efab99d6841aa5a6c4012b0e6d1994571b30ed6ea6b5d"),
     (EnvKind::Medium, "1b4383945345a1a73168698040bf83d05b20dfc70baa5b3b99d6ada82aed830e"),
     (EnvKind::Teleport, "10d2a9ffaa1a39b36ef51e38b3f2422ca8b902b51edcc69564ba9865958ba72e"),
@@ -140,7 +140,7 @@ fn steps_are_neither_terminated_nor_truncated() {
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 fn native_and_wasm_datasets_are_identical() {
     const DATASETS: [(EnvKind, &str); 5] = [
-        (EnvKind::Wall, "998144990ce8707c8f0cf8ef417b7b200956609e01468011dcf8bf0d5ba5978d"),
+        (EnvKind::Wall, "06166234808f129d19377dddb5f48f7ab5305ff924595112b01d7e8f0a7831fb"),
         (EnvKind::Umaze, "ff2cfc5f805a820633a5b9ef37c8f67fccd0af3a0efaa8eb3cac2d74e42d1177"),
         (EnvKind::Medium, "bc80fda34a3b8ba6a510a1b36d8aeed82d81ebf72def264c0570f2ec714fb210"),
         // The episodes start moving, and one reaches the right wall: Teleport's data differs
@@ -217,40 +217,4 @@ fn crossing_trajectories_pass_the_door_and_only_wall_has_them() {
         drawn += (states == c.states && c.states != r.states) as usize;
     }
     assert!((10..=30).contains(&drawn), "{drawn} of 40 episodes were crossing trajectories at rate 0.5");
-}
-
-/// Wall's step is DINO-WM's (`env/wall/envs/wall.py`, `utils.py`; ours = its coordinates + 0.5):
-/// a move that meets a face outside the door lands 0.5 px off it and slides 0.5 px in +y, so a dot
-/// just below the door slides into it and passes, one just above it stays blocked; the traced
-/// states are `scripts/compare-wall.py`'s, the reference's to the bit.
-#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
-#[cfg_attr(not(target_arch = "wasm32"), test)]
-fn wall_moves_are_blocked_and_slide_as_dino_wms() {
-    use straightedge::env::wall;
-    let mut env = make(EnvKind::Wall);
-    let walk = |env: &mut Box<dyn straightedge::env::Environment>, dy: f32| -> Vec<[f32; 2]> {
-        env.set_state(&[20.5, wall::DOOR_Y + dy, wall::DOOR_Y]).unwrap();
-        (0..12).map(|_| env.step([1.0, 0.0]).unwrap().state).map(|s| [s[0], s[1]]).collect()
-    };
-    assert_eq!(wall::DOOR_Y, 30.5, "the reference's fix_door_location 30 is its rows 26..=34");
-    let through = walk(&mut env, 0.0);
-    assert_eq!(through[11], [44.5, 30.5], "through the door's middle");
-    let above = walk(&mut env, 4.5);
-    assert_eq!((above[3], above[4], above[11]), ([28.5, 35.0], [29.0, 35.5], [29.0, 39.0]), "{above:?}");
-    let below = walk(&mut env, -4.5);
-    assert_eq!((below[4], below[5], below[11]), ([29.0, 26.5], [31.0, 26.5], [43.0, 26.5]), "{below:?}");
-    // The two exact-equality moves where the reference would enter the wall or return NaN.
-    env.set_state(&[31.0, 26.5, wall::DOOR_Y]).unwrap();
-    assert_eq!(env.step([0.25, -1.0]).unwrap().state[..2], [31.5, 27.0]);
-    env.set_state(&[31.0, 33.0, wall::DOOR_Y]).unwrap();
-    assert_eq!(env.step([0.0, 1.0]).unwrap().state[..2], [31.5, 34.0]);
-    env.set_state(&[10.5, 5.5, wall::DOOR_Y]).unwrap();
-    assert_eq!(env.step([0.0, -1.0]).unwrap().state[..2], [11.0, 5.0]);
-    // Every state a step reaches is one a state may be set to, and no other.
-    for ok in [[29.0, 35.5], [29.5, 34.5], [28.0, 20.0], [4.6, 10.0]] {
-        env.set_state(&[ok[0], ok[1], wall::DOOR_Y]).unwrap_or_else(|e| panic!("{ok:?} refused: {e}"));
-    }
-    for blocked in [[29.5, 35.5], [32.5, 25.0], [4.5, 10.0]] {
-        assert!(env.set_state(&[blocked[0], blocked[1], wall::DOOR_Y]).is_err(), "{blocked:?} accepted");
-    }
 }

@@ -53,7 +53,7 @@ fn agent_never_passes_through_a_wall_or_leaves_the_arena() {
             assert!(env.is_free(&s, s[0], s[1]), "{kind} step {t}: agent at ({}, {}) is in a wall: {s:?}", s[0], s[1]);
             if kind == EnvKind::Wall {
                 // Crossing the wall's band is only possible through the door.
-                let side = |x: f32| x < wall::FACE_X0;
+                let side = |x: f32| x < wall::WALL_X0;
                 if side(before[0]) != side(s[0]) {
                     let door = (s[2] - wall::DOOR_HALF, s[2] + wall::DOOR_HALF);
                     assert!(
