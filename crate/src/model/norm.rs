@@ -78,11 +78,11 @@ pub fn batch_norm(c: usize, vb: VarBuilder) -> Result<BatchNorm> {
 }
 
 impl BatchNorm {
-    fn affine(&self, x: &Tensor, mean: &Tensor, var: &Tensor) -> Result<Tensor> {
-        let c = self.weight.dim(0)?;
-        let shape = (1, c, 1, 1);
+    /// γ · centred / √(var + ε) + β, `centred` `[B, C, H, W]` and `var` `[C]`.
+    fn scale_shift(&self, centred: &Tensor, var: &Tensor) -> Result<Tensor> {
+        let shape = (1, self.weight.dim(0)?, 1, 1);
         let scale = (self.weight.reshape(shape)? / (var.reshape(shape)? + self.eps)?.sqrt()?)?;
-        x.broadcast_sub(&mean.reshape(shape)?)?.broadcast_mul(&scale)?.broadcast_add(&self.bias.reshape(shape)?)
+        centred.broadcast_mul(&scale)?.broadcast_add(&self.bias.reshape(shape)?)
     }
 
     /// Normalises by the batch's own statistics (differentiably), returning them too.
@@ -90,10 +90,10 @@ impl BatchNorm {
         let (b, c, h, w) = x.dims4()?;
         let mean = x.mean_keepdim((0, 2, 3))?;
         let centred = x.broadcast_sub(&mean)?;
-        let var = centred.sqr()?.mean_keepdim((0, 2, 3))?;
-        let y = self.affine(x, &mean.reshape(c)?, &var.reshape(c)?)?;
+        let var = centred.sqr()?.mean_keepdim((0, 2, 3))?.reshape(c)?;
+        let y = self.scale_shift(&centred, &var)?;
         let n = (b * h * w) as f64;
-        let unbiased = (var.reshape(c)?.detach() * (n / (n - 1.0).max(1.0)))?;
+        let unbiased = (var.detach() * (n / (n - 1.0).max(1.0)))?;
         Ok((y, BatchStats { path: self.path.clone(), mean: mean.reshape(c)?.detach(), var: unbiased }))
     }
 }
@@ -101,6 +101,7 @@ impl BatchNorm {
 impl Module for BatchNorm {
     /// Normalises by the running statistics.
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        self.affine(x, &self.running_mean, &self.running_var)
+        let shape = (1, self.weight.dim(0)?, 1, 1);
+        self.scale_shift(&x.broadcast_sub(&self.running_mean.reshape(shape)?)?, &self.running_var)
     }
 }

@@ -662,19 +662,23 @@ impl Weights {
                         let (zs, xs) = (&mut dz[..], &dxin[s]);
                         self.in_z.bwd_acc(xs, &mut zs[s]);
                     }
-                    // The gradient of the prediction before the output LayerNorm, if any.
-                    let dpre = match &self.out_norm {
+                    // The gradient of the prediction before the output LayerNorm, if any (without
+                    // one, latent s's own gradient, borrowed).
+                    let (lower, upper) = dz.split_at_mut(s);
+                    let normed;
+                    let dpre: &[f32] = match &self.out_norm {
                         Some(norm) => {
                             let mut g = vec![0f32; b * d];
-                            norm.bwd_acc(&dz[s], &cache.out_xhat[s - 1], &cache.out_rstd[s - 1], &mut g);
-                            g
+                            norm.bwd_acc(&upper[0], &cache.out_xhat[s - 1], &cache.out_rstd[s - 1], &mut g);
+                            normed = g;
+                            &normed
                         }
-                        None => dz[s].clone(),
+                        None => &upper[0],
                     };
-                    let dnf = self.out.bwd(&dpre);
+                    let dnf = self.out.bwd(dpre);
                     if self.residual {
                         // Latent s − 1 feeds latent s directly too (its producer comes later here).
-                        for (o, v) in dz[s - 1].iter_mut().zip(&dpre) {
+                        for (o, v) in lower[s - 1].iter_mut().zip(dpre) {
                             *o += v;
                         }
                     }
