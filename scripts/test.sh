@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Every test: the style gates (cargo fmt --check; clippy -D warnings, native and wasm), native
+# Every test: the style gates (cargo fmt --check; clippy and cargo doc -D warnings, native and wasm), native
 # cargo test (core and CLI), the core tests in wasm under Node (wasm-pack test --node), and the
 # end-to-end tests in tests/ (Node over the nodejs package, headless Chromium over the page). Installs whatever is missing first. Each stage
 # reports its time, so a CI log shows where the 90 minutes go.
@@ -17,10 +17,12 @@ setup_wasm
 setup_browser
 stage_done "set-up"
 cd "$ROOT"
-say "style gates (cargo fmt --check, clippy -D warnings, native and wasm)"
+say "style gates (cargo fmt --check, clippy -D warnings and cargo doc -D warnings, native and wasm)"
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --features cli -- -D warnings
 cargo clippy --workspace --target wasm32-unknown-unknown --lib --tests -- -D warnings
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --features cli
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --target wasm32-unknown-unknown
 stage_done "style gates"
 say "native tests (cargo test)"
 cargo test --workspace --features cli

@@ -121,7 +121,7 @@ async function placeSolvable(page, models) {
   await waitReady(page, "umaze");
   await setSelect(page, "models", models);
   await setSelect(page, "planner", "gd");
-  await setSelect(page, "loop", "open");
+  await setSelect(page, "loop", "open-loop");
   await demo(page).locator("button[name=mode-start]").click();
   await clickWorld(page, "umaze", ...SOLVABLE.start);
   await page.waitForFunction((s) => Math.abs(document.querySelector("straightedge-demo").start[0] - s[0]) < 0.05, SOLVABLE.start, { timeout: TIMEOUT });
@@ -458,7 +458,7 @@ test("Copy link: the link opens the same case in a fresh page (env, start, goal 
   await page.waitForFunction((d) => Math.abs(document.querySelector("straightedge-demo").start[2] - d) < 1e-3, door, { timeout: TIMEOUT });
   await setSelect(page, "models", "both");
   await setSelect(page, "planner", "gd");
-  await setSelect(page, "loop", "open");
+  await setSelect(page, "loop", "open-loop");
   await demo(page).locator("details.adv summary").click(); // the planner settings
   await demo(page).locator("input[name=steps]").fill("60");
   const planned = await plan(page);

@@ -46,7 +46,7 @@ test("eight plans in a row on UMaze with both models: click → planned, and whe
   const readyAt = await page.evaluate(() => performance.getEntriesByName("straightedge.ready")[0]?.startTime ?? null);
   assert.equal(await demo(page).locator("select[name=models]").inputValue(), "both", "the page opens with both models");
   await setSelect(page, "planner", "gd");
-  await setSelect(page, "loop", "open");
+  await setSelect(page, "loop", "open-loop");
   const case0 = await demo(page).evaluate((el) => [el.start, el.goal]);
   const planned = [];
   for (let i = 0; i < PLANS; i++) planned.push(await plan(page));

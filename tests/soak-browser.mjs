@@ -42,7 +42,7 @@ for (let i = 0; i < PLANS; i++) {
   }
   await select("models", ["straight", "plain", "both"][i % 3]);
   await select("planner", i % 7 === 3 ? "cem" : "gd");
-  await select("loop", i % 5 === 4 ? "mpc" : "open");
+  await select("loop", i % 5 === 4 ? "mpc" : "open-loop");
   await el.locator("button[name=random]").click();
   const gap = await page.evaluate(
     (ms) =>

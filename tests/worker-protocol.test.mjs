@@ -29,7 +29,7 @@ after(async () => {
 let nextId = 1;
 /** Sends `args` as a request with a fresh id; returns the reply. */
 const request = (args) => ask(page, { id: nextId++, ...args }, REPLY_MS);
-const plan = (variants) => request({ command: "plan", env: "umaze", variants, start: START, goal: GOAL, options: { planner: "gd" }, mode: "open" });
+const plan = (variants) => request({ command: "plan", env: "umaze", variants, start: START, goal: GOAL, options: { planner: "gd" }, mode: "open-loop" });
 
 /**
  * Junk with an id: [what it is, message without id, expected code, text the error must name];

@@ -19,9 +19,17 @@ export const COMMANDS = Object.freeze(["init", "envInfo", "render", "check", "pl
 export const VARIANTS = Object.freeze(["straight", "plain"]);
 /** Each variant's name for people (the worker's messages and the page's). */
 export const LABELS = Object.freeze({ straight: "straightened", plain: "unstraightened" });
-/** @typedef {"open" | "mpc" | "mpc-cold"} Mode  open loop, MPC warm-started from the previous plan, MPC from the zero action */
+/** @typedef {"open-loop" | "mpc" | "mpc-cold"} Mode  open loop, MPC warm-started from the previous plan, MPC from the zero action (the Rust API's, the CLI's and RESULTS.json's spellings) */
 /** @type {readonly Mode[]} */
-export const MODES = Object.freeze(["open", "mpc", "mpc-cold"]);
+export const MODES = Object.freeze(["open-loop", "mpc", "mpc-cold"]);
+
+/**
+ * A mode as MODES spells it, from any spelling the page or its links ever used: "open" (links
+ * shared before the spellings were unified) is "open-loop". The one place old spellings map.
+ * @param {unknown} mode
+ * @returns {unknown}
+ */
+export const canonicalMode = (mode) => (mode === "open" ? "open-loop" : mode);
 /** @typedef {"gd" | "cem"} Planner  the wasm package's `planner` option */
 /** @type {readonly Planner[]} */
 export const PLANNERS = Object.freeze(["gd", "cem"]);
@@ -58,7 +66,7 @@ export const CODE = Object.freeze({
   workerStopped: "worker-stopped",
 });
 /**
- * The codes of the wasm package's errors (`Error.code`, crate/src/wasm.rs and crate/src/error.rs),
+ * The codes of the wasm package's errors (`Error.code`, crate/src/wasm/error.rs and crate/src/error.rs),
  * which the worker passes on unchanged.
  */
 export const WASM_CODE = Object.freeze({
@@ -204,7 +212,7 @@ export function resourceTimings(timeOrigin = performance.timeOrigin) {
  * @typedef {object} PlanResult
  * @property {number} planId  numbers the worker's plans; `media` and `details` say which they describe
  * @property {Variant} variant
- * @property {"open" | "mpc"} mode  `cold` says which MPC
+ * @property {"open-loop" | "mpc"} mode  `cold` says which MPC
  * @property {boolean} cold  MPC with every replan from the zero action
  * @property {Planner} planner
  * @property {number} stateLen

@@ -6,7 +6,7 @@
 // an entry of a table without a prototype), and each argument against the command's list, so a
 // bad request is refused without touching the loaded models or the environments.
 import init, * as se from "./pkg/straightedge.js";
-import { CODE, COMMANDS, LABELS, LATENTS, MODES, PLANNERS, VARIANTS, WorkerError, completeReply, errorReply, progressReply, requestId, resourceTimings } from "./worker-protocol.js";
+import { CODE, COMMANDS, LABELS, LATENTS, MODES, canonicalMode, PLANNERS, VARIANTS, WorkerError, completeReply, errorReply, progressReply, requestId, resourceTimings } from "./worker-protocol.js";
 
 const ready = init({ module_or_path: new URL("./pkg/straightedge_bg.wasm", import.meta.url) });
 const envs = new Map(); // name → Env
@@ -70,7 +70,7 @@ function requireModels(envName, variants) {
   for (const v of variants) model(envName, v);
 }
 
-// ── Weights: manifest, streaming fetch with progress, sha256 check, Cache API ──
+// ── Weights: manifest, streaming fetch with progress, Cache API (the digest is checked in Rust) ──
 
 /** The manifest under a weights base URL, fetched once per worker (concurrent loads share it). */
 function manifest(base) {
@@ -86,15 +86,6 @@ function manifest(base) {
   return manifests.get(base);
 }
 
-function hex(buf) {
-  return Array.from(new Uint8Array(buf), (b) => b.toString(16).padStart(2, "0")).join("");
-}
-
-async function sha256(bytes) {
-  if (globalThis.crypto?.subtle) return hex(await crypto.subtle.digest("SHA-256", bytes));
-  return sha256Fallback(bytes); // plain-http origins have no crypto.subtle
-}
-
 async function openCache() {
   try {
     return globalThis.caches ? await caches.open(CACHE) : null;
@@ -103,7 +94,12 @@ async function openCache() {
   }
 }
 
-/** The bytes of one listed weights file, from the cache or the network, checked against the manifest. */
+/**
+ * The bytes of one listed weights file, from the cache or the network (as the manifest's
+ * digest keys it). The digest is checked in Rust as the model loads (`Model.fromManifest`):
+ * `keep` stores fresh bytes in the cache once they have passed, `evict` drops cached bytes
+ * that failed.
+ */
 async function weightBytes(base, entry, progress) {
   const url = new URL(entry.file, base).href;
   const key = `${url}?sha256=${entry.sha256}`;
@@ -137,22 +133,18 @@ async function weightBytes(base, entry, progress) {
       at += c.length;
     }
   }
-  const digest = await sha256(bytes);
-  if (digest !== entry.sha256) {
-    if (cached) await cache.delete(key);
-    throw new WorkerError(
-      CODE.integrity,
-      `${entry.file}: sha256 ${digest.slice(0, 12)}… does not match the manifest's ${String(entry.sha256).slice(0, 12)}… — refusing to load it`,
-    );
-  }
-  if (!cached && cache) {
+  const keep = async () => {
+    if (cached || !cache) return;
     try {
       await cache.put(key, new Response(bytes, { headers: { "content-type": "application/octet-stream" } }));
     } catch {
       /* quota: the next visit downloads again */
     }
-  }
-  return { bytes, cached };
+  };
+  const evict = async () => {
+    if (cached) await cache.delete(key);
+  };
+  return { bytes, cached, keep, evict };
 }
 
 /** Loads `variants` of `envName`; the arguments were checked, so evicting other envs is wanted. */
@@ -176,8 +168,16 @@ async function loadModels({ env: envName, variants, weights, latent }, progress)
     }
     const key = `${envName}/${variant}`;
     if (!models.has(key) || models.get(key).entry.sha256 !== entry.sha256) {
-      const { bytes, cached } = await weightBytes(weights, entry, (p) => progress({ ...p, variant }));
-      const fresh = se.Model.fromManifest(bytes, entry); // the old one stays if this throws
+      const { bytes, cached, keep, evict } = await weightBytes(weights, entry, (p) => progress({ ...p, variant }));
+      let fresh; // the old one stays if this throws
+      try {
+        fresh = se.Model.fromManifest(bytes, entry);
+      } catch (err) {
+        await evict();
+        if (err.code !== "bad-file") throw err;
+        throw new WorkerError(CODE.integrity, `${err.message} — refusing to load it`);
+      }
+      await keep();
       models.get(key)?.model.free();
       models.set(key, { model: fresh, entry, cached });
     }
@@ -217,91 +217,18 @@ function pause(priority) {
   if (globalThis.scheduler?.postTask) return scheduler.postTask(() => {}, { priority });
   return new Promise((resolve) => setTimeout(resolve, 0));
 }
-/**
- * Projects latent rows onto their top two principal components (power iteration on the
- * covariance, deflation; at most 200 iterations, fewer once the direction has settled).
- */
-function pca2(z, n, d) {
-  const mean = new Float64Array(d);
-  for (let t = 0; t < n; t++) for (let k = 0; k < d; k++) mean[k] += z[t * d + k] / n;
-  const x = new Float64Array(n * d);
-  for (let t = 0; t < n; t++) for (let k = 0; k < d; k++) x[t * d + k] = z[t * d + k] - mean[k];
-  const cov = new Float64Array(d * d); // row-major, symmetric
-  for (let t = 0; t < n; t++) {
-    const row = t * d;
-    for (let a = 0; a < d; a++) {
-      const xa = x[row + a];
-      for (let b = 0; b < d; b++) cov[a * d + b] += xa * x[row + b];
-    }
-  }
-  const comps = [];
-  const variances = [];
-  let total = 0;
-  for (let a = 0; a < d; a++) total += cov[a * d + a];
-  const w = new Float64Array(d);
-  for (let c = 0; c < 2; c++) {
-    let v = Float64Array.from({ length: d }, (_, k) => Math.sin(k + 1 + c));
-    let lambda = 0;
-    for (let it = 0; it < 200; it++) {
-      let norm = 0;
-      for (let a = 0; a < d; a++) {
-        let sum = 0;
-        for (let b = 0; b < d; b++) sum += cov[a * d + b] * v[b];
-        w[a] = sum;
-        norm += sum * sum;
-      }
-      lambda = Math.sqrt(norm);
-      if (lambda < 1e-12) break;
-      let moved = 0;
-      for (let a = 0; a < d; a++) {
-        const q = w[a] / lambda;
-        moved += (q - v[a]) * (q - v[a]);
-        v[a] = q;
-      }
-      if (moved < 1e-24) break; // settled to rounding
-    }
-    comps.push(v);
-    variances.push(lambda);
-    for (let a = 0; a < d; a++) for (let b = 0; b < d; b++) cov[a * d + b] -= lambda * v[a] * v[b];
-  }
-  const points = new Float32Array(n * 2);
-  for (let t = 0; t < n; t++) {
-    for (let c = 0; c < 2; c++) {
-      let sum = 0;
-      for (let k = 0; k < d; k++) sum += x[t * d + k] * comps[c][k];
-      points[2 * t + c] = sum;
-    }
-  }
-  // Straightness of the latent path: mean cosine of successive velocities (as in training).
-  let cos = 0;
-  let pairs = 0;
-  for (let t = 1; t + 1 < n; t++) {
-    let dot = 0, na = 0, nb = 0;
-    for (let k = 0; k < d; k++) {
-      const va = z[t * d + k] - z[(t - 1) * d + k];
-      const vb = z[(t + 1) * d + k] - z[t * d + k];
-      dot += va * vb;
-      na += va * va;
-      nb += vb * vb;
-    }
-    if (na > 1e-10 && nb > 1e-10) {
-      cos += dot / Math.sqrt(na * nb);
-      pairs++;
-    }
-  }
-  return { points, explained: total > 0 ? variances.map((v) => v / total) : [0, 0], meanCosine: pairs ? cos / pairs : null };
-}
-
 /** What the media and details passes need from each variant's last plan. */
 const lastPlans = new Map();
 /** Numbers the plans, so the page can tell which plan media and details belong to. */
 let planCount = 0;
 
 /**
- * Phase 1 of a plan, all the page needs to draw the result: the plan, the simulator executing
- * it (open loop, or MPC) and success as the simulator judges it. The imagined rollout and the
- * playback frames come from `media` afterwards, the heavier extras from `details`.
- * `keep: false` (the warm-up) leaves the last plan as it was.
+ * Phase 1 of a plan, all the page needs to draw the result: one episode run to its end in Rust
+ * (`Model.episode`, the code `straightedge eval` runs: the plan, the simulator executing it,
+ * open loop or MPC, and success as the simulator judges it). The loss curve, the iterates and
+ * the imagined rollout are those of the episode's first plan, the one that ran from the start.
+ * The imagined rollout's frames and the playback frames come from `media` afterwards, the
+ * heavier extras from `details`. `keep: false` (the warm-up) leaves the last plan as it was.
  */
 function planOne(envName, variant, s0, g0, opts, mode, spans, keep = true) {
   const e = env(envName);
@@ -309,31 +236,14 @@ function planOne(envName, variant, s0, g0, opts, mode, spans, keep = true) {
   const stride = e.stateNames().length;
   e.setState(s0);
   const t0 = performance.now();
-  const plan = spans.time("plan", () => m.plan(e, s0, g0, { ...opts, recordIterates: true }), variant);
-  let states;
-  let actions = plan.actions;
-  let replans = 0;
-  let mpcMs = null;
-  let mpcSuccess = false;
-  if (mode === "mpc" || mode === "mpc-cold") {
-    // "mpc-cold": every replan starts from the zero action instead of the previous plan shifted.
-    const run = spans.time("mpc", () => m.mpc(e, s0, g0, { ...opts, warmStart: mode === "mpc" }), variant);
-    states = Float32Array.from(run.states);
-    actions = run.actions;
-    replans = run.replans;
-    mpcMs = run.ms;
-    mpcSuccess = run.success;
-  } else {
-    states = spans.time("rollout", () => e.rollout(s0, plan.actions), variant);
-  }
+  const run = spans.time(mode === "open-loop" ? "plan" : "mpc", () => m.episode(e, s0, g0, { ...opts, recordIterates: true }, mode), variant);
+  // An MPC episode whose start already meets the goal makes no plan: the page still shows the
+  // plan the model would make from there.
+  const plan = run.plans[0] ?? spans.time("plan", () => m.plan(e, s0, g0, { ...opts, recordIterates: true }), variant);
   const wallMs = performance.now() - t0;
+  const states = Float32Array.from(run.states);
   const n = states.length / stride;
   const final = states.subarray((n - 1) * stride);
-  let firstSuccess = -1;
-  const success = spans.time("judge", () => {
-    for (let t = 0; t < n && firstSuccess < 0; t++) if (e.isSuccess(states.subarray(t * stride, (t + 1) * stride), g0)) firstSuccess = t;
-    return mpcSuccess || e.isSuccess(final, g0);
-  }, variant);
   const planId = keep ? ++planCount : 0;
   const last = { planId, start: s0, states, n, stride, iterates: plan.iterates, predicted: Float32Array.from(plan.predicted), horizon: opts.horizon };
   if (keep) lastPlans.set(`${envName}/${variant}`, last);
@@ -346,20 +256,20 @@ function planOne(envName, variant, s0, g0, opts, mode, spans, keep = true) {
     planner: opts.planner,
     stateLen: stride,
     path: xyPath(states, stride, n),
-    actions: Float32Array.from(actions),
-    success,
-    firstSuccess,
+    actions: Float32Array.from(run.actions),
+    success: run.success,
+    firstSuccess: run.firstSuccess,
     finalDistance: Math.hypot(final[0] - g0[0], final[1] - g0[1]),
     finalState: Float32Array.from(final),
     losses: Float32Array.from(plan.losses),
     finalLoss: plan.finalLoss,
-    planMs: plan.ms,
-    mpcMs,
+    planMs: run.plans[0] ? run.planMs / run.plans.length : plan.ms,
+    mpcMs: mode === "open-loop" ? null : run.ms,
     wallMs,
-    replans,
+    replans: mode === "open-loop" ? 0 : run.replans,
     imaginedCount: plan.predicted.length / m.latentDim,
     imageSize: m.imageSize,
-    frameskip: plan.frameskip,
+    frameskip: m.config().frameskip,
     frameIndex: Int32Array.from(frameSteps(n)),
     frameSize: FRAME,
   };
@@ -436,7 +346,7 @@ async function detailsOne(envName, last, spans) {
     spans.time("encode", () => z.set(m.encodeStates(e, states.subarray(t0 * stride, t1 * stride), t1 - t0), t0 * m.latentDim), variant);
   }
   await pause("background");
-  const pca = spans.time("pca", () => pca2(z, n, m.latentDim), variant);
+  const pca = spans.time("pca", () => { const p = se.latentPath(z, n, m.latentDim); return { ...p, points: Float32Array.from(p.points) }; }, variant);
   await pause("background");
   let conditioning;
   try {
@@ -671,7 +581,7 @@ const commands = Object.assign(Object.create(null), {
     run: (args, progress) => loadModels(args, progress),
   },
   plan: {
-    args: { env: arg.env, variants: arg.variants, start: arg.state, goal: arg.state, options: arg.options, mode: arg.oneOf(MODES, "open") },
+    args: { env: arg.env, variants: arg.variants, start: arg.state, goal: arg.state, options: arg.options, mode: (v, name) => arg.oneOf(MODES, "open-loop")(canonicalMode(v), name) },
     run({ env: name, variants, start, goal, options, mode }, progress, spans) {
       requireModels(name, variants);
       const results = [];
@@ -700,7 +610,7 @@ const commands = Object.assign(Object.create(null), {
     args: { env: arg.env, variants: arg.variants, start: arg.state, goal: arg.state, options: arg.options },
     run({ env: name, variants, start, goal, options }, progress, spans) {
       requireModels(name, variants);
-      return warmUp(name, variants, start, goal, options, "open", spans);
+      return warmUp(name, variants, start, goal, options, "open-loop", spans);
     },
   },
   /** Cells `cellStart..cellEnd` (row by row) of the action-space loss landscape of one model (GD options). */
@@ -816,44 +726,3 @@ self.onmessage = async ({ data }) => {
     self.postMessage(errorReply(id, err, codeOf(err)));
   }
 };
-
-// ── SHA-256 for origins without crypto.subtle (plain http on a non-local host) ──
-
-function sha256Fallback(bytes) {
-  const K = new Uint32Array([
-    0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5, 0xd807aa98,
-    0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe, 0x9bdc06a7, 0xc19bf174, 0xe49b69c1, 0xefbe4786,
-    0x0fc19dc6, 0x240ca1cc, 0x2de92c6f, 0x4a7484aa, 0x5cb0a9dc, 0x76f988da, 0x983e5152, 0xa831c66d, 0xb00327c8,
-    0xbf597fc7, 0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967, 0x27b70a85, 0x2e1b2138, 0x4d2c6dfc, 0x53380d13,
-    0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85, 0xa2bfe8a1, 0xa81a664b, 0xc24b8b70, 0xc76c51a3, 0xd192e819,
-    0xd6990624, 0xf40e3585, 0x106aa070, 0x19a4c116, 0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a,
-    0x5b9cca4f, 0x682e6ff3, 0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7,
-    0xc67178f2,
-  ]);
-  const h = new Uint32Array([0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a, 0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19]);
-  const len = bytes.length;
-  const padded = new Uint8Array(Math.ceil((len + 9) / 64) * 64);
-  padded.set(bytes);
-  padded[len] = 0x80;
-  const view = new DataView(padded.buffer);
-  view.setUint32(padded.length - 8, Math.floor(len / 2 ** 29));
-  view.setUint32(padded.length - 4, (len << 3) >>> 0);
-  const w = new Uint32Array(64);
-  const rotr = (x, n) => (x >>> n) | (x << (32 - n));
-  for (let off = 0; off < padded.length; off += 64) {
-    for (let i = 0; i < 16; i++) w[i] = view.getUint32(off + 4 * i);
-    for (let i = 16; i < 64; i++) {
-      const s0 = rotr(w[i - 15], 7) ^ rotr(w[i - 15], 18) ^ (w[i - 15] >>> 3);
-      const s1 = rotr(w[i - 2], 17) ^ rotr(w[i - 2], 19) ^ (w[i - 2] >>> 10);
-      w[i] = (w[i - 16] + s0 + w[i - 7] + s1) >>> 0;
-    }
-    let [a, b, c, d, e, f, g, hh] = h;
-    for (let i = 0; i < 64; i++) {
-      const t1 = (hh + (rotr(e, 6) ^ rotr(e, 11) ^ rotr(e, 25)) + ((e & f) ^ (~e & g)) + K[i] + w[i]) >>> 0;
-      const t2 = ((rotr(a, 2) ^ rotr(a, 13) ^ rotr(a, 22)) + ((a & b) ^ (a & c) ^ (b & c))) >>> 0;
-      [hh, g, f, e, d, c, b, a] = [g, f, e, (d + t1) >>> 0, c, b, a, (t1 + t2) >>> 0];
-    }
-    h[0] += a; h[1] += b; h[2] += c; h[3] += d; h[4] += e; h[5] += f; h[6] += g; h[7] += hh;
-  }
-  return Array.from(h, (x) => x.toString(16).padStart(8, "0")).join("");
-}

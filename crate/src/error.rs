@@ -1,4 +1,4 @@
-//! The crate's one error type: every fallible core function returns it, and `wasm.rs` turns it
+//! The crate's one error type: every fallible core function returns it, and `wasm/` turns it
 //! into a JS `Error` whose message is this type's `Display` and whose `code` is [`Error::code`].
 
 /// Everything that can go wrong in the core, each variant naming the problem for a person.

@@ -45,6 +45,9 @@ enum Command {
     /// Open-loop rollout error against the simulator's frames, per model step, on held-out
     /// trajectories (relative to "the latent stays put").
     Rollout(cli::rollout::RolloutArgs),
+    /// R² of ridge and k-NN read-outs of the true state from each model's latent, on held-out
+    /// episodes.
+    Probe(cli::probe::ProbeArgs),
     /// Rebuild weights/manifest.json from the weight files in a folder.
     Manifest(cli::manifest::ManifestArgs),
 }
@@ -63,6 +66,7 @@ impl Command {
             Command::Conditioning(a) => a.run(),
             Command::Landscape(a) => a.run(),
             Command::Rollout(a) => a.run(),
+            Command::Probe(a) => a.run(),
             Command::Manifest(a) => a.run(),
         }
     }

@@ -5,6 +5,7 @@
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
 use straightedge::env::{self, EnvKind};
+use straightedge::eval::sim;
 use straightedge::model::{weights, Config, WorldModel};
 use straightedge::plan::fast::FastRollout;
 use straightedge::plan::{self, Bounds, Cost, Dynamics, GdOptions};
@@ -92,8 +93,8 @@ fn validation_latents(model: &WorldModel, seed: u64, n: usize) -> (Tensor, Tenso
     let pairs = straightedge::eval::pairs(EnvKind::Umaze, seed, n, straightedge::eval::VALIDATION_SALT).unwrap();
     let starts: Vec<&[f32]> = pairs.iter().map(|p| p.start.as_slice()).collect();
     let goals: Vec<&[f32]> = pairs.iter().map(|p| p.goal.as_slice()).collect();
-    let z0 = plan::observe(model, sim.as_ref(), &starts).unwrap();
-    let zg = plan::observe(model, sim.as_ref(), &goals).unwrap();
+    let z0 = sim::observe(model, sim.as_ref(), &starts).unwrap();
+    let zg = sim::observe(model, sim.as_ref(), &goals).unwrap();
     (z0, zg, Bounds::for_model(model, &sim.action_space()))
 }
 

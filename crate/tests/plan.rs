@@ -7,6 +7,7 @@
 
 use candle_core::{Device, Tensor};
 use straightedge::env::{self, EnvKind};
+use straightedge::eval::sim;
 use straightedge::model::weights;
 use straightedge::plan::{self, conditioning, Bounds, CemOptions, Cost, Dynamics, GdOptions, LinearDynamics, Planner};
 #[cfg(target_arch = "wasm32")]
@@ -212,18 +213,18 @@ fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
     let pairs = straightedge::eval::pairs(EnvKind::Umaze, 7, 8, straightedge::eval::VALIDATION_SALT).unwrap();
     let starts: Vec<&[f32]> = pairs.iter().map(|p| p.start.as_slice()).collect();
     let goals: Vec<&[f32]> = pairs.iter().map(|p| p.goal.as_slice()).collect();
-    let z0 = plan::observe(&model, sim.as_ref(), &starts).unwrap();
-    let zg = plan::observe(&model, sim.as_ref(), &goals).unwrap();
+    let z0 = sim::observe(&model, sim.as_ref(), &starts).unwrap();
+    let zg = sim::observe(&model, sim.as_ref(), &goals).unwrap();
     let bounds = Bounds::for_model(&model, &sim.action_space());
     let plans = Planner::Gd(GdOptions::default()).plan(&model, &z0, &zg, &bounds).unwrap();
     let before: f32 = plans.plans.iter().map(|p| p.losses[0]).sum();
     let after: f32 = plans.plans.iter().map(|p| p.final_loss).sum();
     assert!(after < 0.5 * before, "GD left {after} of {before}");
     for (p, pair) in plans.plans.iter().zip(&pairs) {
-        let actions = plan::raw_actions(&model, &p.chunks);
+        let actions = sim::raw_actions(&model, &p.chunks);
         assert_eq!(actions.len(), 25);
         assert!(actions.iter().flatten().all(|v| (-1.0 - 1e-4..=1.0 + 1e-4).contains(v)), "{actions:?}");
-        let states = plan::execute(sim.as_mut(), &pair.start, &actions).unwrap();
+        let states = sim::execute(sim.as_mut(), &pair.start, &actions).unwrap();
         assert_eq!(states.len(), 26);
         assert_eq!(states[0], pair.start);
     }
@@ -292,9 +293,8 @@ fn warm_started_mpc_replans_from_the_shifted_previous_plan_and_cold_mpc_from_zer
     let mut strayed = 0f32;
     let mut checked = 0;
     for (w, k) in warm.iter().zip(&cold) {
-        assert_eq!(w.plans.len(), w.replans);
         for pair in w.plans.windows(2) {
-            let (before, after) = (&pair[0], &pair[1]);
+            let (before, after) = (&pair[0].chunks, &pair[1].chunks);
             let h = before.len() / c;
             for i in 0..(h - 1) * c {
                 assert!(
@@ -311,7 +311,7 @@ fn warm_started_mpc_replans_from_the_shifted_previous_plan_and_cold_mpc_from_zer
             checked += 1;
         }
         for plan in &k.plans {
-            for (i, v) in plan.iter().enumerate() {
+            for (i, v) in plan.chunks.iter().enumerate() {
                 assert!((v - zero[i % c]).abs() <= tol, "a cold replan starts at zero: {v} vs {}", zero[i % c]);
             }
         }
@@ -337,18 +337,18 @@ fn mpc_judges_the_goal_at_the_end_of_each_executed_chunk() {
         straightedge::eval::mpc::mpc(&model, &mut envs, &starts, &goals, &Planner::Gd(GdOptions::default()), 6, true)
             .unwrap();
     let fs = model.cfg.frameskip;
-    assert_eq!((eps[5].replans, eps[5].actions.len(), eps[5].success), (0, 0, true));
+    assert_eq!((eps[5].replans(), eps[5].actions.len(), eps[5].success), (0, 0, true));
     let mut reached = 0;
     for (e, g) in eps.iter().zip(&goals) {
-        assert_eq!(e.actions.len(), e.replans * fs, "whole chunks only");
+        assert_eq!(e.actions.len(), e.replans() * fs, "whole chunks only");
         assert_eq!(e.states.len(), e.actions.len() + 1);
         assert_eq!(e.success, judge.is_success(e.states.last().unwrap(), g));
-        let ends_at_goal = (1..e.replans).filter(|k| judge.is_success(&e.states[k * fs], g)).count();
+        let ends_at_goal = (1..e.replans()).filter(|k| judge.is_success(&e.states[k * fs], g)).count();
         assert_eq!(ends_at_goal, 0, "the episode should have stopped at an earlier chunk end");
-        assert!(e.success || e.replans == 6);
-        reached += usize::from(e.success && e.replans > 0);
+        assert!(e.success || e.replans() == 6);
+        reached += usize::from(e.success && e.replans() > 0);
     }
-    assert!(reached >= 1, "no episode reached its goal: {:?}", eps.iter().map(|e| e.replans).collect::<Vec<_>>());
+    assert!(reached >= 1, "no episode reached its goal: {:?}", eps.iter().map(|e| e.replans()).collect::<Vec<_>>());
 }
 
 /// Determinism across targets: the same shipped model, pair and options give the same plan
@@ -360,11 +360,11 @@ fn plans_are_identical_natively_and_in_wasm() {
     let fast = straightedge::plan::fast::FastRollout::new(&model).unwrap();
     let sim = env::make(EnvKind::Umaze);
     let (start, goal) = ([0.7f32, 2.7, 0.0, 0.0], [0.85f32, 0.8, 0.0, 0.0]);
-    let z0 = plan::observe(&model, sim.as_ref(), &[&start]).unwrap();
-    let zg = plan::observe(&model, sim.as_ref(), &[&goal]).unwrap();
+    let z0 = sim::observe(&model, sim.as_ref(), &[&start]).unwrap();
+    let zg = sim::observe(&model, sim.as_ref(), &[&goal]).unwrap();
     let bounds = Bounds::for_model(&model, &sim.action_space());
     let p = &plan::gd(&fast, &z0, &zg, &bounds, &GdOptions::default()).unwrap().plans[0];
-    let raw = plan::raw_actions(&model, &p.chunks);
+    let raw = sim::raw_actions(&model, &p.chunks);
     let got: Vec<f32> = raw.iter().flatten().copied().collect();
     const EXPECTED: [f32; 50] = [
         -0.50939214,

@@ -6,6 +6,7 @@
 use candle_core::{DType, Device, Tensor};
 use candle_nn::VarBuilder;
 use straightedge::env::{make, EnvKind};
+use straightedge::eval::sim;
 use straightedge::model::{Config, WorldModel};
 use straightedge::plan::{self, Cost, Dynamics};
 #[cfg(target_arch = "wasm32")]
@@ -43,7 +44,7 @@ fn encoding_takes_the_proprio_from_states_and_refuses_bad_proprio() {
     let m = model(EnvKind::Umaze);
     let sim = make(EnvKind::Umaze);
     let state = sim.state();
-    let z = plan::observe(&m, sim.as_ref(), &[&state, &state]).unwrap();
+    let z = sim::observe(&m, sim.as_ref(), &[&state, &state]).unwrap();
     assert_eq!(z.dims(), &[2, 74]);
     let rgb = vec![128u8; 64 * 64 * 3];
     assert!(msg(m.encode_rgb(&rgb, &[], 1)).contains("expected 1 × 4 proprio values (the agent's x, y, vx, vy)"));

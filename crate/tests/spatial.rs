@@ -9,6 +9,7 @@
 use candle_core::{DType, Device, Tensor};
 use straightedge::env::dataset;
 use straightedge::env::EnvKind;
+use straightedge::eval::sim;
 use straightedge::model::{weights, Config, CurvKind, LatentKind};
 use straightedge::train::{TrainOptions, Trainer};
 #[cfg(target_arch = "wasm32")]
@@ -249,8 +250,8 @@ fn the_combined_cost_adds_the_aggregated_goal_distance() {
     let model = Trainer::new(tiny_spatial(EnvKind::Umaze), &data, options(0.1)).unwrap().model;
     let sim = straightedge::env::make(EnvKind::Umaze);
     let (s0, sg): (&[f32], &[f32]) = (&[1.2, 1.1, 0.0, 0.0], &[3.0, 2.9, 0.0, 0.0]);
-    let z0 = plan::observe(&model, sim.as_ref(), &[s0]).unwrap();
-    let zg = plan::observe(&model, sim.as_ref(), &[sg]).unwrap();
+    let z0 = sim::observe(&model, sim.as_ref(), &[s0]).unwrap();
+    let zg = sim::observe(&model, sim.as_ref(), &[sg]).unwrap();
     let chunks = Tensor::zeros((1, 5, 10), DType::F32, &Device::Cpu).unwrap();
     let fast = FastRollout::new(&model).unwrap();
     let z = fast.rollout(&z0, &chunks).unwrap();
@@ -297,8 +298,8 @@ fn the_combined_cost_adds_the_aggregated_goal_distance() {
     )
     .unwrap()
     .model;
-    let zg16 = plan::observe(&global, sim.as_ref(), &[sg]).unwrap();
-    let z016 = plan::observe(&global, sim.as_ref(), &[s0]).unwrap();
+    let zg16 = sim::observe(&global, sim.as_ref(), &[sg]).unwrap();
+    let z016 = sim::observe(&global, sim.as_ref(), &[s0]).unwrap();
     let gb = Bounds::for_model(&global, &sim.action_space());
     let e = plan::gd(&global, &z016, &zg16, &gb, &opts).unwrap_err().to_string();
     assert!(e.contains("spatial-latent model"), "{e}");

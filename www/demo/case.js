@@ -3,12 +3,14 @@
 // mode and the planner settings, as `key=value` pairs joined by `&` (URL-encoded, like a query
 // string), e.g.
 //
-//   v=1&env=umaze&start=0.7,2.7,0,0&goal=0.85,0.8,0,0&models=both&planner=gd&mode=open&horizon=5&…
+//   v=1&env=umaze&start=0.7,2.7,0,0&goal=0.85,0.8,0,0&models=both&planner=gd&mode=open-loop&horizon=5&…
 //
 // Numbers are written as the shortest decimals that read back as the same 32-bit floats (the
 // worker's states are Float32Array), so a case restores bit for bit. Reading refuses anything it
 // does not know (another version, an unknown key or value, a number out of its input's range)
 // with a CaseError saying why; whether the states fit the env is the simulator's to say.
+
+import { canonicalMode } from "../worker-protocol.js";
 
 /** The case format's version: a link of another version is refused (it would not restore exactly). */
 export const CASE_VERSION = "1";
@@ -63,7 +65,7 @@ export function parseCase(text, rules) {
   for (const [k, v] of params) {
     if (!known.includes(k)) throw new CaseError(`it has an unknown field "${short(k)}"`);
     if (k in got) throw new CaseError(`it gives "${k}" twice`);
-    got[k] = v;
+    got[k] = k === "mode" ? canonicalMode(v) : v; // a link shared before "open" became "open-loop" still opens
   }
   if (!("v" in got)) throw new CaseError("it has no version (v=…): it is not a link of this demo");
   if (got.v !== CASE_VERSION) throw new CaseError(`it was made by another version of the demo (v=${short(got.v)}; this one reads v=${CASE_VERSION})`);

@@ -37,7 +37,7 @@ export class PlotsPanel {
     w = widthOf(".times");
     const tctx = fitCanvas($(".times canvas"), w, 70);
     if (rs.length)
-      barChart(tctx, w, 70, rs.map((r) => ({ label: LABELS[r.variant], color: COLORS[r.variant], value: r.planMs, text: `${fmt(r.planMs)} ms${r.mpcMs != null ? ` (+ MPC ${fmt(r.mpcMs)} ms)` : ""}` })));
+      barChart(tctx, w, 70, rs.map((r) => ({ label: LABELS[r.variant], color: COLORS[r.variant], value: r.planMs, text: `${fmt(r.planMs)} ms${r.mpcMs != null ? ` a plan (MPC episode ${fmt(r.mpcMs)} ms)` : ""}` })));
     else tctx.fillText("no plan yet", 8, 30);
     w = widthOf(".pca");
     const pctx = fitCanvas($(".pca canvas"), w, 180);

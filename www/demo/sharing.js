@@ -35,7 +35,7 @@ export class Sharing {
       defaults: {
         models: this.demo.hasAttribute("compare") ? "both" : "straight",
         planner: "gd",
-        mode: "open",
+        mode: "open-loop",
         settings: Object.fromEntries(SETTINGS.map((k) => [k, k === "cost" ? "" : d[k]])),
       },
     };

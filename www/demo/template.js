@@ -24,7 +24,7 @@ export const TEMPLATE = `
       <option value="both">Both, side by side</option>
     </select></label>
     <label>Planner <select name="planner"><option value="gd">Gradient descent</option><option value="cem">CEM</option></select></label>
-    <label>Mode <select name="loop"><option value="open">Open loop</option><option value="mpc" title="Each replan starts from the previous plan without its executed chunk (the paper's code)">MPC</option><option value="mpc-cold" title="Each replan starts from the zero action">MPC, cold starts</option></select></label>
+    <label>Mode <select name="loop"><option value="open-loop">Open loop</option><option value="mpc" title="Each replan starts from the previous plan without its executed chunk (the paper's code)">MPC</option><option value="mpc-cold" title="Each replan starts from the zero action">MPC, cold starts</option></select></label>
     <button type="button" name="plan" class="primary" title="Plan (key P)">Plan <kbd>P</kbd></button>
     <button type="button" name="copy-link" title="Copy a link that opens this case: the environment, start and goal, the models, the planner and its settings">Copy link</button>
   </div>

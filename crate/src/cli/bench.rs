@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use straightedge::env::{self, EnvKind};
-use straightedge::eval::{heatmap, EVAL_SALT};
+use straightedge::eval::{heatmap, sim, EVAL_SALT};
 use straightedge::plan::{self, Bounds, CemOptions, GdOptions, Planner};
 use web_time::Instant;
 
@@ -56,8 +56,8 @@ impl BenchArgs {
                 // The same pair as scripts/bench-wasm.mjs (a JS seed must be below 2^53).
                 let pair = sim.sample_start_goal(EVAL_SALT % ((1 << 53) - 1))?;
                 let bounds = Bounds::for_model(&m.model, &sim.action_space());
-                let z0 = plan::observe(&m.model, sim.as_ref(), &[&pair.start])?;
-                let zg = plan::observe(&m.model, sim.as_ref(), &[&pair.goal])?;
+                let z0 = sim::observe(&m.model, sim.as_ref(), &[&pair.start])?;
+                let zg = sim::observe(&m.model, sim.as_ref(), &[&pair.goal])?;
                 let gd = Planner::Gd(GdOptions::default());
                 let cem = Planner::Cem(CemOptions::default());
                 let mut push = |case: &str, ms: f64| {
@@ -66,7 +66,7 @@ impl BenchArgs {
                 };
                 push(
                     "encode_frame",
-                    median_ms(self.reps, || Ok(plan::observe(&m.model, sim.as_ref(), &[&pair.start]).map(|_| ())?))?,
+                    median_ms(self.reps, || Ok(sim::observe(&m.model, sim.as_ref(), &[&pair.start]).map(|_| ())?))?,
                 );
                 let fast = plan::fast::FastRollout::new(&m.model)?;
                 push("gd_plan", median_ms(self.reps, || Ok(gd.plan(&fast, &z0, &zg, &bounds).map(|_| ())?))?);

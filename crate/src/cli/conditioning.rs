@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 use straightedge::env::{self, EnvKind};
-use straightedge::eval::{self, EVAL_SALT};
+use straightedge::eval::{self, sim, EVAL_SALT};
 use straightedge::plan::{self, Bounds};
 
 use super::{load, model_paths};
@@ -48,7 +48,7 @@ impl ConditioningArgs {
             let mut ranks = Vec::new();
             let mut reach_logs = Vec::new();
             for pair in &pairs {
-                let z0 = plan::observe(&m.model, sim.as_ref(), &[&pair.start])?;
+                let z0 = sim::observe(&m.model, sim.as_ref(), &[&pair.start])?;
                 let reach = self.env.pose(&pair.start).len();
                 let c = plan::conditioning::at_start(&m.model, &z0, &bounds.zero, 5, reach)?;
                 logs.push(c.condition.log10());

@@ -5,13 +5,13 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use serde::Serialize;
-use straightedge::env::{EnvKind, StartGoal};
-use straightedge::eval::paired::{Paired, Rate};
-use straightedge::eval::{self, Mode, PairProtocol, SeedRun, EVAL_SALT};
-use straightedge::plan::{Cost, PlanOptions, Planner};
+use straightedge::env::EnvKind;
+use straightedge::eval::evaluation::{evaluate, PairSet};
+use straightedge::eval::paired::Rate;
+use straightedge::eval::{self, Mode, PairProtocol, EVAL_SALT};
+use straightedge::plan::{Cost, PlanOptions};
 
-use super::{load, model_paths, parse_list, results, Loaded};
+use super::{load, model_paths, parse_list, report_seed, results};
 
 /// `eval`'s arguments.
 #[derive(Args)]
@@ -79,136 +79,6 @@ impl From<Pairs> for PairProtocol {
     }
 }
 
-/// An evaluation's pairs: how many per seed, the seeds, their salt (evaluation or validation)
-/// and how they are drawn.
-#[derive(Clone, Copy)]
-pub struct PairSet<'a> {
-    /// Pairs per seed.
-    pub episodes: usize,
-    /// Seeds of the pairs.
-    pub seeds: &'a [u64],
-    /// [`EVAL_SALT`] or [`eval::VALIDATION_SALT`].
-    pub salt: u64,
-    /// How they are drawn.
-    pub protocol: PairProtocol,
-}
-
-/// One evaluation of models on one env with one planner and mode (`eval --json`).
-#[derive(Serialize)]
-pub struct Evaluation {
-    /// The env.
-    pub env: EnvKind,
-    /// `gd` or `cem`.
-    pub planner: &'static str,
-    /// Open loop or MPC.
-    pub mode: Mode,
-    /// Pairs per seed.
-    pub episodes: usize,
-    /// Seeds of the pairs.
-    pub seeds: Vec<u64>,
-    /// The pairs' salt, in hex.
-    pub pairs_salt: String,
-    /// How the pairs were drawn.
-    pub pairs_protocol: PairProtocol,
-    /// Replans an MPC episode may make.
-    pub mpc_budget_replans: usize,
-    /// The pairs of each seed (left out of RESULTS.json: the seeds reproduce them).
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub pairs: Vec<Vec<StartGoal>>,
-    /// One entry per model.
-    pub results: Vec<ModelResult>,
-    /// With two models, the first against the second on the same episodes (`eval` only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub paired: Option<Paired>,
-}
-
-/// One model's success over the seeds of an [`Evaluation`].
-#[derive(Serialize)]
-pub struct ModelResult {
-    /// File stem.
-    pub model: String,
-    /// straight / plain.
-    pub variant: String,
-    /// Mean success rate over the seeds.
-    pub success_mean: f64,
-    /// Its (population) standard deviation.
-    pub success_std: f64,
-    /// Mean over the seeds of the mean planning time per plan (ms).
-    pub plan_ms_mean: f64,
-    /// Each seed's run.
-    pub per_seed: Vec<SeedRun>,
-}
-
-/// Evaluates `models` on `env`'s pairs of `set`, printing each seed's rate (and, open loop,
-/// whose fault the failures are) to stderr.
-pub fn evaluate(
-    env: EnvKind,
-    models: &[Loaded],
-    planner: &Planner,
-    mode: Mode,
-    budget: usize,
-    set: &PairSet,
-) -> Result<Evaluation> {
-    let PairSet { episodes, seeds, salt, protocol } = *set;
-    let pairs: Vec<_> =
-        seeds.iter().map(|&s| eval::pairs_of(protocol, env, s, episodes, salt)).collect::<straightedge::Result<_>>()?;
-    let mut results = Vec::new();
-    for m in models {
-        let mut per_seed = Vec::new();
-        for (seed, p) in seeds.iter().zip(&pairs) {
-            let run = eval::run_pairs(&m.model, env, p, planner, mode, budget, *seed)?;
-            eprintln!(
-                "  {} {} {} seed {seed}: {:.1}% ({:.1} ms/plan)",
-                m.name,
-                planner.name(),
-                mode.name(),
-                100.0 * run.rate(),
-                run.plan_ms_mean
-            );
-            if let Some((failed, model, optimiser)) = run.failures_by_cause() {
-                let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len().max(1) as f32;
-                eprintln!(
-                    "    model cost: plan {:.4}, the pair's own actions {:.4} (mean); of {failed} failures, {model} \
-                     planned cheaper than the pair's own actions (the model's error), {optimiser} not (the \
-                     optimiser's)",
-                    mean(&run.plan_cost),
-                    mean(&run.reference_cost),
-                );
-            }
-            per_seed.push(run);
-        }
-        let rates: Vec<f64> = per_seed.iter().map(SeedRun::rate).collect();
-        let ms: Vec<f64> = per_seed.iter().map(|r| r.plan_ms_mean).collect();
-        let (success_mean, success_std) = eval::mean_std(&rates);
-        results.push(ModelResult {
-            model: m.name.clone(),
-            variant: m.variant.clone(),
-            success_mean,
-            success_std,
-            plan_ms_mean: eval::mean_std(&ms).0,
-            per_seed,
-        });
-    }
-    Ok(Evaluation {
-        env,
-        planner: planner.name(),
-        mode,
-        episodes,
-        seeds: seeds.to_vec(),
-        pairs_salt: format!("{salt:#x}"),
-        pairs_protocol: protocol,
-        mpc_budget_replans: budget,
-        pairs,
-        results,
-        paired: None,
-    })
-}
-
-/// Every episode's success of one model, seed after seed.
-fn episodes_of(r: &ModelResult) -> Vec<bool> {
-    r.per_seed.iter().flat_map(|s| s.success.iter().copied()).collect()
-}
-
 impl EvalArgs {
     /// Evaluates the models of `--env` (or, with `--all`, writes the results table).
     pub fn run(self) -> Result<()> {
@@ -230,16 +100,14 @@ impl EvalArgs {
         let models = paths.iter().map(|p| load(p, env)).collect::<Result<Vec<_>>>()?;
         let set = PairSet { episodes: self.episodes, seeds: &seeds, salt, protocol: self.pairs.into() };
         let planner = self.plan.planner(Cost::Terminal);
-        let mut out = evaluate(env, &models, &planner, self.mode, budget, &set)?;
-        if let [a, b] = &out.results[..] {
-            out.paired = Some(Paired::of(&episodes_of(a), &episodes_of(b))?);
-        }
+        let mut out = evaluate(env, &models, &planner, self.mode, budget, &set, &mut report_seed(&planner, self.mode))?;
+        out.pair_first_two()?;
         if self.json {
             // Through a JSON value, as before: keys sorted, f32 values as their f64 expansion.
             println!("{}", serde_json::to_value(&out)?);
         } else {
             for r in &out.results {
-                let all = Rate::of(&episodes_of(r));
+                let all = Rate::of(&r.episodes());
                 println!(
                     "{:?}: {:.1} ± {:.1} % success (over seeds; {} of {}, 95 % interval {:.1}–{:.1} %), {:.1} ms/plan",
                     r.model,

@@ -10,7 +10,9 @@ use straightedge::env::{self, EnvKind};
 use straightedge::eval::{figure, heatmap};
 use web_time::Instant;
 
-use super::{load, model_paths, GoalArgs, Loaded};
+use straightedge::eval::evaluation::NamedModel;
+
+use super::{load, model_paths, GoalArgs};
 
 /// `heatmap`'s arguments.
 #[derive(Args)]
@@ -71,7 +73,7 @@ pub struct HeatmapScore {
 
 impl HeatmapScore {
     /// The scores of `m`'s heatmap `h`.
-    pub fn of(m: &Loaded, h: &heatmap::Heatmap, grid_encode_ms: Option<f64>) -> Self {
+    pub fn of(m: &NamedModel, h: &heatmap::Heatmap, grid_encode_ms: Option<f64>) -> Self {
         HeatmapScore {
             model: m.name.clone(),
             variant: m.variant.clone(),

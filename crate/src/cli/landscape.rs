@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use straightedge::env::{self, EnvKind};
-use straightedge::eval::{self, figure, EVAL_SALT};
+use straightedge::eval::{self, figure, sim, EVAL_SALT};
 use straightedge::plan::{self, Bounds, GdOptions, Planner};
 use web_time::Instant;
 
@@ -61,8 +61,8 @@ impl LandscapeArgs {
             let m = load(p, self.env)?;
             let fast = plan::fast::FastRollout::new(&m.model)?;
             let bounds = Bounds::for_model(&m.model, &space);
-            let z0 = plan::observe(&m.model, sim.as_ref(), &[&pair.start])?;
-            let zg = plan::observe(&m.model, sim.as_ref(), &[&pair.goal])?;
+            let z0 = sim::observe(&m.model, sim.as_ref(), &[&pair.start])?;
+            let zg = sim::observe(&m.model, sim.as_ref(), &[&pair.goal])?;
             let t = Instant::now();
             let fs = m.model.cfg.frameskip;
             let values = plan::landscape::landscape(
@@ -82,7 +82,7 @@ impl LandscapeArgs {
             let ms = t.elapsed().as_secs_f64() * 1e3;
             let free = &GdOptions::default();
             let best = Planner::Gd(free.clone()).plan(&fast, &z0, &zg, &bounds)?;
-            let raw = plan::raw_actions(&m.model, &best.plans[0].chunks);
+            let raw = sim::raw_actions(&m.model, &best.plans[0].chunks);
             let mean_first = [0, 1].map(|k| raw[..fs].iter().map(|a| a[k]).sum::<f32>() / fs as f32);
             if star[0].is_nan() {
                 star = mean_first;

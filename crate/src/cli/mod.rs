@@ -11,6 +11,7 @@ pub mod geodesic;
 pub mod heatmap;
 pub mod landscape;
 pub mod manifest;
+pub mod probe;
 pub mod render;
 mod results;
 pub mod rollout;
@@ -20,28 +21,40 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use straightedge::env::{EnvKind, Environment};
-use straightedge::model::{weights, WorldModel};
+use straightedge::eval::evaluation::NamedModel;
+use straightedge::eval::{Mode, SeedRun};
+use straightedge::plan::Planner;
 
-/// A weights file loaded for evaluation.
-pub struct Loaded {
-    /// File stem (the model's name in results).
-    pub name: String,
-    /// straight / plain (from the file's training summary).
-    pub variant: String,
-    /// The model.
-    pub model: WorldModel,
+/// Loads a weights file, checking it was trained on `env`; named by its file stem.
+pub fn load(path: &Path, env: EnvKind) -> Result<NamedModel> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    NamedModel::from_bytes(&name, &bytes, env).with_context(|| path.display().to_string())
 }
 
-/// Loads a weights file, checking it was trained on `env`.
-pub fn load(path: &Path, env: EnvKind) -> Result<Loaded> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let model = weights::load(&bytes, Some(env)).with_context(|| path.display().to_string())?;
-    let variant = weights::metadata_entry(&bytes, "training")?
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|t| t.get("variant").and_then(|v| v.as_str()).map(str::to_string))
-        .unwrap_or_else(|| "unknown".into());
-    let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    Ok(Loaded { name, variant, model })
+/// Prints a model's seed as it finishes to stderr (and, open loop, whose fault the failures
+/// are): the progress of
+/// [`evaluate`](straightedge::eval::evaluation::evaluate).
+pub fn report_seed(planner: &Planner, mode: Mode) -> impl FnMut(&str, u64, &SeedRun) + '_ {
+    move |name, seed, run| {
+        eprintln!(
+            "  {name} {} {} seed {seed}: {:.1}% ({:.1} ms/plan)",
+            planner.name(),
+            mode.name(),
+            100.0 * run.rate(),
+            run.plan_ms_mean
+        );
+        if let Some((failed, model, optimiser)) = run.failures_by_cause() {
+            let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len().max(1) as f32;
+            eprintln!(
+                "    model cost: plan {:.4}, the pair's own actions {:.4} (mean); of {failed} failures, {model} \
+                 planned cheaper than the pair's own actions (the model's error), {optimiser} not (the \
+                 optimiser's)",
+                mean(&run.plan_cost),
+                mean(&run.reference_cost),
+            );
+        }
+    }
 }
 
 /// The items of a comma-separated list (`what` names the flag in errors).

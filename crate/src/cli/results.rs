@@ -9,14 +9,14 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use serde::Serialize;
 use straightedge::env::{self, EnvKind};
+use straightedge::eval::evaluation::{evaluate, Evaluation, ModelResult, NamedModel, PairSet};
 use straightedge::eval::{self, heatmap, Mode, PairProtocol, SeedRun, EVAL_SALT};
 use straightedge::model::LatentKind;
 use straightedge::plan::{CemOptions, GdOptions, Planner};
 use web_time::Instant;
 
-use super::eval::{evaluate, Evaluation, ModelResult, PairSet};
 use super::heatmap::{Correlation, HeatmapScore};
-use super::{default_models, load, Loaded};
+use super::{default_models, load, report_seed};
 
 /// GD starts per plan in the restarts column.
 const ALL_RESTARTS: usize = 4;
@@ -139,7 +139,7 @@ fn heatmap_goal_seeds(salt: u64) -> Vec<u64> {
 /// Every evaluation and the heatmaps of one env's models.
 fn evaluate_env(
     env: EnvKind,
-    models: &[Loaded],
+    models: &[NamedModel],
     set: &PairSet,
     budget: usize,
     goal_seeds: &[u64],
@@ -150,7 +150,8 @@ fn evaluate_env(
     let crossing = PairSet { protocol: PairProtocol::Crossing, ..*set };
     // The pairs are reproducible from the seeds (`eval --json` prints them); keep the file small.
     let run = |planner: &Planner, mode: Mode, set: &PairSet| {
-        evaluate(env, models, planner, mode, budget, set).map(|e| Evaluation { pairs: Vec::new(), ..e })
+        evaluate(env, models, planner, mode, budget, set, &mut report_seed(planner, mode))
+            .map(|e| Evaluation { pairs: Vec::new(), ..e })
     };
     let ol = run(&gd, Mode::OpenLoop, set)?;
     let x_ol = run(&gd, Mode::OpenLoop, &crossing)?;
@@ -173,7 +174,7 @@ fn evaluate_env(
 
 /// The heatmaps of `models` for the goals of `goal_seeds`. Goals that fall inside the scene's
 /// walls (another door) are skipped.
-fn heatmaps(env: EnvKind, models: &[Loaded], goal_seeds: &[u64]) -> Result<Vec<HeatmapGoal>> {
+fn heatmaps(env: EnvKind, models: &[NamedModel], goal_seeds: &[u64]) -> Result<Vec<HeatmapGoal>> {
     let mut sim = env::make(env);
     let context = sim.reset(0);
     let mut goals = Vec::new();

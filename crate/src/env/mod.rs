@@ -138,7 +138,7 @@ impl EnvKind {
         }
     }
 
-    /// The proprio inputs of `state` (see [`proprio_indices`](Self::proprio_indices)).
+    /// The proprio inputs of `state` (see `proprio_indices`).
     pub fn proprio(self, state: &[f32]) -> Vec<f32> {
         self.proprio_indices().iter().map(|&i| state[i]).collect()
     }

@@ -5,10 +5,10 @@
 
 use serde::Serialize;
 
+use super::sim;
 use crate::env::geodesic::{self, GeodesicMap, Neighbors};
 use crate::env::{Environment, Grid};
 use crate::model::WorldModel;
-use crate::plan;
 use crate::{Error, Result};
 
 /// Embeddings of the agent at every free cell of an env's grid, for one context (door, block).
@@ -51,7 +51,7 @@ impl GridEmbedding {
         }
         let dim = model.cfg.latent_dim;
         let refs: Vec<&[f32]> = states.iter().map(Vec::as_slice).collect();
-        let latents = plan::observe(model, env, &refs)?.flatten_all()?.to_vec1::<f32>()?;
+        let latents = sim::observe(model, env, &refs)?.flatten_all()?.to_vec1::<f32>()?;
         Ok(GridEmbedding { grid, context: context.to_vec(), index, latents, dim, weights: model.cfg.cost_weights() })
     }
 
@@ -102,7 +102,7 @@ pub struct Heatmap {
 pub fn heatmap(model: &WorldModel, env: &dyn Environment, emb: &GridEmbedding, goal: &[f32]) -> Result<Heatmap> {
     crate::env::check_state_shape(env.state_names(), goal)?;
     let geo = geodesic::distance_map_on(env, &emb.context, emb.grid, [goal[0], goal[1]], Neighbors::Eight)?;
-    let zg = plan::observe(model, env, &[goal])?.flatten_all()?.to_vec1::<f32>()?;
+    let zg = sim::observe(model, env, &[goal])?.flatten_all()?.to_vec1::<f32>()?;
     let latent = emb.distances(&zg)?;
     let (mut a, mut b, mut p) = (Vec::new(), Vec::new(), Vec::new());
     for (k, (l, g)) in latent.iter().zip(&geo.distances).enumerate() {

@@ -1,13 +1,22 @@
-//! Evaluation: planning success judged by the true simulator on held-out start/goal pairs,
-//! latent-distance heatmaps against geodesic distance, the world model's open-loop rollout error,
-//! and the latent curvature of held-out trajectories.
+//! Evaluation: planning success judged by the true simulator on held-out start/goal pairs
+//! (`episode`: one episode to its end, open loop or MPC, which the CLI and the page both run;
+//! `evaluation`: models over seeds of pairs, what `eval` prints and RESULTS.md holds; `paired`:
+//! their intervals and McNemar test), latent-distance heatmaps against geodesic distance, the
+//! world model's open-loop rollout error, the latent curvature of held-out trajectories, a
+//! trajectory's latent path (`latent_path`), probes of what a latent holds (`probe`), and the
+//! glue between a model and a simulator (`sim`).
 
 pub mod curvature;
+pub mod episode;
+pub mod evaluation;
 pub mod figure;
 pub mod heatmap;
+pub mod latent_path;
 pub mod mpc;
 pub mod paired;
+pub mod probe;
 pub mod rollout;
+pub mod sim;
 
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
@@ -15,8 +24,9 @@ use serde::{Deserialize, Serialize};
 use crate::env::dataset::Policy;
 use crate::env::{self, rng, EnvKind, StartGoal};
 use crate::model::WorldModel;
-use crate::plan::{self, Bounds, Cost, Planner};
+use crate::plan::{self, Cost, Planner};
 use crate::{Error, Result};
+use sim::observe;
 
 /// Salt of the evaluation pairs (reported numbers): disjoint from gen-data and from the
 /// held-out curvature trajectories.
@@ -214,39 +224,31 @@ pub fn run_pairs(
     let mut envs: Vec<Box<dyn env::Environment>> = pairs.iter().map(|_| env::make(kind)).collect();
     let starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
     let goals: Vec<Vec<f32>> = pairs.iter().map(|p| p.goal.clone()).collect();
-    let mut reference_cost = Vec::new();
-    let mut replans = Vec::new();
-    let (finals, success, plan_ms, plan_cost) = match mode {
+    let planner = match mode {
+        Mode::OpenLoop => planner.clone(),
+        Mode::Mpc | Mode::MpcCold => planner.with_cost(Cost::mpc_for(kind)),
+    };
+    let eps = episode::episodes(model, &mut envs, &starts, &goals, &planner, mode, budget)?;
+    let finals: Vec<Vec<f32>> = eps.iter().map(|e| e.states.last().cloned().unwrap_or_default()).collect();
+    let success = eps.iter().map(|e| e.success).collect();
+    let (plan_ms, plan_cost, reference_cost, replans) = match mode {
         Mode::OpenLoop => {
-            let z0 = plan::observe(model, envs[0].as_ref(), &refs(&starts))?;
-            let zg = plan::observe(model, envs[0].as_ref(), &refs(&goals))?;
-            let bounds = Bounds::for_model(model, &envs[0].action_space());
+            let z0 = observe(model, envs[0].as_ref(), &refs(&starts))?;
+            let zg = observe(model, envs[0].as_ref(), &refs(&goals))?;
             let fast = plan::fast::FastRollout::new(model)?;
-            let plans = planner.plan(&fast, &z0, &zg, &bounds)?;
-            reference_cost = reference_costs(&fast, model, pairs, &z0, &zg, planner)?;
-            let mut finals = Vec::new();
-            let mut success = Vec::new();
-            for (i, p) in plans.plans.iter().enumerate() {
-                let states = plan::execute(envs[i].as_mut(), &starts[i], &plan::raw_actions(model, &p.chunks))?;
-                let last = states.last().cloned().unwrap_or_default();
-                success.push(envs[i].is_success(&last, &goals[i]));
-                finals.push(last);
-            }
-            let plan_cost = plans.plans.iter().map(|p| p.final_loss).collect();
-            (finals, success, plans.ms / pairs.len().max(1) as f64, plan_cost)
-        }
-        Mode::Mpc | Mode::MpcCold => {
-            let cost = Cost::mpc_for(kind);
-            let eps = mpc::mpc(model, &mut envs, &starts, &goals, &planner.with_cost(cost), budget, mode == Mode::Mpc)?;
-            replans = eps.iter().map(|e| e.replans).collect();
-            let ms: f64 = eps.iter().map(|e| e.plan_ms).sum();
-            let finals = eps.iter().map(|e| e.states.last().cloned().unwrap_or_default()).collect();
+            let reference_cost = reference_costs(&fast, model, pairs, &z0, &zg, &planner)?;
+            let plan_cost = eps.iter().flat_map(|e| e.plans.iter().map(|p| p.final_loss)).collect();
             (
-                finals,
-                eps.iter().map(|e| e.success).collect(),
-                ms / replans.iter().sum::<usize>().max(1) as f64,
+                eps.iter().map(|e| e.plan_ms).sum::<f64>() / pairs.len().max(1) as f64,
+                plan_cost,
+                reference_cost,
                 Vec::new(),
             )
+        }
+        Mode::Mpc | Mode::MpcCold => {
+            let replans: Vec<usize> = eps.iter().map(episode::Episode::replans).collect();
+            let ms: f64 = eps.iter().map(|e| e.plan_ms).sum();
+            (ms / replans.iter().sum::<usize>().max(1) as f64, Vec::new(), Vec::new(), replans)
         }
     };
     let final_distance =

@@ -2,31 +2,13 @@
 //! plans with a [`Planner`] in the model and steps the env with the plan's first chunk.
 
 use candle_core::{Device, Tensor};
-use serde::Serialize;
 
+use super::episode::Episode;
+use super::sim::{observe, raw_actions};
 use crate::env::Environment;
 use crate::model::WorldModel;
-use crate::plan::{fast, observe, raw_actions, Bounds, Planner};
+use crate::plan::{fast, Bounds, Planner};
 use crate::{Error, Result};
-
-/// How a receding-horizon (MPC) episode went.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct MpcEpisode {
-    /// States visited (start first).
-    pub states: Vec<Vec<f32>>,
-    /// Raw actions executed.
-    pub actions: Vec<[f32; 2]>,
-    /// The simulator judged the goal reached at the end of an executed chunk (the episode stops
-    /// there), or at the start.
-    pub success: bool,
-    /// Plans made.
-    pub replans: usize,
-    /// Planning time, summed (ms).
-    pub plan_ms: f64,
-    /// The plan made at each replan (normalised chunks, `horizon × chunk` values), of which the
-    /// first chunk was executed.
-    pub plans: Vec<Vec<f32>>,
-}
 
 /// Receding-horizon control, batched over episodes: every model step, each unfinished episode
 /// replans from its current observation, executes the first chunk, and stops once the simulator
@@ -35,7 +17,7 @@ pub struct MpcEpisode {
 /// env steps). An episode whose start already meets the goal makes no plan.
 /// With `warm_start` (the paper's code's MPC) every replan starts from the episode's previous
 /// plan without the chunk just executed, the zero action appended; without it, from the zero
-/// action. The planner's [`Cost`] is resolved per replan ([`Cost::at_replan`]: PushT's staged
+/// action. The planner's [`Cost`](crate::plan::Cost) is resolved per replan ([`Cost::at_replan`](crate::plan::Cost::at_replan): PushT's staged
 /// objective). A budget outside 1..=200 is an error.
 pub fn mpc(
     model: &WorldModel,
@@ -45,7 +27,7 @@ pub fn mpc(
     planner: &Planner,
     budget: usize,
     warm_start: bool,
-) -> Result<Vec<MpcEpisode>> {
+) -> Result<Vec<Episode>> {
     if envs.len() != starts.len() || starts.len() != goals.len() || envs.is_empty() {
         return Err(Error::InvalidArgument("need one env, start and goal per episode".into()));
     }
@@ -56,20 +38,12 @@ pub fn mpc(
     let dynamics = fast::FastRollout::new(model)?;
     let goal_refs: Vec<&[f32]> = goals.iter().map(Vec::as_slice).collect();
     let zg_all = observe(model, envs[0].as_ref(), &goal_refs)?;
-    let mut eps: Vec<MpcEpisode> = Vec::with_capacity(starts.len());
-    for (env, s) in envs.iter_mut().zip(starts) {
+    let mut eps: Vec<Episode> = Vec::with_capacity(starts.len());
+    for ((env, s), g) in envs.iter_mut().zip(starts).zip(goals) {
         env.set_state(s)?;
-        eps.push(MpcEpisode {
-            states: vec![env.state()],
-            actions: vec![],
-            success: false,
-            replans: 0,
-            plan_ms: 0.0,
-            plans: vec![],
-        });
-    }
-    for (i, e) in eps.iter_mut().enumerate() {
-        e.success = envs[i].is_success(&e.states[0], &goals[i]);
+        let start = env.state();
+        let success = env.is_success(&start, g);
+        eps.push(Episode::at(start, success));
     }
     let c = bounds.zero.len(); // one chunk: frameskip actions
                                // With `warm_start`, each episode's next initial plan (an episode still live at a replan was
@@ -89,18 +63,17 @@ pub fn mpc(
         let planner = planner.with_cost(planner.objective().0.at_replan(replan, planner.horizon()));
         let plans = planner.plan_from(&dynamics, &z0, &zg, &bounds, init.as_deref())?;
         let share = plans.ms / live.len() as f64;
-        for (p, &i) in plans.plans.iter().zip(&live) {
+        for (p, &i) in plans.plans.into_iter().zip(&live) {
             if warm_start {
                 next[i] = p.chunks[c..].iter().chain(&bounds.zero).copied().collect();
             }
             let e = &mut eps[i];
-            e.replans += 1;
             e.plan_ms += share;
-            e.plans.push(p.chunks.clone());
             for a in raw_actions(model, &p.chunks[..c]) {
                 e.states.push(envs[i].step(a)?.state);
                 e.actions.push(a);
             }
+            e.plans.push(p);
             e.success = e.states.last().is_some_and(|st| envs[i].is_success(st, &goals[i]));
         }
     }

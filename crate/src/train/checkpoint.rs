@@ -8,8 +8,8 @@ use candle_core::{DType, Device, Tensor};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::losses::IDM_GROUP;
 use super::options::TrainOptions;
+use super::options::IDM_GROUP;
 use super::trainer::Trainer;
 use crate::env::dataset::Dataset;
 use crate::model::{weights, Config};

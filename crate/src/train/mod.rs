@@ -26,10 +26,12 @@
 //!
 //! `options.rs` holds what a run does ([`TrainOptions`] and the named [`Recipe`]s), `trainer.rs`
 //! the run itself and its joint phase (`predictor_phase.rs` the predictor-only one), `losses.rs`
-//! the loss terms and validation, `checkpoint.rs` the files a run writes and resumes from.
+//! the loss terms, `forward.rs` the forward pass that computes them and validation,
+//! `checkpoint.rs` the files a run writes and resumes from.
 
 pub mod adamw;
 mod checkpoint;
+mod forward;
 mod losses;
 mod options;
 mod predictor_phase;

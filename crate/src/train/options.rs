@@ -8,10 +8,13 @@
 use serde::de::{value, DeserializeOwned, IntoDeserializer};
 use serde::{Deserialize, Serialize};
 
-use super::losses::IDM_GROUP;
 use crate::env::EnvKind;
 use crate::model::PROPRIO_GROUP;
 use crate::{Error, Result};
+
+/// The parameter group of the inverse-dynamics head: trained at the predictor's rate, checkpointed,
+/// never in the shipped weights file.
+pub(super) const IDM_GROUP: &str = "idm";
 
 /// Learning rates per parameter group.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -13,8 +13,9 @@ use serde::{Deserialize, Serialize};
 use web_time::Instant;
 
 use super::adamw::{AdamW, AdamWParams};
-use super::losses::{BatchLosses, IdmHead, IDM_GROUP};
+use super::losses::{BatchLosses, IdmHead};
 use super::options::TrainOptions;
+use super::options::IDM_GROUP;
 use super::WINDOW;
 use crate::env::dataset::Dataset;
 use crate::env::rng::{self as erng};
