@@ -11,10 +11,10 @@ import assert from "node:assert/strict";
 import { mkdirSync, mkdtempSync, readdirSync, readFileSync, symlinkSync, writeFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { ROOT, ARTIFACTS, TIMEOUT, PLAN_TIMEOUT, serve, serveGzip, launchBrowser, writeTamperedWeights, demo, data, shadowText, waitReady, setSelect, plan, perfSummary } from "./helpers.mjs";
+import { ROOT, ARTIFACTS, MANIFEST, TIMEOUT, PLAN_TIMEOUT, serve, serveGzip, launchBrowser, writeTamperedWeights, demo, data, shadowText, waitReady, setSelect, plan, perfSummary } from "./helpers.mjs";
 
 const WWW = join(ROOT, "www");
-const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+const manifest = MANIFEST;
 const hasWeights = (env) => ["straight", "plain"].every((v) => manifest.models.some((m) => m.env === env && m.variant === v));
 /** Views of the env frames (world x0 and extent of the square), as in www/demo/envs.js. */
 const VIEW = { wall: [0, 65], umaze: [-0.5, 5], teleport: [-0.5, 5], medium: [-0.5, 8], pusht: [0, 512] };

@@ -7,12 +7,11 @@ import assert from "node:assert/strict";
 import { execFileSync } from "node:child_process";
 import { existsSync, readFileSync } from "node:fs";
 import { join } from "node:path";
-import { ROOT, loadNodePackage } from "./helpers.mjs";
+import { ROOT, loadNodePackage, shippedEntry } from "./helpers.mjs";
 
 const se = loadNodePackage();
 const CLI = join(ROOT, "target", "debug", "straightedge");
-const MANIFEST = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
-const ENTRY = MANIFEST.models.find((m) => m.env === "umaze" && m.variant === "straight" && (m.latent ?? "global") === "global");
+const ENTRY = shippedEntry("umaze", "straight");
 const PAIRS = 8;
 
 /** `straightedge eval --json` of the shipped straightened UMaze model on seed 0's first PAIRS pairs. */

@@ -10,6 +10,10 @@ import { createRequire } from "node:module";
 
 export const ROOT = join(dirname(fileURLToPath(import.meta.url)), "..");
 export const ARTIFACTS = join(ROOT, "tests", "artifacts");
+/** weights/manifest.json: the one place the tests read it (a copy to change: structuredClone). */
+export const MANIFEST = Object.freeze(JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8")));
+/** The manifest entry of `env`'s shipped `variant` model (of `latent` latents, global unless said). */
+export const shippedEntry = (env, variant, latent = "global") => MANIFEST.models.find((m) => m.env === env && m.variant === variant && (m.latent ?? "global") === latent);
 mkdirSync(ARTIFACTS, { recursive: true });
 
 /** The nodejs build of the wasm package (built by scripts/test.sh into pkg-node/). */
@@ -183,7 +187,7 @@ export function ask(page, msg, ms = 60_000) {
  * `env` / `variant` model is wrong, so loading that model must fail its integrity check.
  */
 export function writeTamperedWeights(dir, env, variant) {
-  const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+  const manifest = structuredClone(MANIFEST);
   const tampered = join(dir, "tampered");
   mkdirSync(tampered);
   for (const m of manifest.models) {

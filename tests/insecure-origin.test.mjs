@@ -6,13 +6,13 @@ import assert from "node:assert/strict";
 import { mkdtempSync, readFileSync, readdirSync, symlinkSync, writeFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { ROOT, serveGzip, launchBrowser, startWorker, ask, writeTamperedWeights } from "./helpers.mjs";
+import { ROOT, MANIFEST, serveGzip, launchBrowser, startWorker, ask, writeTamperedWeights } from "./helpers.mjs";
 
 test("on a plain-http origin without crypto.subtle the weights are checked in Rust", { timeout: 300_000 }, async () => {
   // A site with the demo and a copy of the weights whose manifest lists a wrong digest for one.
   const dir = mkdtempSync(join(tmpdir(), "straightedge-insecure-"));
   for (const name of readdirSync(join(ROOT, "www"))) symlinkSync(join(ROOT, "www", name), join(dir, name));
-  const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+  const manifest = MANIFEST;
   writeTamperedWeights(dir, "umaze", "plain");
   // Served, not answered by the test: Chromium blocks an insecure page with no address of its
   // own from loading its worker from the loopback server.

@@ -4,14 +4,11 @@ import { test } from "node:test";
 import assert from "node:assert/strict";
 import { readFileSync } from "node:fs";
 import { join } from "node:path";
-import { ROOT, loadNodePackage } from "./helpers.mjs";
+import { ROOT, MANIFEST, loadNodePackage, shippedEntry } from "./helpers.mjs";
 
 const se = loadNodePackage();
-const MANIFEST = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
 /** A shipped model from weights/ by its manifest entry (checked against the manifest's sha256). */
 const loadShipped = (entry) => se.Model.fromManifest(readFileSync(join(ROOT, "weights", entry.file)), entry);
-/** The manifest entry of `env`'s shipped `variant` model. */
-const shippedEntry = (env, variant) => MANIFEST.models.find((m) => m.env === env && m.variant === variant);
 
 test("every environment resets, steps and renders from JS", () => {
   assert.deepEqual(se.envNames(), ["wall", "umaze", "medium", "teleport", "pusht"]);
@@ -49,9 +46,7 @@ test("bad input throws a named Error and the env keeps working", () => {
 test("a shipped model loads from bytes, encodes, and refuses bad bytes", async () => {
   const { readFileSync } = await import("node:fs");
   const { join } = await import("node:path");
-  const { ROOT } = await import("./helpers.mjs");
-  const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
-  const entry = manifest.models.find((m) => m.env === "wall" && m.variant === "straight");
+  const entry = shippedEntry("wall", "straight");
   const bytes = readFileSync(join(ROOT, "weights", entry.file));
   const model = se.Model.fromManifest(bytes, entry);
   const env = new se.Env("wall");

@@ -7,10 +7,10 @@
 // growing after warm-up.
 import { join } from "node:path";
 import { readFileSync } from "node:fs";
-import { ROOT, serveGzip, launchBrowser } from "./helpers.mjs";
+import { ROOT, MANIFEST, serveGzip, launchBrowser } from "./helpers.mjs";
 
 const PLANS = Number(process.argv[2] ?? 500);
-const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+const manifest = MANIFEST;
 const envs = ["umaze", "wall", "medium", "teleport", "pusht"].filter((e) =>
   ["straight", "plain"].every((v) => manifest.models.some((m) => m.env === e && m.variant === v)),
 );

@@ -9,10 +9,10 @@ import { test } from "node:test";
 import assert from "node:assert/strict";
 import { readFileSync } from "node:fs";
 import { join } from "node:path";
-import { loadNodePackage, ROOT } from "./helpers.mjs";
+import { loadNodePackage, MANIFEST, ROOT } from "./helpers.mjs";
 
 const se = loadNodePackage();
-const manifest = JSON.parse(readFileSync(join(ROOT, "weights", "manifest.json"), "utf8"));
+const manifest = MANIFEST;
 const PLANS = Number(process.env.SOAK_PLANS ?? 500);
 
 test(`${PLANS} plans in a row: memory plateaus`, () => {
