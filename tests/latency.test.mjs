@@ -12,7 +12,7 @@ import { ROOT, TIMEOUT, serveGzip, launchBrowser, demo, waitReady, setSelect, pl
 /** Clicks on Plan in a row (the first is the first plan after the page is ready). */
 const PLANS = 8;
 /** Phases every open-loop plan goes through (demo/timing.js's PHASES has them all). */
-const PHASES = ["to-worker", "plan", "rollout", "to-page", "draw"];
+const PHASES = ["to-worker", "episode", "to-page", "draw"];
 
 let server, browser;
 before(async () => {

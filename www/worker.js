@@ -236,7 +236,7 @@ function planOne(envName, variant, s0, g0, opts, mode, spans, keep = true) {
   const stride = e.stateNames().length;
   e.setState(s0);
   const t0 = performance.now();
-  const run = spans.time(mode === "open-loop" ? "plan" : "mpc", () => m.episode(e, s0, g0, { ...opts, recordIterates: true }, mode), variant);
+  const run = spans.time("episode", () => m.episode(e, s0, g0, { ...opts, recordIterates: true }, mode), variant);
   // An MPC episode whose start already meets the goal makes no plan: the page still shows the
   // plan the model would make from there.
   const plan = run.plans[0] ?? spans.time("plan", () => m.plan(e, s0, g0, { ...opts, recordIterates: true }), variant);

@@ -12,15 +12,16 @@ export const PLAN = "straightedge.plan";
  * - `to-worker`: the request posted → the worker reads it (waiting for what the worker runs)
  * - `wait`: the worker has it → it starts (requests queued before it)
  * - `check`: the worker checks the arguments
- * - `plan`, `rollout` / `mpc`, `judge`: the planner, the simulator executing the plan (open
- *   loop, or MPC), success as the simulator judges it, per model
+ * - `episode`: one episode in Rust, per model (`Model.episode`: the planner, the simulator
+ *   executing the plan, open loop or MPC, and success as the simulator judges it); `plan`: the
+ *   plan shown when an MPC episode needed none (its start already at the goal)
  * - `to-page`: a reply posted → the page has it (the copy, and the page's own queue); once per
  *   model, as each result comes on its own
  * - `draw`: the page draws the result, per model
  * The imagined rollout (`decode`) and the playback frames (`frames`) come after the plan is
  * drawn, from the worker's `media` request: they are not part of a plan's round trip.
  */
-export const PHASES = Object.freeze(["edit", "to-worker", "wait", "check", "plan", "rollout", "mpc", "judge", "to-page", "draw"]);
+export const PHASES = Object.freeze(["edit", "to-worker", "wait", "check", "episode", "plan", "to-page", "draw"]);
 /** Plans whose summaries the element keeps (and whose measures stay on the timeline). */
 const KEEP = 50;
 
