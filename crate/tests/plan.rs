@@ -286,7 +286,7 @@ fn warm_started_mpc_replans_from_the_shifted_previous_plan_and_cold_mpc_from_zer
     let c = zero.len();
     let run = |warm: bool| {
         let mut envs: Vec<_> = (0..starts.len()).map(|_| env::make(EnvKind::Umaze)).collect();
-        straightedge::eval::mpc::mpc(&model, &mut envs, &starts, &goals, &planner, 3, warm).unwrap()
+        straightedge::eval::episode::mpc(&model, &mut envs, &starts, &goals, &planner, 3, warm).unwrap()
     };
     let (warm, cold) = (run(true), run(false));
     let tol = lr as f32 + 1e-4;
@@ -333,9 +333,16 @@ fn mpc_judges_the_goal_at_the_end_of_each_executed_chunk() {
     starts[5] = goals[5].clone();
     let mut envs: Vec<_> = (0..starts.len()).map(|_| env::make(EnvKind::Umaze)).collect();
     let judge = env::make(EnvKind::Umaze);
-    let eps =
-        straightedge::eval::mpc::mpc(&model, &mut envs, &starts, &goals, &Planner::Gd(GdOptions::default()), 6, true)
-            .unwrap();
+    let eps = straightedge::eval::episode::mpc(
+        &model,
+        &mut envs,
+        &starts,
+        &goals,
+        &Planner::Gd(GdOptions::default()),
+        6,
+        true,
+    )
+    .unwrap();
     let fs = model.cfg.frameskip;
     assert_eq!((eps[5].replans(), eps[5].actions.len(), eps[5].success), (0, 0, true));
     let mut reached = 0;

@@ -12,7 +12,6 @@ pub mod evaluation;
 pub mod figure;
 pub mod heatmap;
 pub mod latent_path;
-pub mod mpc;
 pub mod paired;
 pub mod probe;
 pub mod rollout;

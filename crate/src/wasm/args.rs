@@ -3,9 +3,8 @@
 
 use wasm_bindgen::prelude::*;
 
-use super::env::Env;
-use super::error::{about, named, ApiError};
-use crate::env::{check_state_shape, EnvKind};
+use super::error::{about, ApiError};
+use crate::env::EnvKind;
 
 // ── Arguments from JS ──
 // Numbers and arrays arrive as `JsValue` and are converted here: wasm-bindgen's own conversion
@@ -270,13 +269,6 @@ pub(super) fn length_mismatch(len: usize, item: usize, array: &'static str, with
     } else {
         array
     }
-}
-
-/// A state of `env` from JS: numbers, as many as the env's state has, all finite.
-pub(super) fn state_of(env: &Env, value: &JsValue, param: &'static str) -> Result<Vec<f32>, ApiError> {
-    let state = floats(value, param)?;
-    check_state_shape(env.0.state_names(), &state).map_err(named(param))?;
-    Ok(state)
 }
 
 /// `side × side` RGBA bytes as an `ImageData`.

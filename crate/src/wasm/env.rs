@@ -2,10 +2,10 @@
 
 use wasm_bindgen::prelude::*;
 
-use super::args::{env_kind, floats, frame_size, image_data, number, seed, show, state_of};
+use super::args::{env_kind, floats, frame_size, image_data, number, seed, show};
 use super::error::{about, err, js, named, pair_name, ApiError};
 use crate::env::geodesic::{distance_map, Neighbors};
-use crate::env::{self, Environment};
+use crate::env::{self, check_state_shape, Environment};
 use crate::eval::sim;
 
 /// One simulator: Wall, UMaze, Medium, Teleported-PointMaze or PushT.
@@ -206,4 +206,11 @@ impl Env {
             .map_err(|e| about(pair_name(("gx", gx), ("gy", gy), "gx, gy"), e))?;
         js(&map)
     }
+}
+
+/// A state of `env` from JS: numbers, as many as the env's state has, all finite.
+fn state_of(env: &Env, value: &JsValue, param: &'static str) -> Result<Vec<f32>, ApiError> {
+    let state = floats(value, param)?;
+    check_state_shape(env.0.state_names(), &state).map_err(named(param))?;
+    Ok(state)
 }

@@ -265,7 +265,7 @@ impl Model {
         let (start, goal) = (floats(start, "start")?, floats(goal, "goal")?);
         self.check_env(env)?;
         let kind = env.0.kind();
-        let budget = opts.budget.unwrap_or(MPC_BUDGET); // eval::mpc::mpc checks its range
+        let budget = opts.budget.unwrap_or(MPC_BUDGET); // eval::episode::mpc checks its range
         check_state_shape(env.0.state_names(), &goal).map_err(named("goal"))?;
         // A start the simulator refuses (inside a wall), in a simulator of its own: the
         // episode's is set to the start from scratch.
