@@ -269,7 +269,7 @@ function planOne(envName, variant, s0, g0, opts, mode, spans, keep = true) {
     replans: mode === "open-loop" ? 0 : run.replans,
     imaginedCount: plan.predicted.length / m.latentDim,
     imageSize: m.imageSize,
-    frameskip: m.config().frameskip,
+    frameskip: run.frameskip,
     frameIndex: Int32Array.from(frameSteps(n)),
     frameSize: FRAME,
   };

@@ -9,6 +9,7 @@ use candle_core::{Device, Tensor};
 use straightedge::env::{self, EnvKind};
 use straightedge::eval::sim;
 use straightedge::model::weights;
+use straightedge::plan::fast::FastRollout;
 use straightedge::plan::{self, conditioning, Bounds, CemOptions, Cost, Dynamics, GdOptions, LinearDynamics, Planner};
 #[cfg(target_arch = "wasm32")]
 use wasm_bindgen_test::wasm_bindgen_test;
@@ -278,15 +279,22 @@ fn a_shipped_model_plans_and_the_simulator_executes_the_plans() {
 fn warm_started_mpc_replans_from_the_shifted_previous_plan_and_cold_mpc_from_zero() {
     let model = shipped_umaze();
     let pairs = straightedge::eval::pairs(EnvKind::Umaze, 4, 3, straightedge::eval::VALIDATION_SALT).unwrap();
-    let starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
-    let goals: Vec<Vec<f32>> = pairs.iter().map(|p| p.goal.clone()).collect();
     let lr = 0.1;
     let planner = Planner::Gd(GdOptions { steps: 1, lr, ..GdOptions::default() });
     let zero = Bounds::for_model(&model, &env::make(EnvKind::Umaze).action_space()).zero;
     let c = zero.len();
     let run = |warm: bool| {
-        let mut envs: Vec<_> = (0..starts.len()).map(|_| env::make(EnvKind::Umaze)).collect();
-        straightedge::eval::episode::mpc(&model, &mut envs, &starts, &goals, &planner, 3, warm).unwrap()
+        let mut envs: Vec<_> = (0..pairs.len()).map(|_| env::make(EnvKind::Umaze)).collect();
+        straightedge::eval::episode::mpc(
+            &model,
+            &FastRollout::new(&model).unwrap(),
+            &mut envs,
+            &pairs,
+            &planner,
+            3,
+            warm,
+        )
+        .unwrap()
     };
     let (warm, cold) = (run(true), run(false));
     let tol = lr as f32 + 1e-4;
@@ -327,17 +335,16 @@ fn warm_started_mpc_replans_from_the_shifted_previous_plan_and_cold_mpc_from_zer
 #[cfg_attr(not(target_arch = "wasm32"), test)]
 fn mpc_judges_the_goal_at_the_end_of_each_executed_chunk() {
     let model = shipped_umaze();
-    let pairs = straightedge::eval::pairs(EnvKind::Umaze, 3, 6, straightedge::eval::VALIDATION_SALT).unwrap();
-    let mut starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
+    let mut pairs = straightedge::eval::pairs(EnvKind::Umaze, 3, 6, straightedge::eval::VALIDATION_SALT).unwrap();
+    pairs[5].start = pairs[5].goal.clone();
     let goals: Vec<Vec<f32>> = pairs.iter().map(|p| p.goal.clone()).collect();
-    starts[5] = goals[5].clone();
-    let mut envs: Vec<_> = (0..starts.len()).map(|_| env::make(EnvKind::Umaze)).collect();
+    let mut envs: Vec<_> = (0..pairs.len()).map(|_| env::make(EnvKind::Umaze)).collect();
     let judge = env::make(EnvKind::Umaze);
     let eps = straightedge::eval::episode::mpc(
         &model,
+        &FastRollout::new(&model).unwrap(),
         &mut envs,
-        &starts,
-        &goals,
+        &pairs,
         &Planner::Gd(GdOptions::default()),
         6,
         true,

@@ -8,9 +8,9 @@ use serde::Serialize;
 
 use super::sim::{execute, observe, raw_actions};
 use super::Mode;
-use crate::env::Environment;
+use crate::env::{Environment, StartGoal};
 use crate::model::WorldModel;
-use crate::plan::{fast, Bounds, Plan, Planner};
+use crate::plan::{Bounds, Dynamics, Plan, Planner};
 use crate::{Error, Result};
 
 /// How an episode went.
@@ -58,52 +58,62 @@ impl Episode {
     }
 }
 
+/// Refuses a batch without one simulator per pair, or an empty one.
+fn check_batch(envs: &[Box<dyn Environment>], pairs: &[StartGoal]) -> Result<()> {
+    if envs.len() != pairs.len() || envs.is_empty() {
+        return Err(Error::InvalidArgument("need one env per start/goal pair, and at least one".into()));
+    }
+    Ok(())
+}
+
 /// Runs one episode per start/goal pair, batched: `envs` holds a simulator per episode (of the
-/// model's env), the planner's objective as it is (the evaluation's MPC plans with each env's
-/// own, [`Cost::mpc_for`](crate::plan::Cost::mpc_for)); MPC (warm-started) and MPC cold make at
-/// most `budget` replans.
+/// model's env), `dynamics` is the model's rollout as the planner runs it (the fused
+/// [`FastRollout`](crate::plan::fast::FastRollout), built once by the caller), the planner's
+/// objective as it is (the evaluation's MPC plans with each env's own,
+/// [`Cost::mpc_for`](crate::plan::Cost::mpc_for)); MPC (warm-started) and MPC cold make at most
+/// `budget` replans.
 pub fn episodes(
     model: &WorldModel,
+    dynamics: &dyn Dynamics,
     envs: &mut [Box<dyn Environment>],
-    starts: &[Vec<f32>],
-    goals: &[Vec<f32>],
+    pairs: &[StartGoal],
     planner: &Planner,
     mode: Mode,
     budget: usize,
 ) -> Result<Vec<Episode>> {
-    if envs.len() != starts.len() || starts.len() != goals.len() || envs.is_empty() {
-        return Err(Error::InvalidArgument("need one env, start and goal per episode".into()));
+    match mode {
+        Mode::OpenLoop => {
+            check_batch(envs, pairs)?;
+            let z0 = observe(model, envs[0].as_ref(), &pairs.iter().map(|p| p.start.as_slice()).collect::<Vec<_>>())?;
+            let zg = observe(model, envs[0].as_ref(), &pairs.iter().map(|p| p.goal.as_slice()).collect::<Vec<_>>())?;
+            open_loop(model, dynamics, envs, pairs, (&z0, &zg), planner)
+        }
+        Mode::Mpc | Mode::MpcCold => mpc(model, dynamics, envs, pairs, planner, budget, mode == Mode::Mpc),
     }
-    let mut eps = match mode {
-        Mode::OpenLoop => open_loop(model, envs, starts, goals, planner)?,
-        Mode::Mpc | Mode::MpcCold => mpc(model, envs, starts, goals, planner, budget, mode == Mode::Mpc)?,
-    };
-    for ((e, env), goal) in eps.iter_mut().zip(envs.iter()).zip(goals) {
-        e.judge_visits(env.as_ref(), goal);
-    }
-    Ok(eps)
 }
 
-/// One plan per pair, all in one batch, each executed whole in its simulator.
-fn open_loop(
+/// One plan per pair from the pairs' latents `(starts, goals)` (`[n, D]` each, as
+/// [`observe`] gives them), all in one batch, each executed whole in its simulator.
+pub(super) fn open_loop(
     model: &WorldModel,
+    dynamics: &dyn Dynamics,
     envs: &mut [Box<dyn Environment>],
-    starts: &[Vec<f32>],
-    goals: &[Vec<f32>],
+    pairs: &[StartGoal],
+    (z0, zg): (&Tensor, &Tensor),
     planner: &Planner,
 ) -> Result<Vec<Episode>> {
-    let z0 = observe(model, envs[0].as_ref(), &super::refs(starts))?;
-    let zg = observe(model, envs[0].as_ref(), &super::refs(goals))?;
+    check_batch(envs, pairs)?;
     let bounds = Bounds::for_model(model, &envs[0].action_space());
-    let dynamics = fast::FastRollout::new(model)?;
-    let plans = planner.plan(&dynamics, &z0, &zg, &bounds)?;
-    let share = plans.ms / starts.len() as f64;
-    let mut eps = Vec::with_capacity(starts.len());
-    for (i, p) in plans.plans.into_iter().enumerate() {
+    let plans = planner.plan(dynamics, z0, zg, &bounds)?;
+    let share = plans.ms / pairs.len() as f64;
+    let mut eps = Vec::with_capacity(pairs.len());
+    for ((p, env), pair) in plans.plans.into_iter().zip(envs.iter_mut()).zip(pairs) {
         let actions = raw_actions(model, &p.chunks);
-        let states = execute(envs[i].as_mut(), &starts[i], &actions)?;
-        let success = states.last().is_some_and(|s| envs[i].is_success(s, &goals[i]));
-        eps.push(Episode { states, actions, success, first_success: None, plans: vec![p], plan_ms: share });
+        let states = execute(env.as_mut(), &pair.start, &actions)?;
+        let success = states.last().is_some_and(|s| env.is_success(s, &pair.goal));
+        let mut e = Episode { states, actions, success, first_success: None, plans: vec![p], plan_ms: share };
+        e.judge_visits(env.as_ref(), &pair.goal);
+        eps.push(e);
     }
     Ok(eps)
 }
@@ -115,37 +125,36 @@ fn open_loop(
 /// env steps). An episode whose start already meets the goal makes no plan.
 /// With `warm_start` (the paper's code's MPC) every replan starts from the episode's previous
 /// plan without the chunk just executed, the zero action appended; without it, from the zero
-/// action. The planner's [`Cost`](crate::plan::Cost) is resolved per replan ([`Cost::at_replan`](crate::plan::Cost::at_replan): PushT's staged
-/// objective). A budget outside 1..=200 is an error.
+/// action. The planner's [`Cost`](crate::plan::Cost) is resolved per replan
+/// ([`Cost::at_replan`](crate::plan::Cost::at_replan): PushT's staged objective). A budget
+/// outside 1..=200 is an error.
 pub fn mpc(
     model: &WorldModel,
+    dynamics: &dyn Dynamics,
     envs: &mut [Box<dyn Environment>],
-    starts: &[Vec<f32>],
-    goals: &[Vec<f32>],
+    pairs: &[StartGoal],
     planner: &Planner,
     budget: usize,
     warm_start: bool,
 ) -> Result<Vec<Episode>> {
-    if envs.len() != starts.len() || starts.len() != goals.len() || envs.is_empty() {
-        return Err(Error::InvalidArgument("need one env, start and goal per episode".into()));
-    }
+    check_batch(envs, pairs)?;
     if !(1..=200).contains(&budget) {
         return Err(Error::InvalidArgument(format!("the MPC budget must be 1..=200 replans, got {budget}")));
     }
     let bounds = Bounds::for_model(model, &envs[0].action_space());
-    let dynamics = fast::FastRollout::new(model)?;
-    let goal_refs: Vec<&[f32]> = goals.iter().map(Vec::as_slice).collect();
+    let goal_refs: Vec<&[f32]> = pairs.iter().map(|p| p.goal.as_slice()).collect();
     let zg_all = observe(model, envs[0].as_ref(), &goal_refs)?;
-    let mut eps: Vec<Episode> = Vec::with_capacity(starts.len());
-    for ((env, s), g) in envs.iter_mut().zip(starts).zip(goals) {
-        env.set_state(s)?;
+    let mut eps: Vec<Episode> = Vec::with_capacity(pairs.len());
+    for (env, pair) in envs.iter_mut().zip(pairs) {
+        env.set_state(&pair.start)?;
         let start = env.state();
-        let success = env.is_success(&start, g);
+        let success = env.is_success(&start, &pair.goal);
         eps.push(Episode::at(start, success));
     }
-    let c = bounds.zero.len(); // one chunk: frameskip actions
-                               // With `warm_start`, each episode's next initial plan (an episode still live at a replan was
-                               // live at the one before, so after the first replan every live episode has one).
+    // One chunk: frameskip actions. With `warm_start`, each episode's next initial plan (an
+    // episode still live at a replan was live at the one before, so after the first replan every
+    // live episode has one).
+    let c = bounds.zero.len();
     let mut next: Vec<Vec<f32>> = vec![Vec::new(); eps.len()];
     for replan in 0..budget {
         let live: Vec<usize> = (0..eps.len()).filter(|&i| !eps[i].success).collect();
@@ -159,7 +168,7 @@ pub fn mpc(
         let init: Option<Vec<f32>> =
             (warm_start && replan > 0).then(|| live.iter().flat_map(|&i| next[i].iter().copied()).collect());
         let planner = planner.with_cost(planner.objective().0.at_replan(replan, planner.horizon()));
-        let plans = planner.plan_from(&dynamics, &z0, &zg, &bounds, init.as_deref())?;
+        let plans = planner.plan_from(dynamics, &z0, &zg, &bounds, init.as_deref())?;
         let share = plans.ms / live.len() as f64;
         for (p, &i) in plans.plans.into_iter().zip(&live) {
             if warm_start {
@@ -172,8 +181,11 @@ pub fn mpc(
                 e.actions.push(a);
             }
             e.plans.push(p);
-            e.success = e.states.last().is_some_and(|st| envs[i].is_success(st, &goals[i]));
+            e.success = e.states.last().is_some_and(|st| envs[i].is_success(st, &pairs[i].goal));
         }
+    }
+    for ((e, env), pair) in eps.iter_mut().zip(envs.iter()).zip(pairs) {
+        e.judge_visits(env.as_ref(), &pair.goal);
     }
     Ok(eps)
 }

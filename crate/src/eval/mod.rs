@@ -51,7 +51,15 @@ pub enum Mode {
 }
 
 impl Mode {
-    /// CLI spelling.
+    /// Every mode.
+    pub const ALL: [Mode; 3] = [Mode::OpenLoop, Mode::Mpc, Mode::MpcCold];
+
+    /// The mode of a [`name`](Mode::name), if it is one.
+    pub fn from_name(name: &str) -> Option<Mode> {
+        Mode::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// The one spelling (CLI, RESULTS.json, the JS API, the page and its links).
     pub fn name(self) -> &'static str {
         match self {
             Mode::OpenLoop => "open-loop",
@@ -221,35 +229,30 @@ pub fn run_pairs(
         return Err(Error::InvalidArgument(format!("the model was trained on {}, not {kind}", model.cfg.env)));
     }
     let mut envs: Vec<Box<dyn env::Environment>> = pairs.iter().map(|_| env::make(kind)).collect();
-    let starts: Vec<Vec<f32>> = pairs.iter().map(|p| p.start.clone()).collect();
-    let goals: Vec<Vec<f32>> = pairs.iter().map(|p| p.goal.clone()).collect();
-    let planner = match mode {
-        Mode::OpenLoop => planner.clone(),
-        Mode::Mpc | Mode::MpcCold => planner.with_cost(Cost::mpc_for(kind)),
-    };
-    let eps = episode::episodes(model, &mut envs, &starts, &goals, &planner, mode, budget)?;
-    let finals: Vec<Vec<f32>> = eps.iter().map(|e| e.states.last().cloned().unwrap_or_default()).collect();
-    let success = eps.iter().map(|e| e.success).collect();
-    let (plan_ms, plan_cost, reference_cost, replans) = match mode {
+    let fast = plan::fast::FastRollout::new(model)?;
+    let (eps, plan_cost, reference_cost, replans) = match mode {
         Mode::OpenLoop => {
-            let z0 = observe(model, envs[0].as_ref(), &refs(&starts))?;
-            let zg = observe(model, envs[0].as_ref(), &refs(&goals))?;
-            let fast = plan::fast::FastRollout::new(model)?;
-            let reference_cost = reference_costs(&fast, model, pairs, &z0, &zg, &planner)?;
+            // The pairs' latents once, for the plans and for pricing the pairs' own actions.
+            let z0 = observe(model, envs[0].as_ref(), &pairs.iter().map(|p| p.start.as_slice()).collect::<Vec<_>>())?;
+            let zg = observe(model, envs[0].as_ref(), &pairs.iter().map(|p| p.goal.as_slice()).collect::<Vec<_>>())?;
+            let eps = episode::open_loop(model, &fast, &mut envs, pairs, (&z0, &zg), planner)?;
+            let reference_cost = reference_costs(&fast, model, pairs, &z0, &zg, planner)?;
             let plan_cost = eps.iter().flat_map(|e| e.plans.iter().map(|p| p.final_loss)).collect();
-            (
-                eps.iter().map(|e| e.plan_ms).sum::<f64>() / pairs.len().max(1) as f64,
-                plan_cost,
-                reference_cost,
-                Vec::new(),
-            )
+            (eps, plan_cost, reference_cost, Vec::new())
         }
         Mode::Mpc | Mode::MpcCold => {
-            let replans: Vec<usize> = eps.iter().map(episode::Episode::replans).collect();
-            let ms: f64 = eps.iter().map(|e| e.plan_ms).sum();
-            (ms / replans.iter().sum::<usize>().max(1) as f64, Vec::new(), Vec::new(), replans)
+            let planner = planner.with_cost(Cost::mpc_for(kind));
+            let eps = episode::episodes(model, &fast, &mut envs, pairs, &planner, mode, budget)?;
+            let replans = eps.iter().map(episode::Episode::replans).collect();
+            (eps, Vec::new(), Vec::new(), replans)
         }
     };
+    // Per plan: open loop one per episode, MPC one per replan.
+    let plan_ms = eps.iter().map(|e| e.plan_ms).sum::<f64>()
+        / eps.iter().map(episode::Episode::replans).sum::<usize>().max(1) as f64;
+    let finals: Vec<Vec<f32>> = eps.iter().map(|e| e.states.last().cloned().unwrap_or_default()).collect();
+    let success = eps.iter().map(|e| e.success).collect();
+    let goals: Vec<&[f32]> = pairs.iter().map(|p| p.goal.as_slice()).collect();
     let final_distance =
         finals.iter().zip(&goals).map(|(s, g)| ((s[0] - g[0]).powi(2) + (s[1] - g[1]).powi(2)).sqrt()).collect();
     Ok(SeedRun {

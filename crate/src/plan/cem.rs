@@ -66,14 +66,8 @@ pub fn cem_from(
     init: Option<&[f32]>,
 ) -> Result<Plans> {
     let start = Instant::now();
-    let b = check_pair(dynamics, z0, goal, opts.horizon)?;
+    let b = check_pair(dynamics, z0, goal, bounds, opts.horizon)?;
     let (c, h, n, k) = (dynamics.chunk_dim(), opts.horizon, opts.samples, opts.elites);
-    if bounds.zero.len() != c {
-        return Err(Error::InvalidArgument(format!(
-            "bounds are for chunks of {}, the model's are {c}",
-            bounds.zero.len()
-        )));
-    }
     if k == 0 || k > n || n > 100_000 || opts.iterations > 1000 || !(opts.init_std.is_finite() && opts.init_std > 0.0) {
         return Err(Error::InvalidArgument(format!(
             "need 0 < elites ≤ samples ≤ 100000, iterations ≤ 1000 and a positive init std (got {k}, {n}, {}, {})",

@@ -80,14 +80,8 @@ pub fn gd_from(
     init: Option<&[f32]>,
 ) -> Result<Plans> {
     let start = Instant::now();
-    let b = check_pair(dynamics, z0, goal, opts.horizon)?;
+    let b = check_pair(dynamics, z0, goal, bounds, opts.horizon)?;
     let c = dynamics.chunk_dim();
-    if bounds.zero.len() != c {
-        return Err(Error::InvalidArgument(format!(
-            "bounds are for chunks of {}, the model's are {c}",
-            bounds.zero.len()
-        )));
-    }
     let base = base_plans(init, b, opts.horizon, bounds)?;
     if opts.steps > 10_000 || !(opts.lr.is_finite() && opts.lr > 0.0) {
         return Err(Error::InvalidArgument(format!(

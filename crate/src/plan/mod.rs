@@ -142,7 +142,9 @@ pub struct Plans {
     pub ms: f64,
 }
 
-fn check_pair(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, horizon: usize) -> Result<usize> {
+/// Checks a batch of plans' inputs (latents of the model's size, finite, bounds of its chunk, a
+/// horizon in 1..=64): the number of plans.
+fn check_pair(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, bounds: &Bounds, horizon: usize) -> Result<usize> {
     let (b, d) = z0.dims2()?;
     if goal.dims2()? != (b, d) || d != dynamics.latent_dim() {
         return Err(Error::InvalidArgument(format!(
@@ -162,6 +164,13 @@ fn check_pair(dynamics: &dyn Dynamics, z0: &Tensor, goal: &Tensor, horizon: usiz
         if t.flatten_all()?.to_vec1::<f32>()?.iter().any(|v| !v.is_finite()) {
             return Err(Error::InvalidArgument(format!("the {what} latent has a NaN or infinite value")));
         }
+    }
+    let c = dynamics.chunk_dim();
+    if bounds.zero.len() != c {
+        return Err(Error::InvalidArgument(format!(
+            "bounds are for chunks of {}, the model's are {c}",
+            bounds.zero.len()
+        )));
     }
     Ok(b)
 }

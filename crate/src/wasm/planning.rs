@@ -8,37 +8,33 @@ use super::args::{floats, length_mismatch, show, whole};
 use super::env::Env;
 use super::error::{about, err, js, named, ApiError};
 use super::model::{plan_options, Model};
-use crate::env::{self, check_state_shape};
+use crate::env::{self, check_state_shape, StartGoal};
 use crate::eval::episode::{episodes, Episode};
 use crate::eval::{Mode, MPC_BUDGET};
 use crate::plan::{Bounds, Cost, Plan, PlanOptions};
 
-/// What `plan` returns.
+/// A plan as JS reads it: its raw actions beside the normalised chunks (`plan` and `episode`).
+#[derive(Serialize)]
+#[serde(rename_all = "camelCase")]
+struct PlanView {
+    actions: Vec<f32>,
+    chunks: Vec<f32>,
+    losses: Vec<f32>,
+    iterates: Vec<Vec<f32>>,
+    predicted: Vec<f32>,
+    final_loss: f32,
+}
+
+/// What `plan` returns: the plan, with its planner's settings and time.
 #[derive(Serialize)]
 #[serde(rename_all = "camelCase")]
 struct PlanOut {
     planner: &'static str,
     horizon: usize,
     frameskip: usize,
-    actions: Vec<f32>,
-    chunks: Vec<f32>,
-    losses: Vec<f32>,
-    iterates: Vec<Vec<f32>>,
-    predicted: Vec<f32>,
-    final_loss: f32,
+    #[serde(flatten)]
+    plan: PlanView,
     ms: f64,
-}
-
-/// One plan of what `episode` returns.
-#[derive(Serialize)]
-#[serde(rename_all = "camelCase")]
-struct PlanOfEpisode {
-    actions: Vec<f32>,
-    chunks: Vec<f32>,
-    losses: Vec<f32>,
-    iterates: Vec<Vec<f32>>,
-    predicted: Vec<f32>,
-    final_loss: f32,
 }
 
 /// What `episode` returns.
@@ -46,13 +42,14 @@ struct PlanOfEpisode {
 #[serde(rename_all = "camelCase")]
 struct EpisodeOut {
     mode: &'static str,
+    frameskip: usize,
     states: Vec<f32>,
     actions: Vec<f32>,
     success: bool,
     first_success: i64,
     replans: usize,
     budget: usize,
-    plans: Vec<PlanOfEpisode>,
+    plans: Vec<PlanView>,
     plan_ms: f64,
     ms: f64,
 }
@@ -97,12 +94,7 @@ impl Model {
             planner: planner.name(),
             horizon: planner.horizon(),
             frameskip: self.model.cfg.frameskip,
-            actions: self.model.denormalize_actions(&p.chunks),
-            iterates: p.iterates.iter().map(|c| self.model.denormalize_actions(c)).collect(),
-            chunks: p.chunks,
-            losses: p.losses,
-            predicted: p.predicted,
-            final_loss: p.final_loss,
+            plan: self.view(p),
             ms: plans.ms,
         })
     }
@@ -190,9 +182,10 @@ impl Model {
     /// shifted) or "mpc-cold" (each replan from the zero action). MPC plans with each env's own
     /// objective ("weighted", "staged" on PushT: `Cost::mpc_for`). Returns `{ mode, states
     /// (flat), actions (flat), success, firstSuccess (the first state judged at the goal,
-    /// mid-chunk included, or -1), replans, budget, plans: [{ actions, chunks, losses, iterates
-    /// (raw actions per iteration, if `recordIterates`), predicted, finalLoss }] (the plans that
-    /// ran, the first from the start), planMs, ms }`. Options as for `plan`, plus `budget`.
+    /// mid-chunk included, or -1), replans, budget, frameskip, plans: [{ actions, chunks, losses, iterates
+    /// (raw actions per iteration, if `recordIterates`: the first plan's only), predicted,
+    /// finalLoss }] (the plans that ran, the first from the start), planMs, ms }`. Options as for
+    /// `plan`, plus `budget`.
     pub fn episode(
         &self,
         env: &Env,
@@ -214,13 +207,14 @@ impl Model {
         let (ep, budget, ms) = self.run_episode(env, &start, &goal, &opts, mode)?;
         js(&EpisodeOut {
             mode: mode.name(),
+            frameskip: self.model.cfg.frameskip,
             states: ep.states.concat(),
             actions: ep.actions.concat(),
             success: ep.success,
             first_success: ep.first_success.map_or(-1, |t| t as i64),
             replans: ep.replans(),
             budget,
-            plans: ep.plans.iter().map(|p| self.plan_out(p)).collect(),
+            plans: ep.plans.into_iter().map(|p| self.view(p)).collect(),
             plan_ms: ep.plan_ms,
             ms,
         })
@@ -267,37 +261,36 @@ impl Model {
         let kind = env.0.kind();
         let budget = opts.budget.unwrap_or(MPC_BUDGET); // eval::episode::mpc checks its range
         check_state_shape(env.0.state_names(), &goal).map_err(named("goal"))?;
-        // A start the simulator refuses (inside a wall), in a simulator of its own: the
-        // episode's is set to the start from scratch.
-        env::make(kind).set_state(&start).map_err(named("start"))?;
+        // The episode runs in a simulator of its own (`env` is left as it was); a start that
+        // simulator refuses (inside a wall) is the start's fault.
+        let mut sim = env::make(kind);
+        sim.set_state(&start).map_err(named("start"))?;
         let t = Instant::now();
-        let mut sims = vec![env::make(kind)];
         let planner = opts.planner(if mode == Mode::OpenLoop { Cost::Terminal } else { Cost::mpc_for(kind) });
-        let ep = episodes(&self.model, &mut sims, &[start], &[goal], &planner, mode, budget).map_err(err)?;
+        let pair = StartGoal { start, goal, actions: Vec::new() };
+        let ep = episodes(&self.model, &self.dynamics, std::slice::from_mut(&mut sim), &[pair], &planner, mode, budget)
+            .map_err(err)?;
         let ep = ep.into_iter().next().ok_or_else(|| ApiError::internal("no episode"))?;
         Ok((ep, budget, t.elapsed().as_secs_f64() * 1e3))
     }
 
-    /// A plan as the page reads it: raw actions beside the normalised chunks.
-    fn plan_out(&self, p: &Plan) -> PlanOfEpisode {
-        PlanOfEpisode {
+    /// A plan as JS reads it.
+    fn view(&self, p: Plan) -> PlanView {
+        PlanView {
             actions: self.model.denormalize_actions(&p.chunks),
-            chunks: p.chunks.clone(),
-            losses: p.losses.clone(),
             iterates: p.iterates.iter().map(|it| self.model.denormalize_actions(it)).collect(),
-            predicted: p.predicted.clone(),
+            chunks: p.chunks,
+            losses: p.losses,
+            predicted: p.predicted,
             final_loss: p.final_loss,
         }
     }
 }
 
-/// A mode's name from JS: "open-loop", "mpc" or "mpc-cold".
+/// A mode's name from JS ([`Mode::name`]'s spellings).
 fn mode_of(value: &JsValue) -> Result<Mode, ApiError> {
-    let name = value.as_string();
-    match name.as_deref() {
-        Some("open-loop") => Ok(Mode::OpenLoop),
-        Some("mpc") => Ok(Mode::Mpc),
-        Some("mpc-cold") => Ok(Mode::MpcCold),
-        _ => Err(ApiError::new(&format!("mode must be \"open-loop\", \"mpc\" or \"mpc-cold\", got {}", show(value)))),
-    }
+    value.as_string().as_deref().and_then(Mode::from_name).ok_or_else(|| {
+        let [a, b, c] = Mode::ALL.map(Mode::name);
+        ApiError::new(&format!("mode must be \"{a}\", \"{b}\" or \"{c}\", got {}", show(value)))
+    })
 }
