@@ -125,7 +125,8 @@ pub(super) fn open_loop(
 /// env steps). An episode whose start already meets the goal makes no plan.
 /// With `warm_start` (the paper's code's MPC) every replan starts from the episode's previous
 /// plan without the chunk just executed, the zero action appended; without it, from the zero
-/// action. The planner's [`Cost`](crate::plan::Cost) is resolved per replan
+/// action. Iterates, if the planner records them, are kept for the first replan's plan only
+/// (the plan from the start). The planner's [`Cost`](crate::plan::Cost) is resolved per replan
 /// ([`Cost::at_replan`](crate::plan::Cost::at_replan): PushT's staged objective). A budget
 /// outside 1..=200 is an error.
 pub fn mpc(
@@ -167,6 +168,8 @@ pub fn mpc(
         let zg = zg_all.index_select(&idx, 0)?;
         let init: Option<Vec<f32>> =
             (warm_start && replan > 0).then(|| live.iter().flat_map(|&i| next[i].iter().copied()).collect());
+        // Iterates, when recorded, of the first replan only: the plan from the start.
+        let planner = if replan == 0 { planner.clone() } else { planner.unrecorded() };
         let planner = planner.with_cost(planner.objective().0.at_replan(replan, planner.horizon()));
         let plans = planner.plan_from(dynamics, &z0, &zg, &bounds, init.as_deref())?;
         let share = plans.ms / live.len() as f64;

@@ -270,6 +270,14 @@ impl Planner {
         }
     }
 
+    /// This planner without recording its iterates.
+    pub fn unrecorded(&self) -> Planner {
+        match self {
+            Planner::Gd(o) => Planner::Gd(GdOptions { record_iterates: false, ..o.clone() }),
+            Planner::Cem(o) => Planner::Cem(CemOptions { record_iterates: false, ..o.clone() }),
+        }
+    }
+
     /// The objective's cost kind and aggregation weight.
     pub fn objective(&self) -> (Cost, f32) {
         match self {
