@@ -47,8 +47,8 @@ setup_browser() {
     $sudo apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq chromium chromium-driver >/dev/null
   fi
-  if [ ! -d "$ROOT/tests/node_modules/playwright-core" ]; then
-    say "installing playwright-core (npm ci)"
+  if [ ! -d "$ROOT/tests/node_modules/playwright-core" ] || [ ! -d "$ROOT/tests/node_modules/typescript" ]; then
+    say "installing playwright-core and typescript (npm ci)"
     (cd "$ROOT/tests" && npm ci --no-audit --no-fund --loglevel=error)
   fi
 }

@@ -10,11 +10,13 @@
 #      decay → runs/NAME.safetensors (skipped for PRED_EPOCHS 0).
 # The env's paper data as scripts/train-paper.sh makes it.
 #
-# Usage: [LR_ENCODER=3e-5] [PRED_BATCH=32] [BATCH_NORM=1] [OUT_NORM=1] [DROPOUT=0.1] [VAR_WEIGHT=0] \
+# Usage: [LR_ENCODER=3e-5] [PRED_BATCH=32] [BATCH_NORM=1] [OUT_NORM=1] [DROPOUT=0.1] [VAR_WEIGHT=0] [FREEZE_TRUNK=0] \
 #          scripts/train-timescales.sh ENV LAMBDA EPOCHS PRED_EPOCHS NAME
 #   LAMBDA 0 trains the unstraightened twin. BATCH_NORM=0, OUT_NORM=0 and DROPOUT=0 take the
 #   BatchNorm'd trunk, the output LayerNorm and the dropout out of the joint phase, one at a time
-#   (docs/findings/two-timescales.md); VAR_WEIGHT puts the variance hinge back at that weight.
+#   (docs/findings/two-timescales.md); VAR_WEIGHT puts the variance hinge back at that weight;
+#   FREEZE_TRUNK=1 keeps the trunk at its random initialisation (only the encoder's head trains,
+#   at LR_ENCODER).
 #   STRAIGHTEDGE_BIN: a built binary to use as it is.
 # One candle thread per run, nice'd, so two runs share the two cores and builds keep priority.
 set -euo pipefail
@@ -43,6 +45,7 @@ if [ ! -f "$joint.safetensors" ]; then
   parts=(--dropout "${DROPOUT:-0.1}")
   [ "${BATCH_NORM:-1}" = 1 ] && parts+=(--batch-norm)
   [ "${OUT_NORM:-1}" = 1 ] && parts+=(--pred-out-norm)
+  [ "${FREEZE_TRUNK:-0}" = 1 ] && parts+=(--freeze-trunk)
   nice -n 10 "$BIN" train --env "$env" --lambda "$lambda" --epochs "$epochs" --windows 2 --seed 0 --residual \
     "${parts[@]}" --lr-encoder "${LR_ENCODER:-3e-5}" --var-weight "${VAR_WEIGHT:-0}" \
     --data "$data" --out "$joint.safetensors" --checkpoint "$joint.ckpt" "${resume[@]}"

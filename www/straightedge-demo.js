@@ -14,7 +14,9 @@
 // This file wires the parts in demo/ together: the element's attributes, events and public API,
 // and switching env; the parts do the rest (planning.js plans, models.js loads the models,
 // sharing.js reads and opens cases). The parts share the element's state `s`.
+import { runBenchmark } from "./benchmark.js";
 import { VARIANTS, resourceTimings } from "./worker-protocol.js";
+import { BenchmarkPanel } from "./demo/benchmark-panel.js";
 import { Editor, ROTATE_STEP } from "./demo/editor.js";
 import { ENV_LABEL, OPENING_SEED, setGeometry } from "./demo/envs.js";
 import { Heatmaps } from "./demo/heatmaps.js";
@@ -26,7 +28,7 @@ import { PlotsPanel } from "./demo/plots-panel.js";
 import { Sharing } from "./demo/sharing.js";
 import { TEMPLATE } from "./demo/template.js";
 import { WorkerClient } from "./demo/worker-client.js";
-import { HelperPool } from "./demo/worker-pool.js";
+import { HelperPool, SINGLE_CORE } from "./demo/worker-pool.js";
 
 class StraightedgeDemo extends HTMLElement {
   static observedAttributes = ["env", "case"];
@@ -57,13 +59,22 @@ class StraightedgeDemo extends HTMLElement {
     this.models = new Models(this);
     this.planning = new Planning(this);
     this.sharing = new Sharing(this);
+    this.bench = new BenchmarkPanel(this.$(".bench"), this.benchHost());
     this.ready = new Promise((r) => (this._resolveReady = r));
+    /** The benchmark's workers (one per twin), started by the first benchmark. */
+    this.benchPool = null;
+    /** Stops the benchmark running (null when none is). */
+    this.benchStop = null;
+    /** RESULTS.json's rows, fetched by the first benchmark that shows them. */
+    this.resultsFile = null;
+    /** The paper's Table 1 rows by env (the worker's `init`). */
+    this.paperRows = null;
   }
 
   connectedCallback() {
     if (this.client) return;
-    const panels = (this.getAttribute("panels") || "plan,heatmaps,plots").split(",").map((p) => p.trim());
-    for (const el of this.root.querySelectorAll("[data-panel]")) el.hidden = !panels.includes(el.dataset.panel);
+    const panels = (this.getAttribute("panels") || "plan,heatmaps,plots,benchmark").split(",").map((p) => p.trim());
+    for (const el of /** @type {NodeListOf<HTMLElement>} */ (this.root.querySelectorAll("[data-panel]"))) el.hidden = !panels.includes(el.dataset.panel);
     if (this.hasAttribute("compare")) this.$("[name=models]").value = "both";
     const base = this.getAttribute("weights");
     this.weights = base ? new URL(base, document.baseURI).href : new URL("./weights/", import.meta.url).href;
@@ -81,8 +92,9 @@ class StraightedgeDemo extends HTMLElement {
 
   async boot() {
     try {
-      const { planDefaults } = await this.client.call("init");
+      const { planDefaults, paperRows } = await this.client.call("init");
       this.planning.showDefaults(planDefaults);
+      this.paperRows = paperRows;
       this.booted = true;
       const text = this.getAttribute("case");
       if (text) await this.sharing.open(text);
@@ -168,6 +180,7 @@ class StraightedgeDemo extends HTMLElement {
     this.playback.stop();
     if (!keepError) this.clearError();
     this.$("[name=env]").value = name;
+    if (!this.benchStop) this.bench.set({ env: name }); // the panel follows the env on show (a link's bench comes after)
     this.s.env = name;
     this.s.results = [];
     this.s.iter = null;
@@ -208,7 +221,7 @@ class StraightedgeDemo extends HTMLElement {
   // ── Events and keyboard ──
 
   bind() {
-    for (const part of [this.editor, this.playback, this.heatmaps, this.landscape, this.planning, this.sharing]) part.bind();
+    for (const part of [this.editor, this.playback, this.heatmaps, this.landscape, this.planning, this.sharing, this.bench]) part.bind();
     const on = (sel, ev, fn) => this.$(sel).addEventListener(ev, fn);
     on("[name=env]", "change", (e) => this.setEnv(e.target.value));
     on(".err", "click", () => this.clearError());
@@ -219,7 +232,7 @@ class StraightedgeDemo extends HTMLElement {
       this.editor.draw();
     });
     this.addEventListener("keydown", (e) => {
-      const tag = e.composedPath()[0]?.tagName;
+      const tag = /** @type {HTMLElement} */ (e.composedPath()[0])?.tagName;
       if (["INPUT", "SELECT", "TEXTAREA"].includes(tag) || e.ctrlKey || e.metaKey || e.altKey) return;
       const key = e.key.toLowerCase();
       const act = {
@@ -245,6 +258,131 @@ class StraightedgeDemo extends HTMLElement {
     new ResizeObserver(() => this.drawPlots()).observe(this.$(".plots"));
   }
 
+  // ── The benchmark ──
+
+  /**
+   * Plans the evaluation pairs `straightedge eval --env ENV --seeds SEED --episodes PAIRS`
+   * plans (the same sampler, in Rust) with both twins, one worker each (one for both where the
+   * machine has one core), each episode to its end as the CLI runs it. Resolves with `{ env,
+   * seed, mode, planner, pairs, results: [{ variant, successes, planMs }], stopped }`, in the
+   * pairs' order; emits `benchmark-progress` after each pair (BenchmarkProgress of benchmark.js).
+   * `el.stopBenchmark()` or `signal` stops it: it resolves with the pairs both twins finished. A
+   * new benchmark stops the one running. Bad arguments reject with the worker's codes
+   * (`bad-argument`, `unknown-env` …) before anything runs; the case on show is not touched.
+   * @param {{ env?: string, pairs?: number, seed?: number, mode?: import("./worker-protocol.js").Mode, planner?: import("./worker-protocol.js").Planner, signal?: AbortSignal }} [spec]
+   */
+  async benchmark({ env = this.s.env ?? "umaze", pairs = 50, seed = 0, mode = "open-loop", planner = "gd", signal } = {}) {
+    this.stopBenchmark();
+    const stop = new AbortController();
+    this.benchStop = stop;
+    if (signal?.aborted) stop.abort();
+    signal?.addEventListener("abort", () => stop.abort(), { once: true });
+    // One worker per twin (two cores at least), or one for both.
+    const pool = (this.benchPool ??= new HelperPool(this.weights, SINGLE_CORE ? 1 : VARIANTS.length));
+    const workerOf = (v) => (pool.size === 1 ? 0 : VARIANTS.indexOf(v));
+    const holds = (i) => (pool.size === 1 ? [...VARIANTS] : [VARIANTS[i]]);
+    try {
+      const { pairs: list } = await pool.call(0, env, [], "benchmarkPairs", { env, seed, pairs, mode, planner });
+      // Both twins loaded before the first episode (a missing model fails here, naming it).
+      await Promise.all(VARIANTS.map((v) => pool.ready(workerOf(v), env, holds(workerOf(v)))));
+      return await runBenchmark({
+        env,
+        seed,
+        mode,
+        planner,
+        pairs: list,
+        variants: VARIANTS,
+        signal: stop.signal,
+        episode: (variant, p) => pool.call(workerOf(variant), env, holds(workerOf(variant)), "episode", { env, variant, start: p.start, goal: p.goal, options: { planner }, mode }),
+        onProgress: (detail) => this.dispatchEvent(new CustomEvent("benchmark-progress", { detail })),
+      });
+    } finally {
+      if (this.benchStop === stop) this.benchStop = null;
+    }
+  }
+
+  /** Stops the benchmark running, if any: it resolves with the pairs both twins finished. */
+  stopBenchmark() {
+    this.benchStop?.abort();
+  }
+
+  /** What the benchmark panel asks of the element. */
+  benchHost() {
+    return {
+      run: (settings, onProgress) => {
+        const listen = (/** @type {CustomEvent} */ e) => onProgress(e.detail);
+        this.addEventListener("benchmark-progress", listen);
+        return this.benchmark(settings).finally(() => this.removeEventListener("benchmark-progress", listen));
+      },
+      stop: () => this.stopBenchmark(),
+      paired: (first, second) => this.benchPool.call(0, this.benchPool.helpers[0]?.env, [], "paired", { first, second }),
+      paperRow: (env) => this.paperRows?.[env] ?? null,
+      reference: (settings) => this.resultsReference(settings),
+      open: (env, pair, settings) => this.openPair(env, pair, settings),
+      error: (err) => this.error(err),
+    };
+  }
+
+  /**
+   * RESULTS.md's figures for a benchmark's env, mode and planner (RESULTS.json, next to this
+   * script unless the `results` attribute says where; fetched once): per variant, the success
+   * over its seeds, %, and the CLI's per-episode successes on the benchmark's seed, if it is one
+   * of them. Null where the file or the row is missing.
+   */
+  async resultsReference({ env, seed, mode, planner }) {
+    const rows = await this.resultsRows();
+    const row = rows?.find?.((x) => x.env === env && x.mode === mode && x.planner === planner && x.pairs_protocol === "paper");
+    if (!row) return null;
+    const out = {};
+    for (const r of row.results) {
+      if (out[r.variant]) continue; // the global model comes first
+      const per = r.per_seed.find((p) => p.seed === seed);
+      out[r.variant] = { all: 100 * r.success_mean, seeds: `${row.episodes} × seeds ${row.seeds.join(", ")}`, perSeed: per ? per.success : null };
+    }
+    return out;
+  }
+
+  /**
+   * RESULTS.json's rows (next to this script unless the `results` attribute says where),
+   * fetched once; null if it cannot be read.
+   */
+  resultsRows() {
+    const url = new URL(this.getAttribute("results") || new URL("./RESULTS.json", import.meta.url).href, document.baseURI);
+    this.resultsFile ??= fetch(url).then((r) => (r.ok ? r.json() : null)).then((rows) => (Array.isArray(rows) ? rows : null), () => null);
+    return this.resultsFile;
+  }
+
+  /**
+   * The mean heatmap ρ of `env`'s shipped models over RESULTS.md's held-out goals (goal seeds
+   * 1–8 of the evaluation set), per variant and for the straight-line reference (`position`),
+   * with how many goals: `{ straight, plain, position, goals }`, or null without RESULTS.json.
+   */
+  async heldOutRho(env) {
+    const rows = (await this.resultsRows())?.filter((x) => x.env === env && x.goal_seed !== undefined && x.goal_seed < 100);
+    if (!rows?.length) return null;
+    const mean = (xs) => {
+      const ok = xs.filter(Number.isFinite);
+      return ok.length ? ok.reduce((a, b) => a + b, 0) / ok.length : NaN;
+    };
+    const of = (variant) => mean(rows.map((r) => r.models.find((m) => m.variant === variant && !/-spatial-/.test(m.model))?.spearman));
+    return { straight: of("straight"), plain: of("plain"), position: mean(rows.map((r) => r.position?.spearman)), goals: rows.length };
+  }
+
+  /** A benchmark pair opened as the case on show, planned with the benchmark's mode and planner. */
+  async openPair(env, pair, { mode, planner }) {
+    try {
+      if (this.s.env !== env) await this.setEnv(env);
+      this.$("[name=loop]").value = mode;
+      this.$("[name=planner]").value = planner;
+      if (await this.editor.commit({ start: [...pair.start], goal: [...pair.goal] })) {
+        this.message(`Opened a benchmark pair of ${ENV_LABEL[env]}.`);
+        await this.plan();
+      }
+    } catch (err) {
+      this.error(err);
+    }
+  }
+
   // ── For tests and embedders ──
 
   /**
@@ -253,7 +391,7 @@ class StraightedgeDemo extends HTMLElement {
    */
   async perfSummary() {
     const page = resourceTimings();
-    const nav = performance.getEntriesByType("navigation")[0];
+    const nav = /** @type {PerformanceNavigationTiming | undefined} */ (performance.getEntriesByType("navigation")[0]);
     const w = await this.client.call("perf", { timeOrigin: performance.timeOrigin });
     const all = [...(nav ? [{ name: nav.name, transferSize: nav.transferSize, encodedBodySize: nav.encodedBodySize }] : []), ...page, ...w.resources];
     return {

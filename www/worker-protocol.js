@@ -9,10 +9,10 @@
 
 /**
  * The commands the worker answers, in the order its refusals list them.
- * @typedef {"init" | "envInfo" | "render" | "check" | "place" | "sample" | "manifest" | "load" | "plan" | "media" | "warmup" | "landscape" | "details" | "heatmap" | "geodesic" | "perf" | "crash"} Command
+ * @typedef {"init" | "envInfo" | "render" | "check" | "place" | "sample" | "manifest" | "load" | "plan" | "benchmarkPairs" | "episode" | "paired" | "media" | "warmup" | "landscape" | "details" | "heatmap" | "geodesic" | "perf" | "crash"} Command
  */
 /** @type {readonly Command[]} */
-export const COMMANDS = Object.freeze(["init", "envInfo", "render", "check", "place", "sample", "manifest", "load", "plan", "media", "warmup", "landscape", "details", "heatmap", "geodesic", "perf", "crash"]);
+export const COMMANDS = Object.freeze(["init", "envInfo", "render", "check", "place", "sample", "manifest", "load", "plan", "benchmarkPairs", "episode", "paired", "media", "warmup", "landscape", "details", "heatmap", "geodesic", "perf", "crash"]);
 
 /** @typedef {"straight" | "plain"} Variant  a model: straightened, or its unstraightened twin */
 /** @type {readonly Variant[]} the variants, in display order */
@@ -95,7 +95,7 @@ export const WASM_CODE = Object.freeze({
  * @typedef {{ id: RequestId, command: Command } & Record<string, unknown>} Request
  */
 /** @typedef {{ id: RequestId | null, status: "progress", timing?: Timing } & Record<string, unknown>} ProgressReply  any number of these before the last reply */
-/** @typedef {{ id: RequestId, status: "complete", output: unknown, timing: Timing }} CompleteReply  the last reply of a request that worked */
+/** @typedef {{ id: RequestId, status: "complete", output: unknown, timing?: Timing }} CompleteReply  the last reply of a request that worked */
 /** @typedef {{ id: RequestId | null, error: string, code: ErrorCode }} ErrorReply  the last reply of a request that failed */
 /** @typedef {ProgressReply | CompleteReply | ErrorReply} Reply */
 
@@ -140,7 +140,7 @@ const TRAP_TEXT = /unreachable|RuntimeError|out of bounds|recursive use/i;
  * The wasm package's own errors carry codes; only what wasm-bindgen's glue throws by itself (its
  * aliasing check: a plain Error, sent as "refused") has none, and for those and errors without a
  * code the message is read. The one place in JS that recognises an error by its text.
- * @param {unknown} err  an Error, with or without `code`, or an ErrorReply
+ * @param {any} err  an Error, with or without `code`, or an ErrorReply
  * @returns {ErrorCode | null}
  */
 export function errorKind(err) {
@@ -185,7 +185,7 @@ export function onPageClock(timing, timeOrigin = performance.timeOrigin) {
 /** @returns {ResourceTiming[]} this global's downloads so far */
 export function resourceTimings(timeOrigin = performance.timeOrigin) {
   const shift = performance.timeOrigin - timeOrigin;
-  return performance.getEntriesByType("resource").map((r) => ({
+  return /** @type {PerformanceResourceTiming[]} */ (performance.getEntriesByType("resource")).map((r) => ({
     name: r.name,
     transferSize: r.transferSize,
     encodedBodySize: r.encodedBodySize,
@@ -270,10 +270,21 @@ export function resourceTimings(timeOrigin = performance.timeOrigin) {
  */
 
 /**
+ * How one benchmark episode ended.
+ * @typedef {{ success: boolean, firstSuccess: number, planMs: number, replans: number, finalState: Float32Array }} EpisodeOutcome
+ */
+/** @typedef {{ successes: number, episodes: number, rate: number, ci95: [number, number] }} Rate  a success rate and its Wilson 95 % interval */
+/**
+ * Two models on the same episodes: each one's rate, the episodes only one solved, and the
+ * one-sided exact McNemar p either way.
+ * @typedef {{ first: Rate, second: Rate, onlyFirst: number, onlySecond: number, pFirstBetter: number, pSecondBetter: number }} PairedTest
+ */
+
+/**
  * Each command's arguments and output.
  * @typedef {object} Commands
- * @property {{ args: {}, output: { envNames: EnvName[] } }} init  waits for the wasm module
- * @property {{ args: { env: EnvName }, output: { name: EnvName, stateNames: string[], actionSpace: { low: number[], high: number[] }, grid: Grid, state: Float32Array } }} envInfo
+ * @property {{ args: {}, output: { envNames: EnvName[], planDefaults: object, paperRows: Record<EnvName, { straight: { openLoop: number, mpc: number }, plain: { openLoop: number, mpc: number } } | null> } }} init  waits for the wasm module; the paper's Table 1 rows by env (`paperRow`)
+ * @property {{ args: { env: EnvName }, output: { name: EnvName, stateNames: string[], actionSpace: { low: number[], high: number[] }, grid: Grid, geometry: object, state: Float32Array } }} envInfo
  * @property {{ args: { env: EnvName, state: State, size: number }, output: { rgba: Uint8Array, size: number } }} render  `size`² RGBA
  * @property {{ args: { env: EnvName, state: State }, output: { state: Float32Array } }} check  the state as the simulator takes it (refused inside walls, saying why)
  * @property {{ args: { env: EnvName, context: State, x: number, y: number }, output: { state: Float32Array } }} place  the agent of `context` moved to (x, y) at rest
@@ -281,6 +292,9 @@ export function resourceTimings(timeOrigin = performance.timeOrigin) {
  * @property {{ args: { weights: string }, output: { models: object[] } }} manifest  the manifest.json under the weights URL
  * @property {{ args: { env: EnvName, variants: Variant[], weights: string, latent?: Latent }, progress: LoadProgress, output: { loaded: LoadedModel[], missing: string[] } }} load  fetches, checks and loads; frees other envs' models
  * @property {{ args: { env: EnvName, variants: Variant[], start: State, goal: State, options?: PlanOptions, mode?: Mode }, progress: { phase: "planning", variant: Variant } | { phase: "result", result: PlanResult, timing: Timing }, output: { results: PlanResult[] } }} plan  every model in one request; each result but the last also comes as progress as soon as it is in
+ * @property {{ args: { env: EnvName, seed: number, pairs: number, mode: Mode, planner: Planner }, output: { pairs: { start: Float32Array, goal: Float32Array }[] } }} benchmarkPairs  the evaluation pairs `straightedge eval --seeds SEED --episodes PAIRS` plans, after checking the benchmark's mode and planner
+ * @property {{ args: { env: EnvName, variant: Variant, start: State, goal: State, options?: PlanOptions, mode: Mode }, output: EpisodeOutcome }} episode  one episode to its end, as `straightedge eval` runs it
+ * @property {{ args: { first: boolean[], second: boolean[] }, output: PairedTest }} paired  the wasm package's `paired`
  * @property {{ args: { env: EnvName, variants: Variant[] }, output: { media: PlanMedia[] } }} media  of each variant's last plan (background work: a plan asked for meanwhile goes first)
  * @property {{ args: { env: EnvName, variants: Variant[], start: State, goal: State, options?: PlanOptions }, output: { rounds: number[], ms: number, sample: PlanResult } }} warmup  throwaway open-loop plans until planning runs at full speed: each one's ms, the last one's result
  * @property {{ args: { env: EnvName, variant: Variant, start: State, goal: State, side: number, cellStart: number, cellEnd: number, options?: PlanOptions }, output: { side: number, cellStart: number, cellEnd: number, low: number[], high: number[], values: Float32Array, ms: number } }} landscape  a block of cells of Model.landscape

@@ -214,7 +214,8 @@ function frameSteps(n) {
  * came in, "background" (the plots' details) only when nothing else waits.
  */
 function pause(priority) {
-  if (globalThis.scheduler?.postTask) return scheduler.postTask(() => {}, { priority });
+  const scheduler = /** @type {any} */ (globalThis).scheduler;
+  if (scheduler?.postTask) return scheduler.postTask(() => {}, { priority });
   return new Promise((resolve) => setTimeout(resolve, 0));
 }
 /** What the media and details passes need from each variant's last plan. */
@@ -430,7 +431,7 @@ function heatmapOne(envName, variant, goal) {
 /** A value as it appears in an error message (short, never throwing). */
 function show(v) {
   if (typeof v === "string") return JSON.stringify(v.length > 40 ? `${v.slice(0, 40)}…` : v);
-  if (ArrayBuffer.isView(v)) return `${v.constructor.name}(${v.length})`;
+  if (ArrayBuffer.isView(v)) return `${v.constructor.name}(${/** @type {any} */ (v).length})`;
   if (Array.isArray(v)) return `an array of ${v.length}`;
   if (v === null || typeof v !== "object") return String(v);
   return "an object";
@@ -473,6 +474,11 @@ const arg = {
   number: (fallback) => (v, name) => {
     if (v === undefined && fallback !== undefined) return fallback;
     if (typeof v !== "number" || !Number.isFinite(v)) throw badArgument(`${name} must be a finite number, got ${show(v)}`);
+    return v;
+  },
+  /** Booleans, one per episode (their count is the wasm package's to check). */
+  flags(v, name) {
+    if (!Array.isArray(v) || v.some((x) => typeof x !== "boolean")) throw badArgument(`${name} must be an array of booleans, got ${show(v)}`);
     return v;
   },
   url(v, name) {
@@ -526,7 +532,8 @@ const commands = Object.assign(Object.create(null), {
     args: {},
     async run() {
       await ready;
-      return { envNames: se.envNames(), planDefaults: se.planDefaults() };
+      const envNames = se.envNames();
+      return { envNames, planDefaults: se.planDefaults(), paperRows: Object.fromEntries(envNames.map((e) => [e, se.paperRow(e)])) };
     },
   },
   envInfo: {
@@ -593,6 +600,30 @@ const commands = Object.assign(Object.create(null), {
       }
       return { results };
     },
+  },
+  /**
+   * A benchmark's pairs: `straightedge eval --env ENV --seeds SEED --episodes N`'s (`evalPairs`),
+   * once the mode and the planner are checked too, so a bad benchmark is refused before it runs.
+   */
+  benchmarkPairs: {
+    args: { env: arg.env, seed: arg.number(), pairs: arg.number(), mode: arg.oneOf(MODES), planner: arg.oneOf(PLANNERS) },
+    run({ env: name, seed, pairs }) {
+      return { pairs: se.evalPairs(name, seed, pairs, false).map((p) => ({ start: Float32Array.from(p.start), goal: Float32Array.from(p.goal) })) };
+    },
+  },
+  /** One episode of one model to its end (`Model.episode`): what a benchmark counts. */
+  episode: {
+    args: { env: arg.env, variant: arg.oneOf(VARIANTS), start: arg.state, goal: arg.state, options: arg.options, mode: arg.oneOf(MODES) },
+    run({ env: name, variant, start, goal, options, mode }, progress, spans) {
+      const run = spans.time("episode", () => model(name, variant).episode(env(name), start, goal, options, mode), variant);
+      const n = run.states.length / start.length;
+      return { success: run.success, firstSuccess: run.firstSuccess, planMs: run.planMs / Math.max(1, run.plans.length), replans: run.replans ?? 0, finalState: Float32Array.from(run.states.slice((n - 1) * start.length)) };
+    },
+  },
+  /** Two models' successes on the same episodes compared (`paired`: rates, Wilson intervals, McNemar). */
+  paired: {
+    args: { first: arg.flags, second: arg.flags },
+    run: ({ first, second }) => se.paired(first, second),
   },
   /** The imagined rollout and the playback frames of each variant's last plan. */
   media: {
@@ -703,7 +734,7 @@ function parse(data) {
     throw new WorkerError(CODE.badMessage, `a message needs an id (a number or a non-empty string), got ${show(id)}`);
   }
   if (typeof command !== "string") throw new WorkerError(CODE.badMessage, `a message needs a command name (a string), got ${show(command)}`);
-  if (!COMMANDS.includes(command)) {
+  if (!COMMANDS.includes(/** @type {any} */ (command))) {
     throw new WorkerError(CODE.unknownCommand, `unknown worker command ${show(command)}: expected one of ${COMMANDS.join(", ")}`);
   }
   return { id, command, given };
@@ -721,7 +752,7 @@ self.onmessage = async ({ data }) => {
     // A progress reply may carry a result: then it is timed too (`timed`).
     const progress = (status, timed = false) => self.postMessage(progressReply(id, status, timed ? spans.timing() : undefined));
     const output = await run(checked, progress, spans);
-    self.postMessage(completeReply(id, output, spans.timing()), transferables(output));
+    /** @type {any} */ (self).postMessage(completeReply(id, output, spans.timing()), transferables(output));
   } catch (err) {
     self.postMessage(errorReply(id, err, codeOf(err)));
   }

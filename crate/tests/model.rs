@@ -1041,6 +1041,30 @@ fn a_run_with_batch_norm_and_dropout_resumes_bit_for_bit() {
     assert_ne!(whole.logs.last().unwrap().train_pred, undropped.logs.last().unwrap().train_pred);
 }
 
+#[cfg_attr(target_arch = "wasm32", wasm_bindgen_test)]
+#[cfg_attr(not(target_arch = "wasm32"), test)]
+fn a_frozen_trunk_keeps_its_random_weights_while_its_head_and_batch_statistics_train() {
+    let data = tiny_data();
+    let opts = TrainOptions { freeze_trunk: true, ..two_timescales_options() };
+    let mut t = Trainer::new(cfg_wall_tt(), &data, opts).unwrap();
+    let flat = |t: &Tensor| -> Vec<f32> { t.flatten_all().unwrap().to_vec1().unwrap() };
+    let before: HashMap<String, Vec<f32>> = t.vars().unwrap().iter().map(|(k, v)| (k.clone(), flat(v))).collect();
+    t.run_epoch(|_, _, _| {}).unwrap();
+    let after = t.vars().unwrap();
+    let moved = |k: &str| before[k] != flat(&after[k]);
+    let trunk: Vec<&String> =
+        after.keys().filter(|k| k.starts_with("encoder.stage") && !k.contains("running_")).collect();
+    assert!(trunk.len() >= 8, "the trunk's weights and BatchNorm gains: {trunk:?}");
+    for k in trunk {
+        assert!(!moved(k), "{k} moved in a frozen trunk");
+    }
+    assert!(after.keys().any(|k| k.contains("running_mean") && moved(k)), "the BatchNorm statistics follow the data");
+    for k in after.keys().filter(|k| k.starts_with("encoder.") && !k.starts_with("encoder.stage")) {
+        assert!(moved(k), "the head's {k} did not train");
+    }
+    assert!(after.keys().any(|k| k.starts_with("predictor.") && moved(k)));
+}
+
 fn cfg_wall_tt() -> Config {
     Config { batch_norm: true, pred_out_norm: true, residual: true, ..tiny(EnvKind::Wall) }
 }

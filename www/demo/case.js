@@ -1,9 +1,9 @@
 // A case as text, for links and the element's `case` attribute: the env, the start and the goal
 // (full states: Wall's door and PushT's T are part of them), the models shown, the planner, the
-// mode and the planner settings, as `key=value` pairs joined by `&` (URL-encoded, like a query
+// mode, the planner settings and (optionally) the benchmark panel's settings, as `key=value` pairs joined by `&` (URL-encoded, like a query
 // string), e.g.
 //
-//   v=1&env=umaze&start=0.7,2.7,0,0&goal=0.85,0.8,0,0&models=both&planner=gd&mode=open-loop&horizon=5&…
+//   v=1&env=umaze&start=0.7,2.7,0,0&goal=0.85,0.8,0,0&models=both&planner=gd&mode=open-loop&horizon=5&…&bench=umaze,50,0,open-loop,gd
 //
 // Numbers are written as the shortest decimals that read back as the same 32-bit floats (the
 // worker's states are Float32Array), so a case restores bit for bit. Reading refuses anything it
@@ -16,6 +16,15 @@ import { canonicalMode } from "../worker-protocol.js";
 export const CASE_VERSION = "1";
 /** The planner settings a case carries, in order: the element's inputs of those names. */
 export const SETTINGS = Object.freeze(["horizon", "steps", "lr", "restarts", "cost", "samples", "elites", "iterations"]);
+
+/** The benchmark panel's settings in a case's `bench` field, in order, and what each may be. */
+export const BENCH_RULES = Object.freeze({
+  env: null, // one of the case rules' envs
+  pairs: { min: 10, max: 250 },
+  seed: { min: 0, max: 1000000 },
+  mode: ["open-loop", "mpc"],
+  planner: ["gd", "cem"],
+});
 
 /** A case that cannot be opened; the message says why, for people. */
 export class CaseError extends Error {}
@@ -32,7 +41,8 @@ export function float32Text(x) {
 }
 
 /**
- * `c` ({ env, start, goal, models, planner, mode, settings: { name: value } }) as case text.
+ * `c` ({ env, start, goal, models, planner, mode, settings: { name: value }, bench? }) as case
+ * text; `bench` ({ env, pairs, seed, mode, planner }) is the benchmark panel's.
  * @returns {string}
  */
 export function formatCase(c) {
@@ -45,6 +55,7 @@ export function formatCase(c) {
   p.set("planner", c.planner);
   p.set("mode", c.mode);
   for (const k of SETTINGS) p.set(k, String(c.settings[k]));
+  if (c.bench) p.set("bench", Object.keys(BENCH_RULES).map((k) => String(c.bench[k])).join(","));
   // Commas stay readable: URLSearchParams would write them as %2C.
   return p.toString().replaceAll("%2C", ",");
 }
@@ -60,7 +71,7 @@ export function parseCase(text, rules) {
   const raw = String(text ?? "").replace(/^#/, "");
   if (!raw.trim()) throw new CaseError("the link holds no case");
   const params = new URLSearchParams(raw);
-  const known = ["v", "env", "start", "goal", "models", "planner", "mode", ...SETTINGS];
+  const known = ["v", "env", "start", "goal", "models", "planner", "mode", ...SETTINGS, "bench"];
   const got = {};
   for (const [k, v] of params) {
     if (!known.includes(k)) throw new CaseError(`it has an unknown field "${short(k)}"`);
@@ -105,11 +116,33 @@ export function parseCase(text, rules) {
     env,
     start,
     goal,
+    ...("bench" in got ? { bench: parseBench(got.bench, rules.envs) } : {}),
     models: oneOf("models", rules.models, rules.defaults.models),
     planner: oneOf("planner", rules.planners, rules.defaults.planner),
     mode: oneOf("mode", rules.modes, rules.defaults.mode),
     settings,
   };
+}
+
+/** A case's `bench` field: the benchmark panel's env, pairs, seed, mode and planner. */
+function parseBench(text, envs) {
+  const parts = text.split(",");
+  const names = Object.keys(BENCH_RULES);
+  if (parts.length !== names.length) throw new CaseError(`its bench "${short(text)}" is not ${names.join(",")}`);
+  const out = {};
+  names.forEach((k, i) => {
+    const rule = BENCH_RULES[k] ?? envs;
+    const t = parts[i];
+    if (Array.isArray(rule)) {
+      if (!rule.includes(t)) throw new CaseError(`its bench ${k} "${short(t)}" is not one of ${rule.join(", ")}`);
+      out[k] = t;
+    } else {
+      const x = t.trim() === "" ? NaN : Number(t);
+      if (!Number.isInteger(x) || x < rule.min || x > rule.max) throw new CaseError(`its bench ${k} "${short(t)}" is not a whole number from ${rule.min} to ${rule.max}`);
+      out[k] = x;
+    }
+  });
+  return out;
 }
 
 /** A value as it appears in a refusal (short). */

@@ -20,6 +20,8 @@ export class Heatmaps {
     this.panel = demo.$(".heat");
     this.figures = [...this.panel.querySelectorAll("figure")];
     this.heat = null; // the maps on show: { grid, width, height, maps: { kind: values }, rho, ms }
+    /** The env's mean ρ over its held-out goals (RESULTS.md's: `demo.heldOutRho`), once known. */
+    this.means = null;
     this.seq = 0;
     this.pending = false; // a goal changed while a plan ran: update after it
   }
@@ -130,6 +132,16 @@ export class Heatmaps {
   draw() {
     const h = this.heat;
     if (!h) return;
+    const env = this.s.env;
+    if (this.means?.env !== env) {
+      this.means = { env, rho: null };
+      this.demo.heldOutRho(env).then((rho) => {
+        if (this.means?.env === env && rho) {
+          this.means.rho = rho;
+          this.draw();
+        }
+      });
+    }
     const goal = this.s.goal;
     for (const fig of this.figures) {
       const kind = fig.dataset.kind;
@@ -149,8 +161,11 @@ export class Heatmaps {
       ctx.drawImage(gridCanvas(data, h.width, h.height, (v) => (max > 0 ? v / max : 0), [150, 150, 150]), 0, 0, MAP, MAP);
       const g = h.grid;
       star(ctx, ((goal[0] - g.x0) / (g.cell * h.width)) * MAP, ((goal[1] - g.y0) / (g.cell * h.height)) * MAP, 9);
-      if (kind !== "geodesic") rho.textContent = `ρ = ${fmt(h.rho[kind])}`;
-      else fig.querySelector(".ref").textContent = Number.isFinite(h.rho.position) ? `· straight line ρ = ${fmt(h.rho.position)}` : "";
+      // Beside this goal's ρ, the mean over the env's held-out goals: where this case sits.
+      const mean = this.means?.env === this.s.env ? this.means.rho : null;
+      const over = (k) => (mean && Number.isFinite(mean[k]) ? ` · mean ${fmt(mean[k])} over ${mean.goals} held-out goals` : "");
+      if (kind !== "geodesic") rho.textContent = `ρ = ${fmt(h.rho[kind])}${over(kind)}`;
+      else fig.querySelector(".ref").textContent = Number.isFinite(h.rho.position) ? `· straight line ρ = ${fmt(h.rho.position)}${over("position")}` : "";
       fig.dataset.drawn = "true";
     }
   }

@@ -44,7 +44,10 @@ export class Planning {
     return Object.fromEntries(SETTINGS.map((k) => [k, k === "cost" ? $("[name=cost]").value : Number($(`[name=${k}]`).value)]));
   }
 
-  /** The planner and its settings as the worker's `options`. */
+  /**
+   * The planner and its settings as the worker's `options`.
+   * @returns {import("../worker-protocol.js").PlanOptions}
+   */
   options() {
     return { planner: this.demo.$("[name=planner]").value, ...this.settings(), seed: 0 };
   }

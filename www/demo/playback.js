@@ -74,7 +74,7 @@ export class Playback {
         <p class="verdict ${r.success ? "ok" : "bad"}">${r.success ? "✔ Reached the goal" : "✘ Missed the goal"}
           <small>final distance ${fmt(r.finalDistance)}${r.mode === "mpc" ? `, ${r.replans} replans${r.cold ? " (cold starts)" : ""}` : ""}, ${r.path.length / 2 - 1} steps</small></p>`;
       box.append(card);
-      const strip = card.querySelector(".strip").getContext("2d");
+      const strip = /** @type {HTMLCanvasElement} */ (card.querySelector(".strip")).getContext("2d");
       r.imaginedBitmaps.forEach((b, k) => strip.drawImage(b, k * 48, 0, 48, 48));
       r.card = card;
     }

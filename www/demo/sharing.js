@@ -53,6 +53,7 @@ export class Sharing {
       planner: $("[name=planner]").value,
       mode: $("[name=loop]").value,
       settings: planning.settings(),
+      bench: this.demo.bench.settings(),
     };
   }
 
@@ -123,6 +124,7 @@ export class Sharing {
     $("[name=planner]").value = c.planner;
     $("[name=loop]").value = c.mode;
     for (const k of SETTINGS) $(`[name=${k}]`).value = String(c.settings[k]);
+    if (c.bench) this.demo.bench.set(c.bench);
     this.demo.setBusy(this.s.busy);
   }
 

@@ -5,6 +5,7 @@ import { ENVS } from "./envs.js";
 import { EDITOR_SIZE } from "./editor.js";
 import { LAND_SIDE } from "./landscape.js";
 import { SPEEDS } from "./playback.js";
+import { BENCH_TEMPLATE } from "./benchmark-panel.js";
 
 /** The planner settings' initial values (the paper's defaults). */
 
@@ -93,4 +94,5 @@ export const TEMPLATE = `
         action box) and lets GD optimise the rest; its colour is the lowest cost reached (dark = low, each model on its own
         scale). ☆ marks the first action of the model's last GD plan. A single smooth basin is what makes gradient planning work.</small></figure>
   </section>
+  ${BENCH_TEMPLATE}
 </div>`;

@@ -7,6 +7,8 @@
 import { WorkerClient } from "./worker-client.js";
 
 /** How many helpers: one per core, two at least (the landscape is split in two), three at most. */
+/** Whether the machine says it has one core (then the benchmark's twins share one worker). */
+export const SINGLE_CORE = (globalThis.navigator?.hardwareConcurrency || 2) <= 1;
 export const HELPERS = Math.min(3, Math.max(2, globalThis.navigator?.hardwareConcurrency || 2));
 
 export class HelperPool {

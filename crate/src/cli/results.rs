@@ -383,31 +383,11 @@ fn causes(runs: &[SeedRun]) -> String {
     }
 }
 
-/// The paper's Table 1 (ResNet from scratch, GD): OL / MPC success %, global (1 × 384) or
-/// spatial (14 × 14 × 8) latents.
-fn paper_row(env: EnvKind, variant: &str, spatial: bool) -> &'static str {
-    if spatial {
-        return match (env, variant) {
-            (EnvKind::Wall, "plain") => "1.3 / 6.7",
-            (EnvKind::Wall, _) => "84.7 / 100.0",
-            (EnvKind::Umaze, "plain") => "14.7 / 66.0",
-            (EnvKind::Umaze, _) => "64.7 / 98.7",
-            (EnvKind::Medium, "plain") => "18.7 / 57.3",
-            (EnvKind::Medium, _) => "80.7 / 99.3",
-            (EnvKind::Pusht, "plain") => "71.3 / 70.7",
-            (EnvKind::Pusht, _) => "70.7 / 91.3",
-            (EnvKind::Teleport, _) => "—",
-        };
-    }
-    match (env, variant) {
-        (EnvKind::Wall, "plain") => "58.7 / 68.0",
-        (EnvKind::Wall, _) => "86.7 / 97.3",
-        (EnvKind::Umaze, "plain") => "58.0 / 88.7",
-        (EnvKind::Umaze, _) => "63.3 / 97.3",
-        (EnvKind::Medium, "plain") => "73.3 / 89.3",
-        (EnvKind::Medium, _) => "79.3 / 93.3",
-        (EnvKind::Pusht, "plain") => "40.0 / 70.0",
-        (EnvKind::Pusht, _) => "58.7 / 83.3",
-        (EnvKind::Teleport, _) => "—",
+/// The paper's Table 1 row (`eval::paper`) as the table prints it: "OL / MPC", or — where the
+/// paper has none.
+fn paper_row(env: EnvKind, variant: &str, spatial: bool) -> String {
+    match straightedge::eval::paper::table1(env, variant != "plain", spatial) {
+        Some(r) => format!("{:.1} / {:.1}", r.open_loop, r.mpc),
+        None => "—".into(),
     }
 }

@@ -324,6 +324,7 @@ mod tests {
             "10",
             "--dropout",
             "0.1",
+            "--freeze-trunk",
         ];
         let want = TrainOptions {
             lambda: 2.0,
@@ -344,6 +345,7 @@ mod tests {
             predictor_windows: 5,
             idm: 10.0,
             dropout: 0.1,
+            freeze_trunk: true,
         };
         assert_eq!(parse(&flags).unwrap().new_run_options(), want);
     }

@@ -1,7 +1,7 @@
 //! Evaluation: planning success judged by the true simulator on held-out start/goal pairs
 //! (`episode`: one episode to its end, open loop or MPC, which the CLI and the page both run;
 //! `evaluation`: models over seeds of pairs, what `eval` prints and RESULTS.md holds; `paired`:
-//! their intervals and McNemar test), latent-distance heatmaps against geodesic distance, the
+//! their intervals and McNemar test; `paper`: the paper's Table 1), latent-distance heatmaps against geodesic distance, the
 //! world model's open-loop rollout error, the latent curvature of held-out trajectories, a
 //! trajectory's latent path (`latent_path`), probes of what a latent holds (`probe`), and the
 //! glue between a model and a simulator (`sim`).
@@ -13,6 +13,7 @@ pub mod figure;
 pub mod heatmap;
 pub mod latent_path;
 pub mod paired;
+pub mod paper;
 pub mod probe;
 pub mod rollout;
 pub mod sim;

@@ -263,6 +263,13 @@ pub struct TrainOptions {
         arg(long, default_value_t = TrainOptions::default().dropout, conflicts_with = "recipe")
     )]
     pub dropout: f32,
+    /// Keep the encoder's convolutional trunk at its random initialisation: only its head (the
+    /// projector: Linear → GELU → Linear → LayerNorm) trains, at the encoder's rate. With
+    /// `--batch-norm` the trunk's BatchNorm statistics still follow the data (the cheapest form
+    /// of a slow encoder: docs/findings/two-timescales.md).
+    #[serde(default)]
+    #[cfg_attr(feature = "cli", arg(long, conflicts_with = "recipe"))]
+    pub freeze_trunk: bool,
 }
 
 fn default_predictor_batch() -> usize {
@@ -337,6 +344,7 @@ impl Default for TrainOptions {
             predictor_windows: 0,
             idm: 0.0,
             dropout: 0.0,
+            freeze_trunk: false,
         }
     }
 }

@@ -212,6 +212,28 @@ pub(super) fn floats(value: &JsValue, param: &str) -> Result<Vec<f32>, ApiError>
     )))
 }
 
+/// Flags from JS: an array of booleans (each element read through `Reflect`, so a getter that
+/// throws is refused, not unwound through Rust), at most `max` of them.
+pub(super) fn bools(value: &JsValue, param: &str, max: usize) -> Result<Vec<bool>, ApiError> {
+    let what = || format!("{param} must be an array of at most {max} booleans");
+    if !is_array(value) {
+        return Err(ApiError::new(&format!("{}, got {}", what(), show(value))));
+    }
+    let n = array_length(value);
+    if n > max {
+        return Err(ApiError::new(&format!("{}, got an array of {n} elements", what())));
+    }
+    (0..n)
+        .map(|i| {
+            let v = js_sys::Reflect::get_u32(value, i as u32).ok();
+            v.as_ref().and_then(JsValue::as_bool).ok_or_else(|| {
+                let got = v.as_ref().map_or_else(|| "an element that throws when read".into(), show);
+                ApiError::new(&format!("{}, got {got} at {param}[{i}]", what()))
+            })
+        })
+        .collect()
+}
+
 /// Like [`floats`], but `undefined` or `null` is `None`.
 pub(super) fn optional_floats(value: &JsValue, param: &str) -> Result<Option<Vec<f32>>, ApiError> {
     if value.is_undefined() || value.is_null() {
