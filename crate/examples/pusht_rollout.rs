@@ -1,4 +1,4 @@
-//! Rolls scripted actions through PushT from given start states, for `scripts/compare-pusht.py`.
+//! Rolls scripted actions through PushT from given start states, for `scripts/research/compare-pusht.py`.
 //!
 //! Reads one JSON array of cases from stdin, each `{"state": [7 numbers], "actions": [[dx, dy], …]}`,
 //! and prints one JSON array with, per case, the states s_0 … s_T (s_0 as `set_state` leaves it).

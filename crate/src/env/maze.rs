@@ -216,7 +216,7 @@ fn build_world(layout: &[&str], pos: [f32; 2], vel: [f32; 2]) -> (PhysicsWorld, 
     world.integration_parameters.dt = DT;
     // One solver pass per physics step, as MuJoCo integrates each 0.01 s step once: rapier's
     // default of 4 sub-steps moves a pushed ball 13 · a · dt² over an env step where MuJoCo's
-    // semi-implicit Euler moves it 15 · a · dt² (`scripts/compare-maze.py`).
+    // semi-implicit Euler moves it 15 · a · dt² (`scripts/research/compare-maze.py`).
     world.integration_parameters.num_solver_iterations = 1;
     world.integration_parameters.warmstart_coefficient = 0.0;
     world.integration_parameters.contact_recycling = false;

@@ -24,7 +24,7 @@
 //! there). Our walls' inner faces are at 6 and 506 px (the reference's segments of radius 2 at 5
 //! and 506 put them at 7 and 504). The solvers differ (rapier resolves a contact in the substep
 //! it occurs, pymunk in the next), so along a push our block is up to ≈ 2 px from the reference's
-//! and ends within 3 % of its displacement and rotation (`scripts/compare-pusht.py`).
+//! and ends within 3 % of its displacement and rotation (`scripts/research/compare-pusht.py`).
 //!
 //! | action | meaning | range |
 //! |---|---|---|

@@ -4,13 +4,13 @@
 // states and scored by R² on 600 others; and a non-linear one, the mean of the 10 training
 // states nearest in the latent (Euclidean), scored the same way. The success test needs the block's pose within 20 px and
 // π/9: a latent without the angle cannot be planned to it.
-// Usage: node scripts/pusht-probe.mjs MODEL.safetensors ...   (needs pkg-node/, built by scripts/test.sh)
+// Usage: node scripts/research/pusht-probe.mjs MODEL.safetensors ...   (needs pkg-node/, built by scripts/test.sh)
 import { readFileSync } from "node:fs";
 import { createRequire } from "node:module";
 import { basename, dirname, join } from "node:path";
 import { fileURLToPath } from "node:url";
 
-const ROOT = join(dirname(fileURLToPath(import.meta.url)), "..");
+const ROOT = join(dirname(fileURLToPath(import.meta.url)), "..", "..");
 const se = createRequire(import.meta.url)(join(ROOT, "pkg-node", "straightedge.js"));
 const [N, TRAIN, SEED0, RIDGE] = [3000, 2400, 50000, 1e-3];
 const env = new se.Env("pusht");

@@ -3,12 +3,12 @@
 // action box; mazes: a PD force on the position error), for the 25 env steps a plan gets, and
 // the simulator judges success as in `straightedge eval`. It knows nothing of walls or doors,
 // so it solves roughly the pairs a straight line solves.
-// Usage: node scripts/greedy-baseline.mjs [PAIRS]   (needs pkg-node/, built by scripts/test.sh)
+// Usage: node scripts/research/greedy-baseline.mjs [PAIRS]   (needs pkg-node/, built by scripts/test.sh)
 import { createRequire } from "node:module";
 import { dirname, join } from "node:path";
 import { fileURLToPath } from "node:url";
 
-const ROOT = join(dirname(fileURLToPath(import.meta.url)), "..");
+const ROOT = join(dirname(fileURLToPath(import.meta.url)), "..", "..");
 const se = createRequire(import.meta.url)(join(ROOT, "pkg-node", "straightedge.js"));
 const pairs = Number(process.argv[2] ?? 200);
 const clip = (v, lim) => Math.max(-lim, Math.min(lim, v));

@@ -1,15 +1,15 @@
 // Runs action sequences through Straightedge's maze simulators (pkg-node/, loaded fresh on every
-// run) and prints every state, for scripts/compare-maze.py.
+// run) and prints every state, for scripts/research/compare-maze.py.
 // Input on stdin, JSON: [{ "env": "umaze", "state": [x, y, vx, vy], "actions": [[ax, ay], ...] }, ...]
 // Output on stdout, JSON: [{ "states": [[x, y, vx, vy], ...] } or { "error": "..." }, ...], where
 // states[0] is the state after setState and states[k] the state after k env steps.
-// Usage: node scripts/maze-trace.mjs < jobs.json   (needs pkg-node/: source scripts/setup.sh && build_packages)
+// Usage: node scripts/research/maze-trace.mjs < jobs.json   (needs pkg-node/: source scripts/setup.sh && build_packages)
 import { readFileSync } from "node:fs";
 import { createRequire } from "node:module";
 import { dirname, join } from "node:path";
 import { fileURLToPath } from "node:url";
 
-const ROOT = join(dirname(fileURLToPath(import.meta.url)), "..");
+const ROOT = join(dirname(fileURLToPath(import.meta.url)), "..", "..");
 const se = createRequire(import.meta.url)(join(ROOT, "pkg-node", "straightedge.js"));
 
 const jobs = JSON.parse(readFileSync(0, "utf8"));

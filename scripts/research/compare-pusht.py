@@ -15,7 +15,7 @@ Not part of CI. Needs gym-pusht in a Python environment and our example built:
 
     python3 -m venv /tmp/pushtref && /tmp/pushtref/bin/pip install gym-pusht
     cargo build --release --example pusht_rollout
-    /tmp/pushtref/bin/python scripts/compare-pusht.py
+    /tmp/pushtref/bin/python scripts/research/compare-pusht.py
 
 Options: --ours PATH (the example binary; default target/release/examples/pusht_rollout, also
 looked for under crate/target), --json (print the rows as JSON instead of a table).
@@ -104,7 +104,7 @@ def find_ours(path):
     if path:
         return path
     for p in ["target/release/examples/pusht_rollout", "crate/target/release/examples/pusht_rollout"]:
-        full = os.path.join(HERE, "..", p)
+        full = os.path.join(HERE, "..", "..", p)
         if os.path.exists(full):
             return full
     sys.exit("build the example first: cargo build --release --example pusht_rollout (or pass --ours)")

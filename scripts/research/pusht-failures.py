@@ -7,7 +7,7 @@ episode: the pusher within 20 px of its goal position, the block within 20 px of
 within pi/9, the position test (both together), and success; and the pairs whose goal angle is
 already within pi/9 of the start's (no turn needed).
 
-Usage: straightedge eval --env pusht ... --json | python3 scripts/pusht-failures.py
+Usage: straightedge eval --env pusht ... --json | python3 scripts/research/pusht-failures.py
 """
 import json
 import math

@@ -8,13 +8,13 @@
 // --trace N prints, for the first N pairs of each kind, where the open-loop plan expects to be after
 // each model step (the free cell whose embedding is nearest the predicted latent) beside where the
 // simulator took it, with the plan's final cost.
-// Usage: node scripts/wall-probe.mjs [--trace N] MODEL.safetensors ...   (needs pkg-node/, built by scripts/test.sh)
+// Usage: node scripts/research/wall-probe.mjs [--trace N] MODEL.safetensors ...   (needs pkg-node/, built by scripts/test.sh)
 import { readFileSync } from "node:fs";
 import { createRequire } from "node:module";
 import { basename, dirname, join } from "node:path";
 import { fileURLToPath } from "node:url";
 
-const ROOT = join(dirname(fileURLToPath(import.meta.url)), "..");
+const ROOT = join(dirname(fileURLToPath(import.meta.url)), "..", "..");
 const se = createRequire(import.meta.url)(join(ROOT, "pkg-node", "straightedge.js"));
 const PAIRS = 30;
 const env = new se.Env("wall");
@@ -55,7 +55,7 @@ if (args[0] === "--trace") {
 }
 const files = args;
 if (!files.length || !(Number.isInteger(trace) && trace >= 0)) {
-  console.error("usage: node scripts/wall-probe.mjs [--trace N] MODEL.safetensors ...");
+  console.error("usage: node scripts/research/wall-probe.mjs [--trace N] MODEL.safetensors ...");
   process.exit(2);
 }
 

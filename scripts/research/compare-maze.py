@@ -5,7 +5,7 @@ Not part of CI. It runs the same start states and action sequences through three
 prints a table (or, with --json, everything as JSON):
 
   ours    crate/src/env/maze.rs (rapier2d), through the Node package pkg-node/ and
-          scripts/maze-trace.mjs. pkg-node/ is loaded fresh on every run (nothing is cached), but
+          scripts/research/maze-trace.mjs. pkg-node/ is loaded fresh on every run (nothing is cached), but
           it is only as new as its last build: rebuild it after changing maze.rs
           (source scripts/setup.sh && build_packages); the script warns when it is older.
   paper   the point mass of the paper's env/pointmaze/maze_model.py (D4RL's maze2d), rebuilt
@@ -28,7 +28,7 @@ the engine closest to the paper's, run the script once more from a venv with a 2
 gymnasium-robotics there, so its column is skipped):
     python3 -m venv /tmp/mazeref2 && /tmp/mazeref2/bin/pip install "mujoco==2.3.7"
 Run (from anywhere; needs node on PATH and pkg-node/ built):
-    /tmp/mazeref/bin/python scripts/compare-maze.py [--json] [--sequences K] [--seed S] [--no-gym]
+    /tmp/mazeref/bin/python scripts/research/compare-maze.py [--json] [--sequences K] [--seed S] [--no-gym]
 
 Coordinates: all states are shown in ours (D4RL grid: row index = x, column = y, cell (r, c)
 centred at (r, c)). The paper's qpos is ours - 0.2 (walls at index + 1, body at 1.2);
@@ -64,7 +64,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 UMAZE = ["#####", "#OOO#", "###O#", "#OOO#", "#####"]
 MEDIUM = ["########", "#OO##OO#", "#OO#OOO#", "##OOO###", "#OO#OOO#", "#O#OO#O#", "#OOO#OO#", "########"]
 LAYOUTS = {"umaze": UMAZE, "medium": MEDIUM}
@@ -247,7 +247,7 @@ def run_ours(jobs, node):
         json.dump(jobs, f)
         f.seek(0)
         res = subprocess.run(
-            [node, str(ROOT / "scripts" / "maze-trace.mjs")], stdin=f, capture_output=True, text=True
+            [node, str(ROOT / "scripts" / "research" / "maze-trace.mjs")], stdin=f, capture_output=True, text=True
         )
     if res.returncode != 0:
         sys.exit(f"maze-trace.mjs failed ({res.returncode}):\n{res.stderr}")
