@@ -2,6 +2,8 @@
 //! as candle's autograd through `WorldModel::rollout` (1e-4), for every history length, on a
 //! random model and a shipped one, and the GD planner returns the same plans through either.
 
+mod common;
+
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
 use straightedge::env::{self, EnvKind};
@@ -12,7 +14,7 @@ use straightedge::plan::{self, Bounds, Cost, Dynamics, GdOptions};
 #[cfg(target_arch = "wasm32")]
 use wasm_bindgen_test::wasm_bindgen_test;
 
-const UMAZE: &[u8] = include_bytes!("../../weights/umaze-global-straight.safetensors");
+use common::UMAZE_STRAIGHT as UMAZE;
 
 /// Deterministic pseudo-random values in about [-1, 1].
 fn noise(n: usize, seed: u64) -> Vec<f32> {

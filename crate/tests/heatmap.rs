@@ -1,20 +1,14 @@
 //! Latent-distance heatmaps of the shipped UMaze twins: the maps' shape, where the latent puts
 //! the goal, and the straight-line reference (the score of a latent that is the agent's position).
 
+mod common;
+
 use straightedge::env::{self, EnvKind, Environment};
 use straightedge::eval::{self, heatmap};
-use straightedge::model::{weights, WorldModel};
 #[cfg(target_arch = "wasm32")]
 use wasm_bindgen_test::wasm_bindgen_test;
 
-fn shipped(straight: bool) -> WorldModel {
-    let bytes: &[u8] = if straight {
-        include_bytes!("../../weights/umaze-global-straight.safetensors")
-    } else {
-        include_bytes!("../../weights/umaze-global-plain.safetensors")
-    };
-    weights::load(bytes, Some(EnvKind::Umaze)).unwrap()
-}
+use common::umaze as shipped;
 
 /// The scene of reset seed 0 and the goal of goal seed `s`, placed at rest, as `heatmap --goal-seed`.
 fn scene(sim: &mut dyn Environment, s: u64) -> (Vec<f32>, Vec<f32>) {

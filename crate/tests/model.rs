@@ -6,6 +6,8 @@
 // imports they share with the wasm ones go unused.
 #![cfg_attr(target_arch = "wasm32", allow(unused))]
 
+mod common;
+
 use std::collections::HashMap;
 
 use candle_core::{DType, Device, Tensor, Var};
@@ -104,12 +106,8 @@ fn tiny_training_lowers_the_losses_and_straightening_lowers_the_curvature_it_tra
     );
 }
 
-/// The shipped weights' folder and its manifest.
 #[cfg(not(target_arch = "wasm32"))]
-fn shipped() -> (&'static str, weights::Manifest) {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights");
-    (dir, serde_json::from_str(&std::fs::read_to_string(format!("{dir}/manifest.json")).unwrap()).unwrap())
-}
+use common::shipped;
 
 /// The claim at the scale where it holds: every shipped straightened model's latent
 /// trajectories are straighter than its twin's on the same held-out random trajectories (the

@@ -5,10 +5,11 @@
 // imports they share with the wasm ones go unused.
 #![cfg_attr(target_arch = "wasm32", allow(unused))]
 
+mod common;
+
 use candle_core::{Device, Tensor};
 use straightedge::env::{self, EnvKind};
 use straightedge::eval::sim;
-use straightedge::model::weights;
 use straightedge::plan::fast::FastRollout;
 use straightedge::plan::{self, conditioning, Bounds, CemOptions, Cost, Dynamics, GdOptions, LinearDynamics, Planner};
 #[cfg(target_arch = "wasm32")]
@@ -17,9 +18,9 @@ use wasm_bindgen_test::wasm_bindgen_test;
 const D: usize = 3;
 const C: usize = 2;
 
-/// The shipped straightened UMaze model (compiled in, so the same bytes natively and in wasm).
+/// The shipped straightened UMaze model.
 fn shipped_umaze() -> straightedge::model::WorldModel {
-    weights::load(include_bytes!("../../weights/umaze-global-straight.safetensors"), Some(EnvKind::Umaze)).unwrap()
+    common::umaze(true)
 }
 
 /// z_{t+1} = A z_t + B a_t with B fixed and A = I (straight: every step moves the latent the
