@@ -84,7 +84,13 @@ test("el.benchmark on 50 UMaze pairs agrees with straightedge eval, episode by e
     assert.match(r.error, text);
   }
 
+  // The page opened on the benchmark's pair 0 of seed 0, by its stated rule.
+  const opening = await demo(page).evaluate((el) => ({ start: el.start, goal: el.goal }));
+  assert.match(await demo(page).locator(".hint").textContent(), /first evaluation pair of seed 0/);
+
   const r = await benchmark(page, { env: "umaze", pairs: PAIRS, seed: 0, mode: "open-loop", planner: "gd" });
+  assert.deepEqual(opening.start.map(Math.fround), r.pairs[0].start.map(Math.fround), "the opening case is pair 0");
+  assert.deepEqual(opening.goal.map(Math.fround), r.pairs[0].goal.map(Math.fround));
   assert.ok(!r.error, r.error);
   assert.equal(r.pairs.length, PAIRS);
   assert.equal(r.events, PAIRS, "one benchmark-progress per pair");

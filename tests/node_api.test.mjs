@@ -259,23 +259,3 @@ test("GD lowers the cost on every shipped model: final at most first on 7 of 8 p
   console.log(`# median final / first cost over the 8 pairs: ${medians.join(", ")}`);
 });
 
-test("the demo's opening pairs show what they were chosen for: the straightened plan reaches the goal, its twin's does not", async () => {
-  const { OPENING_SEED } = await import("../www/demo/envs.js");
-  assert.ok(Object.keys(OPENING_SEED).length > 0);
-  for (const [name, seed] of Object.entries(OPENING_SEED)) {
-    const env = new se.Env(name);
-    const { start, goal } = env.sampleStartGoal(seed);
-    const stride = env.stateNames().length;
-    const reached = {};
-    for (const variant of ["straight", "plain"]) {
-      const model = loadShipped(shippedEntry(name, variant));
-      // The page's planner: GD at the wasm package's defaults, open loop.
-      const states = env.rollout(start, model.plan(env, start, goal, { planner: "gd" }).actions);
-      const final = states.slice(states.length - stride);
-      reached[variant] = { success: env.isSuccess(final, goal), distance: Math.hypot(final[0] - goal[0], final[1] - goal[1]) };
-      model.free();
-    }
-    assert.ok(reached.straight.success && !reached.plain.success, `${name}, seed ${seed}: ${JSON.stringify(reached)}`);
-    env.free();
-  }
-});

@@ -18,7 +18,7 @@ import { runBenchmark } from "./benchmark.js";
 import { VARIANTS, resourceTimings } from "./worker-protocol.js";
 import { BenchmarkPanel } from "./demo/benchmark-panel.js";
 import { Editor, ROTATE_STEP } from "./demo/editor.js";
-import { ENV_LABEL, OPENING_SEED, setGeometry } from "./demo/envs.js";
+import { ENV_LABEL, OPENING_RULE, setGeometry } from "./demo/envs.js";
 import { Heatmaps } from "./demo/heatmaps.js";
 import { Landscape } from "./demo/landscape.js";
 import { Models } from "./demo/models.js";
@@ -196,7 +196,8 @@ class StraightedgeDemo extends HTMLElement {
     if (restore) {
       if (!(await this.sharing.restore(name, restore))) return;
     } else {
-      const pair = await this.client.call("sample", { env: name, seed: OPENING_SEED[name] ?? 1 });
+      // The opening case, by a rule (OPENING_RULE), not by how it looks.
+      const { pairs: [pair] } = await this.client.call("evalPairs", { env: name, seed: 0, pairs: 1 });
       this.s.start = Array.from(pair.start);
       this.s.goal = Array.from(pair.goal);
     }
@@ -282,7 +283,7 @@ class StraightedgeDemo extends HTMLElement {
     const workerOf = (v) => (pool.size === 1 ? 0 : VARIANTS.indexOf(v));
     const holds = (i) => (pool.size === 1 ? [...VARIANTS] : [VARIANTS[i]]);
     try {
-      const { pairs: list } = await pool.call(0, env, [], "benchmarkPairs", { env, seed, pairs, mode, planner });
+      const { pairs: list } = await pool.call(0, env, [], "evalPairs", { env, seed, pairs, mode, planner });
       // Both twins loaded before the first episode (a missing model fails here, naming it).
       await Promise.all(VARIANTS.map((v) => pool.ready(workerOf(v), env, holds(workerOf(v)))));
       return await runBenchmark({

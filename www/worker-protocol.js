@@ -9,10 +9,10 @@
 
 /**
  * The commands the worker answers, in the order its refusals list them.
- * @typedef {"init" | "envInfo" | "render" | "check" | "place" | "sample" | "manifest" | "load" | "plan" | "benchmarkPairs" | "episode" | "paired" | "media" | "warmup" | "landscape" | "details" | "heatmap" | "geodesic" | "perf" | "crash"} Command
+ * @typedef {"init" | "envInfo" | "render" | "check" | "place" | "sample" | "manifest" | "load" | "plan" | "evalPairs" | "episode" | "paired" | "media" | "warmup" | "landscape" | "details" | "heatmap" | "geodesic" | "perf" | "crash"} Command
  */
 /** @type {readonly Command[]} */
-export const COMMANDS = Object.freeze(["init", "envInfo", "render", "check", "place", "sample", "manifest", "load", "plan", "benchmarkPairs", "episode", "paired", "media", "warmup", "landscape", "details", "heatmap", "geodesic", "perf", "crash"]);
+export const COMMANDS = Object.freeze(["init", "envInfo", "render", "check", "place", "sample", "manifest", "load", "plan", "evalPairs", "episode", "paired", "media", "warmup", "landscape", "details", "heatmap", "geodesic", "perf", "crash"]);
 
 /** @typedef {"straight" | "plain"} Variant  a model: straightened, or its unstraightened twin */
 /** @type {readonly Variant[]} the variants, in display order */
@@ -292,7 +292,7 @@ export function resourceTimings(timeOrigin = performance.timeOrigin) {
  * @property {{ args: { weights: string }, output: { models: object[] } }} manifest  the manifest.json under the weights URL
  * @property {{ args: { env: EnvName, variants: Variant[], weights: string, latent?: Latent }, progress: LoadProgress, output: { loaded: LoadedModel[], missing: string[] } }} load  fetches, checks and loads; frees other envs' models
  * @property {{ args: { env: EnvName, variants: Variant[], start: State, goal: State, options?: PlanOptions, mode?: Mode }, progress: { phase: "planning", variant: Variant } | { phase: "result", result: PlanResult, timing: Timing }, output: { results: PlanResult[] } }} plan  every model in one request; each result but the last also comes as progress as soon as it is in
- * @property {{ args: { env: EnvName, seed: number, pairs: number, mode: Mode, planner: Planner }, output: { pairs: { start: Float32Array, goal: Float32Array }[] } }} benchmarkPairs  the evaluation pairs `straightedge eval --seeds SEED --episodes PAIRS` plans, after checking the benchmark's mode and planner
+ * @property {{ args: { env: EnvName, seed: number, pairs: number, mode?: Mode, planner?: Planner }, output: { pairs: { start: Float32Array, goal: Float32Array }[] } }} evalPairs  the evaluation pairs `straightedge eval --seeds SEED --episodes PAIRS` plans (a benchmark's mode and planner checked with them)
  * @property {{ args: { env: EnvName, variant: Variant, start: State, goal: State, options?: PlanOptions, mode: Mode }, output: EpisodeOutcome }} episode  one episode to its end, as `straightedge eval` runs it
  * @property {{ args: { first: boolean[], second: boolean[] }, output: PairedTest }} paired  the wasm package's `paired`
  * @property {{ args: { env: EnvName, variants: Variant[] }, output: { media: PlanMedia[] } }} media  of each variant's last plan (background work: a plan asked for meanwhile goes first)

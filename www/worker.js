@@ -89,11 +89,12 @@ const commands = Object.assign(Object.create(null), {
     },
   },
   /**
-   * A benchmark's pairs: `straightedge eval --env ENV --seeds SEED --episodes N`'s (`evalPairs`),
-   * once the mode and the planner are checked too, so a bad benchmark is refused before it runs.
+   * The evaluation pairs `straightedge eval --env ENV --seeds SEED --episodes N` plans
+   * (`evalPairs`): the page's opening pair and a benchmark's pairs. A benchmark sends its mode and
+   * planner too, so that a bad one is refused before it runs.
    */
-  benchmarkPairs: {
-    args: { env: arg.env, seed: arg.number(), pairs: arg.number(), mode: arg.oneOf(MODES), planner: arg.oneOf(PLANNERS) },
+  evalPairs: {
+    args: { env: arg.env, seed: arg.number(), pairs: arg.number(), mode: arg.oneOf(MODES, "open-loop"), planner: arg.oneOf(PLANNERS, "gd") },
     run({ env: name, seed, pairs }) {
       return { pairs: se.evalPairs(name, seed, pairs, false).map((p) => ({ start: Float32Array.from(p.start), goal: Float32Array.from(p.goal) })) };
     },

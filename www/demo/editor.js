@@ -2,7 +2,7 @@
 // arrow keys), Wall's door dragged and PushT's T moved and rotated. Every edit is checked by the
 // simulator in the worker before it is kept; a refused one is shown and undone.
 import { COLORS, fmt, rgbaCanvas, star } from "../plots.js";
-import { drawPath, handlePos, insideT, toCanvas, toWorld, view, wallGeometry } from "./envs.js";
+import { OPENING_RULE, drawPath, handlePos, insideT, toCanvas, toWorld, view, wallGeometry } from "./envs.js";
 
 /** The editor canvas's backing size (px). */
 export const EDITOR_SIZE = 512;
@@ -48,6 +48,7 @@ export class Editor {
       wall: "Click to place; drag the door in the wall up or down (or use the slider).",
       pusht: "Click to place the pusher; drag the T to move it, the round handle or the mouse wheel to rotate it (keys: Alt+arrows move it, [ and ] rotate).",
     }[name] ?? "Click to place the agent. Arrow keys move the selected marker.";
+    $(".hint").append(" ", OPENING_RULE);
     this.syncSliders();
   }
 

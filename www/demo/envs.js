@@ -12,12 +12,11 @@ export const ENVS = [
 export const ENV_LABEL = Object.fromEntries(ENVS);
 
 /**
- * The evaluation pair (`sampleStartGoal` seed) an env opens with, where it is not seed 1: one
- * where open-loop GD with the shipped straightened model reaches the goal and its twin does not
- * (UMaze: the twin ends 0.91 from the goal; Teleport: 1.38), as tests/node_api.test.mjs checks
- * with the shipped weights. Chosen to show the effect; Random pair is unbiased.
+ * The case every env opens with, as the page states it: the first evaluation pair of seed 0,
+ * the first pair `straightedge eval --seeds 0` plans and the benchmark's pair 0, whichever model
+ * it favours.
  */
-export const OPENING_SEED = Object.freeze({ umaze: 28, teleport: 9 });
+export const OPENING_RULE = "Each environment opens on its first evaluation pair of seed 0 (the first pair straightedge eval --seeds 0 plans; the benchmark's pair 0), whichever model it favours.";
 
 /**
  * Each env's scene geometry as the wasm package serves it (`Env.geometry()`, through the worker's
