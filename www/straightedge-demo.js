@@ -15,7 +15,7 @@
 // and switching env; the parts do the rest (planning.js plans, models.js loads the models,
 // sharing.js reads and opens cases). The parts share the element's state `s`.
 import { runBenchmark } from "./benchmark.js";
-import { VARIANTS, resourceTimings } from "./worker-protocol.js";
+import { CODE, VARIANTS, WorkerError, resourceTimings } from "./worker-protocol.js";
 import { BenchmarkPanel } from "./demo/benchmark-panel.js";
 import { Editor, ROTATE_STEP } from "./demo/editor.js";
 import { ENV_LABEL, OPENING_RULE, setGeometry } from "./demo/envs.js";
@@ -270,16 +270,22 @@ class StraightedgeDemo extends HTMLElement {
    * `el.stopBenchmark()` or `signal` stops it: it resolves with the pairs both twins finished. A
    * new benchmark stops the one running. Bad arguments reject with the worker's codes
    * (`bad-argument`, `unknown-env` …) before anything runs; the case on show is not touched.
-   * @param {{ env?: string, pairs?: number, seed?: number, mode?: import("./worker-protocol.js").Mode, planner?: import("./worker-protocol.js").Planner, signal?: AbortSignal }} [spec]
+   * `workers` (1 or 2) overrides how many workers the twins share.
+   * @param {{ env?: string, pairs?: number, seed?: number, mode?: import("./worker-protocol.js").Mode, planner?: import("./worker-protocol.js").Planner, signal?: AbortSignal, workers?: number }} [spec]
    */
-  async benchmark({ env = this.s.env ?? "umaze", pairs = 50, seed = 0, mode = "open-loop", planner = "gd", signal } = {}) {
+  async benchmark({ env = this.s.env ?? "umaze", pairs = 50, seed = 0, mode = "open-loop", planner = "gd", signal, workers = SINGLE_CORE ? 1 : VARIANTS.length } = {}) {
+    if (workers !== 1 && workers !== VARIANTS.length) throw new WorkerError(CODE.badArgument, `workers must be 1 or ${VARIANTS.length}, got ${workers}`);
     this.stopBenchmark();
     const stop = new AbortController();
     this.benchStop = stop;
     if (signal?.aborted) stop.abort();
     signal?.addEventListener("abort", () => stop.abort(), { once: true });
     // One worker per twin (two cores at least), or one for both.
-    const pool = (this.benchPool ??= new HelperPool(this.weights, SINGLE_CORE ? 1 : VARIANTS.length));
+    if (this.benchPool?.size !== workers) {
+      this.benchPool?.close();
+      this.benchPool = new HelperPool(this.weights, workers);
+    }
+    const pool = this.benchPool;
     const workerOf = (v) => (pool.size === 1 ? 0 : VARIANTS.indexOf(v));
     const holds = (i) => (pool.size === 1 ? [...VARIANTS] : [VARIANTS[i]]);
     try {

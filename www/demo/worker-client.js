@@ -32,6 +32,14 @@ export class WorkerClient {
     };
   }
 
+  /** Stops the worker for good: its requests in flight fail with `worker-stopped`. */
+  close() {
+    this.worker.terminate();
+    const err = new WorkerError(CODE.workerStopped, "The worker was closed.");
+    for (const p of this.pending.values()) p.reject(err);
+    this.pending.clear();
+  }
+
   die(reason) {
     this.worker.terminate();
     const err = new WorkerError(CODE.workerStopped, `The planning worker stopped (${reason}); it has been restarted.`);

@@ -50,6 +50,12 @@ export class HelperPool {
     for (let i = 0; i < this.size; i++) await this.ready(i, env, variants).catch(() => {});
   }
 
+  /** Stops every helper (their requests in flight are dropped). */
+  close() {
+    for (const h of this.helpers) h?.client.close();
+    this.helpers = [];
+  }
+
   start() {
     // A helper that dies is replaced by its WorkerClient; the fresh one loads everything again.
     const h = { env: null, have: new Map(), init: null };
