@@ -98,7 +98,7 @@ export function planOne(envName, variant, s0, g0, opts, mode, spans, keep = true
     wallMs,
     replans: mode === "open-loop" ? 0 : run.replans,
     imaginedCount: plan.predicted.length / m.latentDim,
-    imageSize: m.imageSize,
+    imageSize: m.decodedSize,
     frameskip: run.frameskip,
     frameIndex: Int32Array.from(frameSteps(n)),
     frameSize: FRAME,
@@ -117,7 +117,7 @@ export async function mediaOne(envName, last, spans, priority = "user-visible") 
   const m = model(envName, variant);
   const d = m.latentDim;
   const imaginedCount = predicted.length / d;
-  const imageBytes = m.imageSize * m.imageSize * 4;
+  const imageBytes = m.decodedSize * m.decodedSize * 4;
   const imagined = new Uint8Array(imaginedCount * imageBytes);
   for (let k = 0; k < imaginedCount; k++) {
     await pause(priority);
@@ -134,7 +134,7 @@ export async function mediaOne(envName, last, spans, priority = "user-visible") 
       }
     }, variant);
   }
-  return { variant, planId, imagined, imaginedCount, imageSize: m.imageSize, frames, frameIndex: Int32Array.from(keep), frameSize: FRAME };
+  return { variant, planId, imagined, imaginedCount, imageSize: m.decodedSize, frames, frameIndex: Int32Array.from(keep), frameSize: FRAME };
 }
 
 /**

@@ -4,10 +4,14 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{bail, Context, Result};
+use candle_core::DType;
 use clap::Args;
-use straightedge::env::EnvKind;
+use straightedge::env::{dataset, make, EnvKind};
+use straightedge::eval::evaluation::NamedModel;
 use straightedge::eval::probe::{self, ProbeSet, FRAME_STRIDE};
+use straightedge::model::{weights, Config, WorldModel};
+use straightedge::train::{LearningRates, TrainOptions, Trainer};
 
 use super::{load, model_paths};
 
@@ -36,6 +40,66 @@ pub struct ProbeArgs {
     /// Folder of the shipped weights.
     #[arg(long, default_value = "weights")]
     weights: PathBuf,
+    /// Probe untrained candidate encoders instead: one per `;`-separated list of `key=value`
+    /// changes to the env's global preset (`image_size`, `channels` as 8-16-32-64, `res_stages`,
+    /// `head_hidden`, `visual`: the visual latent's width, `batch_norm`: its BatchNorm statistics
+    /// taken from `--calibrate` episodes of the env's data, the weights left at their random
+    /// initialisation), changes within a candidate separated by `,`, e.g.
+    /// `"image_size=64;image_size=128,visual=256;batch_norm=true"` (three candidates).
+    #[arg(long, conflicts_with = "models")]
+    random: Option<String>,
+    /// Seed of the candidates' random initialisation.
+    #[arg(long, default_value_t = 0)]
+    init_seed: u64,
+    /// Episodes of the env's data a BatchNorm'd candidate's statistics are taken from.
+    #[arg(long, default_value_t = 100)]
+    calibrate: usize,
+}
+
+/// A candidate's config: the env's global preset with `spec`'s `key=value` changes.
+fn candidate_config(env: EnvKind, spec: &str) -> Result<Config> {
+    let mut cfg = Config::global(env);
+    let mut visual = cfg.visual_dim();
+    for change in spec.split(',').map(str::trim).filter(|c| !c.is_empty()) {
+        let (key, value) =
+            change.split_once('=').with_context(|| format!("a candidate's change must be key=value, got {change:?}"))?;
+        let whole = || value.parse::<usize>().with_context(|| format!("{key} must be a whole number, got {value:?}"));
+        match key {
+            "image_size" => cfg.image_size = whole()?,
+            "res_stages" => cfg.res_stages = whole()?,
+            "head_hidden" => cfg.head_hidden = whole()?,
+            "visual" => visual = whole()?,
+            "batch_norm" => cfg.batch_norm = value.parse().with_context(|| format!("batch_norm must be true or false, got {value:?}"))?,
+            "channels" => {
+                cfg.channels = value
+                    .split('-')
+                    .map(|c| c.parse::<usize>())
+                    .collect::<std::result::Result<_, _>>()
+                    .with_context(|| format!("channels must be like 8-16-32-64, got {value:?}"))?
+            }
+            _ => bail!("unknown candidate key {key:?} (image_size, channels, res_stages, head_hidden, visual, batch_norm)"),
+        }
+    }
+    cfg.latent_dim = visual + cfg.proprio_emb;
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+/// An untrained model of `cfg` (seeded), its BatchNorm statistics, if it has any, taken from
+/// `calibrate` episodes of the env's data (one epoch at learning rate 0: the weights stay random),
+/// folded into the convolutions as a shipped file's are.
+fn candidate(cfg: Config, seed: u64, calibrate: usize) -> Result<WorldModel> {
+    let env = cfg.env;
+    let episodes = if cfg.batch_norm { calibrate.max(2) } else { 2 };
+    let data = dataset::generate(env, episodes, env.episode_steps(), seed, cfg.image_size, |_| {})?;
+    let zero = LearningRates { encoder: 0.0, action_encoder: 0.0, predictor: 0.0, decoder: 0.0 };
+    let opts = TrainOptions { lambda: 0.0, var_weight: 0.0, epochs: 1, windows: 10, seed, lr: zero, ..TrainOptions::default() };
+    let mut t = Trainer::new(cfg, &data, opts)?;
+    if t.model.cfg.batch_norm {
+        t.run_epoch(|_, _, _| {})?;
+    }
+    let bytes = t.export(DType::F32, &serde_json::json!({}))?;
+    Ok(weights::load(&bytes, Some(env))?)
 }
 
 /// A score as the table shows it ("—" for a target constant on the held-out rows).
@@ -46,23 +110,42 @@ fn cell(r2: Option<f64>) -> String {
 impl ProbeArgs {
     /// Probes each model on the same held-out frames; prints a table of R² (JSON with --json).
     pub fn run(self) -> Result<()> {
-        let paths = model_paths(self.models.as_deref(), &self.weights, self.env)?;
         let set = ProbeSet::held_out(self.env, self.seed, self.episodes, FRAME_STRIDE)?;
         let names = probe::target_names(self.env);
         let latent = if self.full { "full" } else { "visual" };
         let mut rows = Vec::new();
         let mut models = Vec::new();
-        for p in &paths {
-            let m = load(p, self.env)?;
+        let candidates: Vec<NamedModel> = match &self.random {
+            Some(specs) => specs
+                .split(';')
+                .map(|spec| {
+                    let cfg = candidate_config(self.env, spec)?;
+                    let model = candidate(cfg, self.init_seed, self.calibrate)?;
+                    Ok(NamedModel { name: format!("random[{}]", spec.trim()), variant: "random".into(), model })
+                })
+                .collect::<Result<_>>()?,
+            None => model_paths(self.models.as_deref(), &self.weights, self.env)?
+                .iter()
+                .map(|p| load(p, self.env))
+                .collect::<Result<_>>()?,
+        };
+        for m in candidates {
             let t0 = Instant::now();
             let r = probe::probe_model(&m.model, &set, self.full)?;
+            let probe_s = t0.elapsed().as_secs_f64();
+            // An encoder's cost per frame: 64 held-out frames encoded as one batch, natively.
+            let frames = &set.states[..set.states.len().min(64)];
+            let t1 = Instant::now();
+            probe::encode(&m.model, make(self.env).as_ref(), frames, self.full)?;
+            let ms_per_frame = 1e3 * t1.elapsed().as_secs_f64() / frames.len() as f64;
             eprintln!(
-                "{}: {latent} latent ({} dims), {} fit / {} held-out frames, {:.1} s",
+                "{}: {latent} latent ({} dims), {} fit / {} held-out frames, {probe_s:.1} s; \
+                 {ms_per_frame:.2} ms a frame (rendering included, native, batch of {})",
                 m.name,
                 r.dim,
                 r.fit_rows,
                 r.held_rows,
-                t0.elapsed().as_secs_f64()
+                frames.len()
             );
             for (readout, scores) in [("ridge", &r.ridge), ("k-NN", &r.knn)] {
                 let cells: Vec<String> = scores.iter().map(|&s| cell(s)).collect();
@@ -71,6 +154,8 @@ impl ProbeArgs {
             let mut v = serde_json::to_value(&r)?;
             v["model"] = m.name.into();
             v["variant"] = m.variant.into();
+            v["ms_per_frame"] = ms_per_frame.into();
+            v["image_size"] = m.model.cfg.image_size.into();
             models.push(v);
         }
         if self.json {

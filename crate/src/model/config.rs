@@ -352,8 +352,12 @@ impl Config {
         if !self.image_size.is_multiple_of(1 << self.channels.len()) || self.final_side() < 1 {
             return bad(format!("image_size {} is not divisible by 2^{}", self.image_size, self.channels.len()));
         }
-        if self.image_size != 64 {
-            return bad(format!("image_size {} is not supported by the decoder (64 only)", self.image_size));
+        if !self.image_size.is_multiple_of(super::DECODED_SIZE) {
+            return bad(format!(
+                "image_size {} is not a multiple of the decoder's {} px (it learns from the frame pooled to that side)",
+                self.image_size,
+                super::DECODED_SIZE
+            ));
         }
         if self.pred_heads == 0 || !self.pred_dim.is_multiple_of(self.pred_heads) {
             return bad(format!("pred_dim {} is not divisible by pred_heads {}", self.pred_dim, self.pred_heads));

@@ -9,6 +9,10 @@ use super::relu::relu;
 
 use super::Config;
 
+/// Side of the decoder's frames, whatever the encoder's input size (a multiple of it: the decoder
+/// learns from the input frame average-pooled to this side).
+pub const DECODED_SIZE: usize = 64;
+
 /// `[B, latent]` → `[B, 3, 64, 64]` in `[0, 1]`: a linear map to 4 × 4, then four
 /// (nearest ×2 upsampling, 3×3 conv, ReLU) stages.
 pub struct Decoder {

@@ -11,7 +11,7 @@ mod relu;
 pub mod weights;
 
 pub use config::{Config, CurvKind, LatentKind};
-pub use decoder::Decoder;
+pub use decoder::{Decoder, DECODED_SIZE};
 pub use encoder::{AggHead, Encoder};
 pub use norm::BatchStats;
 pub use predictor::{causal_mask, Dropout, Predictor};

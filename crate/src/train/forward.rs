@@ -8,7 +8,7 @@ use super::options::VarKind;
 use super::trainer::Trainer;
 use super::{DECODED, WINDOW};
 use crate::env::rng as erng;
-use crate::model::{Dropout, Observation};
+use crate::model::{Dropout, Observation, DECODED_SIZE};
 use crate::Result;
 
 impl Trainer<'_> {
@@ -91,7 +91,11 @@ impl Trainer<'_> {
         let first: Vec<u32> = (0..nd as u32).map(|i| i * WINDOW as u32).collect();
         let idx = Tensor::from_vec(first, nd, &Device::Cpu)?;
         let recon = self.model.decoder_forward(&flat.index_select(&idx, 0)?.detach())?;
-        let dec = (recon - obs.frames.index_select(&idx, 0)?.detach())?.sqr()?.mean_all()?;
+        // Its frames are DECODED_SIZE px: a larger input is average-pooled to that side.
+        let seen = obs.frames.index_select(&idx, 0)?.detach();
+        let pool = self.model.cfg.image_size / DECODED_SIZE;
+        let seen = if pool > 1 { seen.avg_pool2d(pool)? } else { seen };
+        let dec = (recon - seen)?.sqr()?.mean_all()?;
         let stay = (z.narrow(1, 1, WINDOW - 1)? - z.narrow(1, 0, WINDOW - 1)?)?.detach().sqr()?.mean_all()?;
         let (roll, roll_stay) = match rollout {
             Some(r) => r,

@@ -143,10 +143,16 @@ impl Model {
         self.model.cfg.proprio_dim
     }
 
-    /// Side of the model's square input (and decoded) frames.
+    /// Side of the model's square input frames.
     #[wasm_bindgen(getter, js_name = imageSize)]
     pub fn image_size(&self) -> usize {
         self.model.cfg.image_size
+    }
+
+    /// Side of the decoded frames (`decodeRgba`'s): 64 px, whatever the input size.
+    #[wasm_bindgen(getter, js_name = decodedSize)]
+    pub fn decoded_size(&self) -> usize {
+        crate::model::DECODED_SIZE
     }
 
     /// Encodes `n` RGB frames (n × S × S × 3 bytes, S = the config's image size; n ≤ 10000) to n
@@ -215,7 +221,7 @@ impl Model {
         z.flatten_all().and_then(|t| t.to_vec1()).map_err(ApiError::internal)
     }
 
-    /// Decodes `n` latents (flat; n ≤ 1000) into `n` RGBA frames of the image size (the imagined
+    /// Decodes `n` latents (flat; n ≤ 1000) into `n` RGBA frames of `decodedSize` (the imagined
     /// rollout).
     #[wasm_bindgen(js_name = decodeRgba)]
     pub fn decode_rgba(
