@@ -61,15 +61,19 @@ fn candidate_config(env: EnvKind, spec: &str) -> Result<Config> {
     let mut cfg = Config::global(env);
     let mut visual = cfg.visual_dim();
     for change in spec.split(',').map(str::trim).filter(|c| !c.is_empty()) {
-        let (key, value) =
-            change.split_once('=').with_context(|| format!("a candidate's change must be key=value, got {change:?}"))?;
+        let (key, value) = change
+            .split_once('=')
+            .with_context(|| format!("a candidate's change must be key=value, got {change:?}"))?;
         let whole = || value.parse::<usize>().with_context(|| format!("{key} must be a whole number, got {value:?}"));
         match key {
             "image_size" => cfg.image_size = whole()?,
             "res_stages" => cfg.res_stages = whole()?,
             "head_hidden" => cfg.head_hidden = whole()?,
             "visual" => visual = whole()?,
-            "batch_norm" => cfg.batch_norm = value.parse().with_context(|| format!("batch_norm must be true or false, got {value:?}"))?,
+            "batch_norm" => {
+                cfg.batch_norm =
+                    value.parse().with_context(|| format!("batch_norm must be true or false, got {value:?}"))?
+            }
             "channels" => {
                 cfg.channels = value
                     .split('-')
@@ -77,7 +81,9 @@ fn candidate_config(env: EnvKind, spec: &str) -> Result<Config> {
                     .collect::<std::result::Result<_, _>>()
                     .with_context(|| format!("channels must be like 8-16-32-64, got {value:?}"))?
             }
-            _ => bail!("unknown candidate key {key:?} (image_size, channels, res_stages, head_hidden, visual, batch_norm)"),
+            _ => bail!(
+                "unknown candidate key {key:?} (image_size, channels, res_stages, head_hidden, visual, batch_norm)"
+            ),
         }
     }
     cfg.latent_dim = visual + cfg.proprio_emb;
@@ -93,7 +99,15 @@ fn candidate(cfg: Config, seed: u64, calibrate: usize) -> Result<WorldModel> {
     let episodes = if cfg.batch_norm { calibrate.max(2) } else { 2 };
     let data = dataset::generate(env, episodes, env.episode_steps(), seed, cfg.image_size, |_| {})?;
     let zero = LearningRates { encoder: 0.0, action_encoder: 0.0, predictor: 0.0, decoder: 0.0 };
-    let opts = TrainOptions { lambda: 0.0, var_weight: 0.0, epochs: 1, windows: 10, seed, lr: zero, ..TrainOptions::default() };
+    let opts = TrainOptions {
+        lambda: 0.0,
+        var_weight: 0.0,
+        epochs: 1,
+        windows: 10,
+        seed,
+        lr: zero,
+        ..TrainOptions::default()
+    };
     let mut t = Trainer::new(cfg, &data, opts)?;
     if t.model.cfg.batch_norm {
         t.run_epoch(|_, _, _| {})?;
@@ -177,5 +191,42 @@ impl ProbeArgs {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_candidate_is_the_preset_with_its_changes_and_bad_changes_are_named() {
+        let base = Config::global(EnvKind::Pusht);
+        let c =
+            candidate_config(EnvKind::Pusht, "image_size=128, visual=256,batch_norm=true,channels=8-16-32-64").unwrap();
+        assert_eq!((c.image_size, c.visual_dim(), c.latent_dim), (128, 256, 256 + base.proprio_emb));
+        assert!(c.batch_norm && c.channels == vec![8, 16, 32, 64]);
+        assert_eq!(candidate_config(EnvKind::Pusht, "").unwrap(), base);
+        for (spec, says) in [
+            ("width=3", "unknown candidate key"),
+            ("image_size", "key=value"),
+            ("image_size=96", "multiple of the decoder"),
+            ("channels=8-x", "channels must be like"),
+            ("visual=-1", "whole number"),
+        ] {
+            let e = format!("{:#}", candidate_config(EnvKind::Pusht, spec).unwrap_err());
+            assert!(e.contains(says), "{spec}: {e}");
+        }
+    }
+
+    #[test]
+    fn an_untrained_candidate_keeps_its_random_weights_and_encodes_at_its_size() {
+        let cfg = candidate_config(EnvKind::Umaze, "image_size=128,batch_norm=true").unwrap();
+        let m = candidate(cfg, 3, 4).unwrap();
+        assert_eq!(m.cfg.image_size, 128);
+        assert!(!m.cfg.batch_norm, "the BatchNorm is folded in, as in a shipped file");
+        let set = ProbeSet::held_out(EnvKind::Umaze, 0, 5, FRAME_STRIDE).unwrap();
+        let (z, d) = probe::encode(&m, make(EnvKind::Umaze).as_ref(), &set.states[..3], false).unwrap();
+        assert_eq!((z.len(), d), (3 * m.cfg.visual_dim(), m.cfg.visual_dim()));
+        assert!(z.iter().all(|v| v.is_finite()));
     }
 }
