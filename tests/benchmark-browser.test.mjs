@@ -132,6 +132,11 @@ test("el.benchmark on 50 UMaze pairs agrees with straightedge eval, episode by e
 test("the benchmark panel: Run draws both twins' bars with intervals and McNemar p; a pair opens as the case; its settings are in the link", { timeout: 600_000 }, async () => {
   const { page, errors } = await open();
   const panel = demo(page).locator("section.bench");
+  // Out of the panel's range: refused, saying why, nothing run.
+  await panel.locator("input[name=bench-pairs]").fill("5");
+  await panel.locator("button[name=bench-run]").click();
+  assert.equal(await panel.getAttribute("data-state"), "refused");
+  assert.match(await panel.locator(".bcount").textContent(), /pairs must be a whole number from 10 to 250/);
   await panel.locator("input[name=bench-pairs]").fill("20");
   await panel.locator("input[name=bench-seed]").fill("0");
   await panel.locator("button[name=bench-run]").click();

@@ -91,8 +91,25 @@ export class BenchmarkPanel {
     return { env: r.env, pairs: r.pairs.length, seed: r.seed, mode: r.mode, planner: r.planner };
   }
 
+  /** Why the controls' values cannot run (their ranges: BENCH_RULES), or null. */
+  refusal(settings) {
+    for (const k of ["pairs", "seed"]) {
+      const { min, max } = BENCH_RULES[k];
+      const x = settings[k];
+      if (!Number.isInteger(x) || x < min || x > max) return `${k} must be a whole number from ${min} to ${max}`;
+    }
+    return null;
+  }
+
   async run() {
     const settings = this.settings();
+    const refused = this.refusal(settings);
+    if (refused) {
+      this.root.dataset.state = "refused";
+      this.$(".bprog").hidden = false;
+      this.$(".bcount").textContent = `Not run: ${refused}.`;
+      return;
+    }
     const button = this.$("[name=bench-run]");
     const list = this.$(".bpairs");
     const bar = /** @type {HTMLProgressElement} */ (this.$(".bprog progress"));
