@@ -18,7 +18,7 @@ import { runBenchmark } from "./benchmark.js";
 import { CODE, VARIANTS, WorkerError, resourceTimings } from "./worker-protocol.js";
 import { BenchmarkPanel } from "./demo/benchmark-panel.js";
 import { Editor, ROTATE_STEP } from "./demo/editor.js";
-import { ENV_LABEL, OPENING_RULE, setGeometry } from "./demo/envs.js";
+import { ENV_LABEL, setGeometry } from "./demo/envs.js";
 import { Heatmaps } from "./demo/heatmaps.js";
 import { Landscape } from "./demo/landscape.js";
 import { Models } from "./demo/models.js";

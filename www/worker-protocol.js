@@ -17,8 +17,6 @@ export const COMMANDS = Object.freeze(["init", "envInfo", "render", "check", "pl
 /** @typedef {"straight" | "plain"} Variant  a model: straightened, or its unstraightened twin */
 /** @type {readonly Variant[]} the variants, in display order */
 export const VARIANTS = Object.freeze(["straight", "plain"]);
-/** Each variant's name for people (the worker's messages and the page's). */
-export const LABELS = Object.freeze({ straight: "straightened", plain: "unstraightened" });
 /** @typedef {"open-loop" | "mpc" | "mpc-cold"} Mode  open loop, MPC warm-started from the previous plan, MPC from the zero action (the Rust API's, the CLI's and RESULTS.json's spellings) */
 /** @type {readonly Mode[]} */
 export const MODES = Object.freeze(["open-loop", "mpc", "mpc-cold"]);

@@ -4,7 +4,8 @@
 // mode; each pair in a list, which opens as the current case when clicked. The panel gets its
 // own root element and the few things it asks of the demo (`host`), not the element itself.
 import { COLORS, fmt } from "../plots.js";
-import { LABELS, VARIANTS } from "../worker-protocol.js";
+import { VARIANTS } from "../worker-protocol.js";
+import { LABELS } from "./labels.js";
 import { BENCH_RULES } from "./case.js";
 import { ENVS, ENV_LABEL } from "./envs.js";
 

@@ -4,7 +4,8 @@
 // behind one; they do not start while a plan runs (the two would share the cores), one model per
 // request.
 import { fmt, gridCanvas, star, viridis } from "../plots.js";
-import { LABELS, VARIANTS } from "../worker-protocol.js";
+import { VARIANTS } from "../worker-protocol.js";
+import { LABELS } from "./labels.js";
 
 /** Side of each map's canvas (px). */
 const MAP = 240;

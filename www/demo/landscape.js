@@ -5,7 +5,7 @@
 // for plans, and with two free cores a model's landscape takes half the time. Moving the start or
 // goal stops it and marks the picture as belonging to the earlier pair.
 import { COLORS, fmt, gridCanvas, star } from "../plots.js";
-import { LABELS } from "../worker-protocol.js";
+import { LABELS } from "./labels.js";
 
 /** Landscape grid: cells per action axis. */
 export const LAND_SIDE = 15;

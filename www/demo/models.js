@@ -1,7 +1,8 @@
 // The env's models in the main worker: loading both (downloaded at once, with a progress bar),
 // saying which are ready and which the manifest lacks, and loading them again, with the env,
 // after the worker died and was restarted (the user's start and goal are kept).
-import { LABELS, VARIANTS } from "../worker-protocol.js";
+import { VARIANTS } from "../worker-protocol.js";
+import { LABELS } from "./labels.js";
 import { ENV_LABEL } from "./envs.js";
 
 export class Models {

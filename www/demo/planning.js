@@ -4,7 +4,7 @@
 // Also the warm-up: throwaway plans before the page says it is ready, so that the first plan a
 // visitor asks for runs as fast as the next ones.
 import { fmt } from "../plots.js";
-import { LABELS } from "../worker-protocol.js";
+import { LABELS } from "./labels.js";
 import { SETTINGS } from "./case.js";
 import { ENV_LABEL } from "./envs.js";
 import { Playback } from "./playback.js";

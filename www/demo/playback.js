@@ -1,7 +1,7 @@
 // Playback: one card per planned model, the simulator executing the plan beside the model's
 // imagined (decoded) rollout, animated together with play / pause / step and a position slider.
 import { COLORS, fmt, rgbaCanvas, star } from "../plots.js";
-import { LABELS } from "../worker-protocol.js";
+import { LABELS } from "./labels.js";
 import { drawPath, toCanvas } from "./envs.js";
 
 /** The speed selector's choices (× real time). */

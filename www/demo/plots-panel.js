@@ -2,7 +2,7 @@
 // executed trajectory in latent space (PCA) and the planning Hessian's condition number, for
 // the plans in `s.results`. The charts themselves are plots.js's.
 import { COLORS, barChart, fitCanvas, fmt, lineChart, pathPlot } from "../plots.js";
-import { LABELS } from "../worker-protocol.js";
+import { LABELS } from "./labels.js";
 
 export class PlotsPanel {
   /** `demo` is the element: its state `s` (`results`, `iter`) and `$`. */

@@ -1,7 +1,7 @@
 // The worker's state: the wasm package (usable once `ready` resolves), the environments, the
 // loaded models and each model's last plan, and where a request's time went (`Spans`).
 import init, * as se from "../pkg/straightedge.js";
-import { CODE, LABELS, WorkerError } from "../worker-protocol.js";
+import { CODE, WorkerError } from "../worker-protocol.js";
 
 export { se };
 export const ready = init({ module_or_path: new URL("../pkg/straightedge_bg.wasm", import.meta.url) });
@@ -39,7 +39,7 @@ export function env(name) {
 
 export function model(envName, variant) {
   const m = models.get(`${envName}/${variant}`);
-  if (!m) throw new WorkerError(CODE.notLoaded, `the ${LABELS[variant]} ${envName} model is not loaded`);
+  if (!m) throw new WorkerError(CODE.notLoaded, `the ${variant} ${envName} model is not loaded`);
   return m.model;
 }
 
