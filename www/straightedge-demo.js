@@ -26,6 +26,7 @@ import { Planning } from "./demo/planning.js";
 import { Playback } from "./demo/playback.js";
 import { PlotsPanel } from "./demo/plots-panel.js";
 import { Sharing } from "./demo/sharing.js";
+import { Store } from "./demo/store.js";
 import { TEMPLATE } from "./demo/template.js";
 import { WorkerClient } from "./demo/worker-client.js";
 import { HelperPool, SINGLE_CORE } from "./demo/worker-pool.js";
@@ -38,23 +39,18 @@ class StraightedgeDemo extends HTMLElement {
     this.root = this.attachShadow({ mode: "open" });
     this.root.innerHTML = TEMPLATE;
     this.$ = (sel) => this.root.querySelector(sel);
-    /** The state the parts share; each part keeps its own besides. */
-    this.s = {
-      env: null,
-      info: null, // the worker's envInfo
-      start: null,
-      goal: null,
-      mode: "goal", // what a click places
-      loaded: {}, // variant → model info
-      missing: [],
-      results: [], // the plans on show, one per variant
-      iter: null, // the iteration slider's position (null: the final plan)
-      busy: false, // a plan is running
-    };
+    /** The demo's state (demo/store.js); `s` is its state, which the controlling parts share. */
+    this.store = new Store();
+    this.s = this.store.state;
     this.editor = new Editor(this);
     this.playback = new Playback(this);
-    this.heatmaps = new Heatmaps(this);
-    this.plots = new PlotsPanel(this);
+    this.heatmaps = new Heatmaps(this.$(".heat"), this.store, {
+      helpers: () => this.helpers,
+      heldOutRho: (env) => this.heldOutRho(env),
+      mark: (key, value) => (this.dataset[key] = value),
+      count: (key) => (this.dataset[key] = String(Number(this.dataset[key] || 0) + 1)),
+    });
+    this.plots = new PlotsPanel(this.$(".plots"), this.store);
     this.landscape = new Landscape(this);
     this.models = new Models(this);
     this.planning = new Planning(this);

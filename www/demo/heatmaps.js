@@ -14,14 +14,19 @@ const HOVER_HINT = "Hover a cell to read the three distances.";
 const AFTER_PLAN_MS = 300;
 
 export class Heatmaps {
-  /** `demo` is the element: its state `s` (`env`, `goal`, `loaded`, `busy`, `info`), `$` and `helpers`. */
-  constructor(demo) {
-    this.demo = demo;
-    this.s = demo.s;
-    this.panel = demo.$(".heat");
+  /**
+   * `root` is the panel's section; `store` the demo's (its `env`, `goal`, `loaded`, `busy`,
+   * `info`); `services` what the panel asks of the page: `helpers()` (the helper workers),
+   * `heldOutRho(env)`, `mark(key, value)` and `count(key)` (the element's data attributes).
+   */
+  constructor(root, store, services) {
+    this.services = services;
+    this.s = store.state;
+    this.panel = root;
+    this.$ = (sel) => root.querySelector(sel);
     this.figures = [...this.panel.querySelectorAll("figure")];
     this.heat = null; // the maps on show: { grid, width, height, maps: { kind: values }, rho, ms }
-    /** The env's mean ρ over its held-out goals (RESULTS.md's: `demo.heldOutRho`), once known. */
+    /** The env's mean ρ over its held-out goals (RESULTS.md's: `services.heldOutRho`), once known. */
     this.means = null;
     this.seq = 0;
     this.pending = false; // a goal changed while a plan ran: update after it
@@ -32,7 +37,7 @@ export class Heatmaps {
     for (const c of this.panel.querySelectorAll("canvas")) c.addEventListener("pointermove", (e) => this.hover(e));
     const img = new ImageData(256, 12);
     for (let i = 0; i < 256; i++) for (let j = 0; j < 12; j++) img.data.set([...viridis(i / 255), 255], 4 * (j * 256 + i));
-    this.demo.$(".colorbar canvas").getContext("2d").putImageData(img, 0, 0);
+    this.$(".colorbar canvas").getContext("2d").putImageData(img, 0, 0);
   }
 
   /** A new env: drops maps still on their way and blanks the panels. */
@@ -48,7 +53,7 @@ export class Heatmaps {
   schedule(haveModels) {
     clearTimeout(this.timer);
     this.pending = true;
-    if (haveModels) this.demo.$(".hover").textContent = "Computing the distance maps (the first map of a scene encodes every cell)…";
+    if (haveModels) this.$(".hover").textContent = "Computing the distance maps (the first map of a scene encodes every cell)…";
     this.timer = setTimeout(() => this.pending && this.update(), 500);
   }
 
@@ -63,7 +68,7 @@ export class Heatmaps {
   }
 
   async update() {
-    const { s, demo } = this;
+    const { s, services } = this;
     if (this.panel.hidden || !s.goal) return;
     if (s.busy) {
       this.pending = true;
@@ -73,7 +78,7 @@ export class Heatmaps {
     const seq = ++this.seq;
     const { env, goal } = s;
     const variants = VARIANTS.filter((v) => s.loaded[v]);
-    const helper = (command, args) => demo.helpers.call(0, env, variants, command, args);
+    const helper = (command, args) => services.helpers().call(0, env, variants, command, args);
     try {
       const heat = { grid: s.info.grid, maps: {}, rho: {}, ms: {} };
       if (variants.length) {
@@ -105,12 +110,12 @@ export class Heatmaps {
       if (seq !== this.seq || env !== s.env) return;
       this.heat = heat;
       this.draw();
-      demo.$(".hover").textContent = HOVER_HINT;
+      this.$(".hover").textContent = HOVER_HINT;
       const ms = Object.values(heat.ms);
-      demo.dataset.heatmapMs = ms.length ? String(Math.max(...ms)) : "";
-      demo.dataset.heatmaps = String(Number(demo.dataset.heatmaps || 0) + 1); // maps drawn so far
+      services.mark("heatmapMs", ms.length ? String(Math.max(...ms)) : "");
+      services.count("heatmaps"); // maps drawn so far
       // The page is idle now: the landscape's helpers get the scene's models too.
-      demo.helpers.prepare(env, variants);
+      services.helpers().prepare(env, variants);
     } catch (err) {
       if (seq !== this.seq || env !== s.env) return;
       this.clear(`No heatmap for this goal: ${err.message}`);
@@ -127,7 +132,7 @@ export class Heatmaps {
       if (fig.dataset.kind !== "geodesic") fig.querySelector(".rho").textContent = "";
       else fig.querySelector(".ref").textContent = "";
     }
-    this.demo.$(".hover").textContent = note;
+    this.$(".hover").textContent = note;
   }
 
   draw() {
@@ -136,7 +141,7 @@ export class Heatmaps {
     const env = this.s.env;
     if (this.means?.env !== env) {
       this.means = { env, rho: null };
-      this.demo.heldOutRho(env).then((rho) => {
+      this.services.heldOutRho(env).then((rho) => {
         if (this.means?.env === env && rho) {
           this.means.rho = rho;
           this.draw();
@@ -182,7 +187,7 @@ export class Heatmaps {
     const g = h.grid;
     const [x, y] = [g.x0 + (i + 0.5) * g.cell, g.y0 + (j + 0.5) * g.cell];
     const val = (kind) => (h.maps[kind] ? (Number.isFinite(h.maps[kind][k]) ? fmt(h.maps[kind][k]) : "wall") : "–");
-    this.demo.$(".hover").textContent = `cell (${fmt(x)}, ${fmt(y)}): ${LABELS.straight} ${val("straight")} · ${LABELS.plain} ${val("plain")} · geodesic ${val("geodesic")}`;
+    this.$(".hover").textContent = `cell (${fmt(x)}, ${fmt(y)}): ${LABELS.straight} ${val("straight")} · ${LABELS.plain} ${val("plain")} · geodesic ${val("geodesic")}`;
   }
 }
 

@@ -5,11 +5,11 @@ import { COLORS, barChart, fitCanvas, fmt, lineChart, pathPlot } from "../plots.
 import { LABELS } from "./labels.js";
 
 export class PlotsPanel {
-  /** `demo` is the element: its state `s` (`results`, `iter`) and `$`. */
-  constructor(demo) {
-    this.demo = demo;
-    this.s = demo.s;
-    this.panel = demo.$(".plots");
+  /** `root` is the panel's section; `store` the demo's (its `results` and `iter`). */
+  constructor(root, store) {
+    this.panel = root;
+    this.s = store.state;
+    this.$ = (sel) => root.querySelector(sel);
   }
 
   get hidden() {
@@ -17,7 +17,7 @@ export class PlotsPanel {
   }
 
   draw() {
-    const $ = this.demo.$;
+    const $ = this.$;
     const rs = this.s.results;
     const iter = this.s.iter;
     const widthOf = (sel) => Math.max(220, Math.min(560, ($(sel).clientWidth || 420) - 18));
