@@ -200,8 +200,8 @@ export class Planning {
       const { rounds, ms, sample } = await demo.client.call("warmup", { env: name, variants, start: s.start, goal: s.goal, options });
       if (s.env !== name) return;
       this.warm = { rounds, ms };
-      // The page's drawing too: the first result drawn took 40–100 ms more than the next ones
-      // (fonts, canvases, layout). Drawn and taken away in one task, so nothing shows.
+      // The page's drawing too: the first result drawn is slower than the next ones (fonts,
+      // canvases, layout; docs/performance.md). Drawn and taken away in one task, so nothing shows.
       const startImage = demo.editor.imageOf(s.start);
       s.results = variants.map((variant) => Playback.prepare({ ...sample, variant }, startImage));
       demo.showResults();

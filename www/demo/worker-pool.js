@@ -3,7 +3,7 @@
 // model, split between the helpers). Each helper is a worker.js of its own, holding the current
 // env's models, loaded from the Cache API where the main worker put them. The browser compiles
 // the wasm module once for all of them, and a helper's first plan runs at the speed the main
-// worker's warm-up reached (measured: 26 ms, against 330 ms for a fresh module).
+// worker's warm-up reached, not a fresh module's (docs/performance.md has the figures).
 import { WorkerClient } from "./worker-client.js";
 
 /** How many helpers: one per core, two at least (the landscape is split in two), three at most. */

@@ -182,7 +182,7 @@ export async function detailsOne(envName, last, spans) {
 /**
  * Throwaway plans until the planner runs at full speed: the browser compiles the hot wasm
  * functions again, optimised, only after they have run for a while and on a background thread
- * (a first plan took 125–430 ms against 22–30 later), so the page runs this before it says it is
+ * (a first plan takes several times as long as later ones: docs/performance.md), so the page runs this before it says it is
  * ready. The models take turns (they share the code), with a pause as long as each plan between
  * them (for the compiler's thread, which on a busy machine needs the core this one would take).
  * The plans stop once the speed has settled: three in a row within 25 % of each other and at

@@ -8,8 +8,8 @@
 pub type Rgb = [u8; 3];
 
 /// The larger of two finite values. `f32::max` ignores NaN, which wasm's `f32.max` does not, so
-/// wasm compiles it to a call to libm's `fmaxf` (1.1–1.5 % of a wasm PushT grid encode on its
-/// own, node --cpu-prof); a comparison is one select. Only ±0 may come out
+/// wasm compiles it to a call to libm's `fmaxf` (its share of a grid encode: docs/performance.md,
+/// *rendering*); a comparison is one select. Only ±0 may come out
 /// differently, which no pixel can tell.
 #[inline]
 fn max(a: f32, b: f32) -> f32 {

@@ -8,9 +8,9 @@
 //! multiplies them by the kernel matrix, so the gradients are two gemms and one scatter-add (one
 //! UMaze epoch: 70 s → 50 s alone, on about one core, when the patches were gathered with
 //! candle's `index_select`). The gather is one op, and the inference path uses it too:
-//! candle's own `conv2d` spent 45 % of a Wall grid encode outside its matrix products, in its
-//! tiled patch copy (perf), and a Wall grid encode went from 1.7 s to 1.2 s natively (benchmarks
-//! in RESULTS.md). Weights, names and initialisation are
+//! candle's own `conv2d` spent much of a grid encode outside its matrix products, in its tiled
+//! patch copy (the profiles and timings: docs/performance.md, *What makes encoding fast*).
+//! Weights, names and initialisation are
 //! candle_nn's `Conv2d`.
 
 use candle_core::{CpuStorage, CustomOp1, Layout, Module, Result, Shape, Tensor};
@@ -165,9 +165,8 @@ impl CustomOp1 for Im2Col {
         // (qy, qx) = (⌊(kh − p) / s⌋, ⌊(kw − p) / s⌋). When the phase planes are as wide as the
         // output (every layer of our encoder), a frame's block of a patch row is one copy at a
         // flat shift, then the |qx| columns that wrapped onto the neighbouring row are zeroed.
-        // Copied output row by output row (4–32 values each, ≈ 200,000 copies per 16 frames),
-        // this gather was 25 % of a wasm PushT grid encode (node --cpu-prof) and, with its
-        // memmove, 21 % of a native one (perf).
+        // Copied output row by output row instead (4–32 values each), this gather dominated a
+        // grid encode (docs/performance.md, *space-to-depth phase planes*).
         let (ph, pw) = (h.div_ceil(s), w.div_ceil(s));
         let phased;
         let src_buf = if s == 1 {

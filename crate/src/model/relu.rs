@@ -1,8 +1,8 @@
 //! ReLU as one custom op for the convolutional layers.
 //!
 //! candle's `relu` is `f32::max` per element, which wasm compiles to a call to libm's `fmaxf`,
-//! and it walks a strided layout element by element: with the strided walk, ≈ 8 % of a wasm grid
-//! encode (node --cpu-prof). The convolutions hand over `[B, C, H, W]` views of a `[C, B, H, W]`
+//! and it walks a strided layout element by element (what that cost: docs/performance.md, *What
+//! makes encoding fast*). The convolutions hand over `[B, C, H, W]` views of a `[C, B, H, W]`
 //! product, whose `H × W` planes are contiguous, so this op reads plane by plane, writes a
 //! contiguous output with a branch-free select (which vectorises) and saves the next
 //! convolution its copy. Its gradient is candle's: `grad · (x ≥ 0)`.

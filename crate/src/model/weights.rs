@@ -217,10 +217,9 @@ pub fn load_listed(bytes: &[u8], entry: &ManifestEntry) -> Result<WorldModel> {
     Ok(model)
 }
 
-/// The tensor names a config's model has (built once on zeros). Built from a `VarMap`, a model
-/// drew every weight's random initialisation first (ChaCha was 1.2–2.1 % of wasm profiles that
-/// loaded five PushT models and encoded their grids): a model took 21–23 ms to load in wasm,
-/// and built on zeros takes 7.1–7.5 ms (`Model.fromManifest`, PushT and UMaze, median of 15).
+/// The tensor names a config's model has (built once on zeros): built from a `VarMap`, a model
+/// would draw every weight's random initialisation first, for nothing (the load times:
+/// docs/performance.md).
 fn expected_names(cfg: &Config) -> Result<Vec<String>> {
     let names = Arc::new(Mutex::new(Vec::new()));
     let vb = VarBuilder::from_backend(Box::new(Names(names.clone())), DType::F32, Device::Cpu);

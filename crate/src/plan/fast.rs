@@ -118,8 +118,8 @@ fn gemm_acc(x: &[f32], k: usize, w: &[f32], n: usize, y: &mut [f32]) {
 }
 
 /// Tiles hold at most 8 four-lane accumulators (R × W ≤ 32 floats): x86-64 has 16 vector
-/// registers, and V8 compiles wasm SIMD onto them, so a 4 × 16 tile must spill. With 4 × 8 tiles
-/// 64 batched plans went from 18.5–19.8 to 12.8–13.0 ms per plan in wasm (`bench`).
+/// registers, and V8 compiles wasm SIMD onto them, so a 4 × 16 tile must spill (the batched
+/// plans' timings before and after: docs/performance.md, *What makes planning fast*).
 #[inline(always)]
 fn row_block<const R: usize>(x: &[f32], k: usize, w: &[f32], n: usize, y: &mut [f32]) {
     let mut c = 0;
