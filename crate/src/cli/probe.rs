@@ -42,7 +42,8 @@ pub struct ProbeArgs {
     weights: PathBuf,
     /// Probe untrained candidate encoders instead: one per `;`-separated list of `key=value`
     /// changes to the env's global preset (`image_size`, `channels` as 8-16-32-64, `res_stages`,
-    /// `head_hidden`, `visual`: the visual latent's width, `batch_norm`: its BatchNorm statistics
+    /// `head_hidden`, `visual`: the visual latent's width, `coords`: coordinate channels on the
+    /// input, `batch_norm`: its BatchNorm statistics
     /// taken from `--calibrate` episodes of the env's data, the weights left at their random
     /// initialisation), changes within a candidate separated by `,`, e.g.
     /// `"image_size=64;image_size=128,visual=256;batch_norm=true"` (three candidates).
@@ -74,6 +75,10 @@ fn candidate_config(env: EnvKind, spec: &str) -> Result<Config> {
                 cfg.batch_norm =
                     value.parse().with_context(|| format!("batch_norm must be true or false, got {value:?}"))?
             }
+            "coords" => {
+                cfg.coord_channels =
+                    value.parse().with_context(|| format!("coords must be true or false, got {value:?}"))?
+            }
             "channels" => {
                 cfg.channels = value
                     .split('-')
@@ -82,7 +87,7 @@ fn candidate_config(env: EnvKind, spec: &str) -> Result<Config> {
                     .with_context(|| format!("channels must be like 8-16-32-64, got {value:?}"))?
             }
             _ => bail!(
-                "unknown candidate key {key:?} (image_size, channels, res_stages, head_hidden, visual, batch_norm)"
+                "unknown candidate key {key:?} (image_size, channels, res_stages, head_hidden, visual, batch_norm, coords)"
             ),
         }
     }
@@ -220,9 +225,10 @@ mod tests {
 
     #[test]
     fn an_untrained_candidate_keeps_its_random_weights_and_encodes_at_its_size() {
-        let cfg = candidate_config(EnvKind::Umaze, "image_size=128,batch_norm=true").unwrap();
+        let cfg = candidate_config(EnvKind::Umaze, "image_size=128,batch_norm=true,coords=true").unwrap();
         let m = candidate(cfg, 3, 4).unwrap();
         assert_eq!(m.cfg.image_size, 128);
+        assert!(m.cfg.coord_channels, "the coordinate channels survive the weights file");
         assert!(!m.cfg.batch_norm, "the BatchNorm is folded in, as in a shipped file");
         let set = ProbeSet::held_out(EnvKind::Umaze, 0, 5, FRAME_STRIDE).unwrap();
         let (z, d) = probe::encode(&m, make(EnvKind::Umaze).as_ref(), &set.states[..3], false).unwrap();

@@ -93,6 +93,11 @@ pub struct Config {
     /// files: false.)
     #[serde(default)]
     pub pred_out_norm: bool,
+    /// Two coordinate channels (x and y, −1 to 1 across the frame) beside the RGB input of the
+    /// encoder's first convolution (CoordConv), so that its features can say where in the frame
+    /// they are. (Absent in older files: false.)
+    #[serde(default)]
+    pub coord_channels: bool,
 }
 
 /// The encoder's output kind.
@@ -207,6 +212,7 @@ impl Config {
             proprio_std: Vec::new(),
             batch_norm: false,
             pred_out_norm: false,
+            coord_channels: false,
         }
         .with_proprio()
     }

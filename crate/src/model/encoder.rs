@@ -112,13 +112,15 @@ enum Head {
 pub struct Encoder {
     stages: Vec<Stage>,
     head: Head,
+    /// Coordinate channels beside the RGB input ([`Config::coord_channels`]).
+    coords: bool,
 }
 
 impl Encoder {
     /// Builds (or loads, depending on `vb`) the encoder.
     pub fn new(cfg: &Config, vb: VarBuilder) -> Result<Self> {
         let first_res = cfg.channels.len() - cfg.res_stages;
-        let mut c_in = 3;
+        let mut c_in = if cfg.coord_channels { 5 } else { 3 };
         let stages = cfg
             .channels
             .iter()
@@ -149,7 +151,7 @@ impl Encoder {
                 },
             },
         };
-        Ok(Encoder { stages, head })
+        Ok(Encoder { stages, head, coords: cfg.coord_channels })
     }
 
     /// The aggregation head, if the latents are spatial.
@@ -166,6 +168,9 @@ impl Encoder {
     /// statistics and appends them there (training), otherwise by its running statistics.
     pub fn forward_with(&self, x: &Tensor, mut stats: Option<&mut Vec<BatchStats>>) -> Result<Tensor> {
         let mut h = (x * 2.0)?.affine(1.0, -1.0)?; // [0, 1] → [-1, 1]
+        if self.coords {
+            h = Tensor::cat(&[&h, &coordinates(&h)?], 1)?;
+        }
         for s in &self.stages {
             h = s.forward(&h, &mut stats)?;
         }
@@ -186,4 +191,15 @@ impl Module for Encoder {
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
         self.forward_with(x, None)
     }
+}
+
+/// The coordinate channels of a batch `[B, C, H, W]`: x and y from −1 to 1 across each frame
+/// (pixel centres), `[B, 2, H, W]`.
+fn coordinates(x: &Tensor) -> Result<Tensor> {
+    let (b, _, h, w) = x.dims4()?;
+    let at = |i: usize, n: usize| (2 * i + 1) as f32 / n as f32 - 1.0;
+    let mut v = Vec::with_capacity(2 * h * w);
+    v.extend((0..h).flat_map(|_| (0..w).map(move |i| at(i, w))));
+    v.extend((0..h).flat_map(|j| (0..w).map(move |_| at(j, h))));
+    Tensor::from_vec(v, (1, 2, h, w), x.device())?.broadcast_as((b, 2, h, w))?.contiguous()
 }
