@@ -9,7 +9,7 @@ import assert from "node:assert/strict";
 import { execFileSync } from "node:child_process";
 import { existsSync } from "node:fs";
 import { join } from "node:path";
-import { ROOT, ARTIFACTS, TIMEOUT, PLAN_TIMEOUT, serveGzip, launchBrowser, demo, waitReady, plan, shippedEntry } from "./helpers.mjs";
+import { ROOT, ARTIFACTS, TIMEOUT, PLAN_TIMEOUT, serveGzip, launchBrowser, openPage, demo, waitReady, plan, shippedEntry } from "./helpers.mjs";
 
 const CLI = join(ROOT, "target", "debug", "straightedge");
 const PAIRS = 50;
@@ -26,14 +26,9 @@ after(async () => {
 });
 
 async function open() {
-  const page = await browser.newPage();
-  await page.setViewportSize({ width: 1280, height: 2400 });
-  const errors = [];
-  page.on("console", (m) => m.type() === "error" && errors.push(m.text()));
-  page.on("pageerror", (e) => errors.push(e.message));
-  await page.goto(server.url);
-  await waitReady(page, "umaze");
-  return { page, errors };
+  const opened = await openPage(browser, server.url, { height: 2400 });
+  await waitReady(opened.page, "umaze");
+  return opened;
 }
 
 /** `el.benchmark(spec)` in the page: its result, or `{ error, code }` if it rejected; with its ms and progress count. */

@@ -11,7 +11,7 @@ import assert from "node:assert/strict";
 import { mkdirSync, mkdtempSync, readdirSync, readFileSync, symlinkSync, writeFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { ROOT, ARTIFACTS, MANIFEST, TIMEOUT, PLAN_TIMEOUT, serve, serveGzip, launchBrowser, writeTamperedWeights, demo, data, shadowText, waitReady, setSelect, plan, perfSummary } from "./helpers.mjs";
+import { ROOT, ARTIFACTS, MANIFEST, TIMEOUT, PLAN_TIMEOUT, serve, serveGzip, launchBrowser, openPage, writeTamperedWeights, demo, data, shadowText, waitReady, setSelect, plan, perfSummary } from "./helpers.mjs";
 
 const WWW = join(ROOT, "www");
 const manifest = MANIFEST;
@@ -76,15 +76,7 @@ function makeSite() {
   return dir;
 }
 
-async function open(url, { width = 1280, height = 1800 } = {}) {
-  const page = await browser.newPage();
-  await page.setViewportSize({ width, height });
-  const errors = [];
-  page.on("console", (m) => m.type() === "error" && errors.push(m.text()));
-  page.on("pageerror", (e) => errors.push(e.message));
-  await page.goto(url);
-  return { page, errors };
-}
+const open = (url, size) => openPage(browser, url, size);
 
 /** Distinct colours in a canvas of the element's shadow root (sampled). */
 function colours(page, sel) {

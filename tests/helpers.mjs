@@ -124,6 +124,20 @@ export async function launchBrowser({ args = [] } = {}) {
 }
 
 /**
+ * A new page of `browser` at `url`, `width` × `height`, collecting its console errors and
+ * uncaught exceptions in `errors`: `{ page, errors }`.
+ */
+export async function openPage(browser, url, { width = 1280, height = 1800 } = {}) {
+  const page = await browser.newPage();
+  await page.setViewportSize({ width, height });
+  const errors = [];
+  page.on("console", (m) => m.type() === "error" && errors.push(m.text()));
+  page.on("pageerror", (e) => errors.push(e.message));
+  await page.goto(url);
+  return { page, errors };
+}
+
+/**
  * A new page showing an empty document at `base` + "blank.html" (answered by the test, not the
  * server), so a worker started from it has the site's origin without the demo running beside it.
  */

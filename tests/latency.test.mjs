@@ -7,7 +7,7 @@
 import { test, before, after } from "node:test";
 import assert from "node:assert/strict";
 import { join } from "node:path";
-import { ROOT, TIMEOUT, serveGzip, launchBrowser, demo, waitReady, setSelect, plan, perfSummary } from "./helpers.mjs";
+import { ROOT, TIMEOUT, serveGzip, launchBrowser, openPage, demo, waitReady, setSelect, plan, perfSummary } from "./helpers.mjs";
 
 /** Clicks on Plan in a row (the first is the first plan after the page is ready). */
 const PLANS = 8;
@@ -24,15 +24,7 @@ after(async () => {
   server?.stop();
 });
 
-async function open() {
-  const page = await browser.newPage();
-  await page.setViewportSize({ width: 1280, height: 1800 });
-  const errors = [];
-  page.on("console", (m) => m.type() === "error" && errors.push(m.text()));
-  page.on("pageerror", (e) => errors.push(e.message));
-  await page.goto(server.url);
-  return { page, errors };
-}
+const open = () => openPage(browser, server.url);
 
 const median = (xs) => {
   const s = [...xs].sort((a, b) => a - b);
