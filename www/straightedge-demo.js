@@ -51,7 +51,15 @@ class StraightedgeDemo extends HTMLElement {
       count: (key) => (this.dataset[key] = String(Number(this.dataset[key] || 0) + 1)),
     });
     this.plots = new PlotsPanel(this.$(".plots"), this.store);
-    this.landscape = new Landscape(this);
+    this.landscape = new Landscape(this.$(".land"), this.store, {
+      helpers: () => this.helpers,
+      variants: () => this.variants(),
+      loadedVariants: () => this.loadedVariants(),
+      plannerOptions: () => this.plannerOptions(),
+      error: (err) => this.error(err),
+      clearError: () => this.clearError(),
+      mark: (key, value) => (this.dataset[key] = value),
+    });
     this.models = new Models(this);
     this.planning = new Planning(this);
     this.sharing = new Sharing(this);

@@ -34,13 +34,19 @@ function cellBlocks(side, helpers) {
 }
 
 export class Landscape {
-  /** `demo` is the element: its state `s`, `$`, `helpers`, `variants()`, `loadedVariants()`, `plannerOptions()` and messages. */
-  constructor(demo) {
-    this.demo = demo;
-    this.s = demo.s;
-    this.box = demo.$(".lpanels");
-    this.bar = demo.$(".lprog");
-    this.button = demo.$("[name=landscape]");
+  /**
+   * `root` is the landscape's figure; `store` the demo's (its `env`, `start`, `goal`, `loaded`,
+   * `results`); `services` what it asks of the page: `helpers()`, `variants()` (the models shown),
+   * `loadedVariants()`, `plannerOptions()`, `error(err)`, `clearError()` and `mark(key, value)`
+   * (the element's data attributes).
+   */
+  constructor(root, store, services) {
+    this.services = services;
+    this.s = store.state;
+    this.$ = (sel) => root.querySelector(sel);
+    this.box = this.$(".lpanels");
+    this.bar = this.$(".lprog");
+    this.button = this.$("[name=landscape]");
     this.land = null; // { env, start, goal, side, low, high, maps: { variant: Float32Array }, pictures, ms (wall), wasmMs (summed over helpers), done }
     this.seq = 0;
   }
@@ -54,7 +60,7 @@ export class Landscape {
     this.seq++;
     this.land = null;
     this.bar.hidden = true;
-    this.demo.$(".ltext").textContent = "";
+    this.$(".ltext").textContent = "";
     this.button.disabled = false;
   }
 
@@ -67,28 +73,28 @@ export class Landscape {
   }
 
   async compute() {
-    const { demo, s, bar } = this;
-    const text = demo.$(".ltext");
-    const variants = demo.variants().filter((v) => s.loaded[v]);
+    const { services: page, s, bar } = this;
+    const text = this.$(".ltext");
+    const variants = page.variants().filter((v) => s.loaded[v]);
     if (!variants.length || !s.start || !s.goal) {
-      demo.error(new Error("Cannot compute the landscape: load a model and place a start and a goal first."));
+      page.error(new Error("Cannot compute the landscape: load a model and place a start and a goal first."));
       return;
     }
     const seq = ++this.seq;
     const { env, start, goal } = s;
-    const { horizon, steps, lr } = demo.plannerOptions();
+    const { horizon, steps, lr } = page.plannerOptions();
     const options = { horizon, steps, lr };
     const land = { env, start: Array.from(start), goal: Array.from(goal), side: LAND_SIDE, low: null, high: null, maps: {}, pictures: {}, ms: {}, wasmMs: {}, done: false };
     this.land = land;
     const cells = LAND_SIDE * LAND_SIDE;
-    const blocks = cellBlocks(LAND_SIDE, demo.helpers.size);
+    const blocks = cellBlocks(LAND_SIDE, page.helpers().size);
     let done = 0;
     bar.hidden = false;
     bar.value = 0;
     this.button.disabled = true;
-    demo.dataset.landscape = "computing";
-    demo.clearError();
-    const loaded = demo.loadedVariants();
+    page.mark("landscape", "computing");
+    page.clearError();
+    const loaded = page.loadedVariants();
     const gone = () => seq !== this.seq || !this.current();
     try {
       for (const variant of variants) {
@@ -101,10 +107,10 @@ export class Landscape {
         // that is busy with a heatmap takes fewer); all run at once.
         let next = 0;
         await Promise.all(
-          Array.from({ length: demo.helpers.size }, async (_, i) => {
+          Array.from({ length: page.helpers().size }, async (_, i) => {
             while (next < blocks.length && !gone()) {
               const [cellStart, cellEnd] = blocks[next++];
-              const out = await demo.helpers.call(i, env, loaded, "landscape", { env, variant, start, goal, side: LAND_SIDE, cellStart, cellEnd, options });
+              const out = await page.helpers().call(i, env, loaded, "landscape", { env, variant, start, goal, side: LAND_SIDE, cellStart, cellEnd, options });
               if (gone()) return; // superseded, an env switch, or the start or goal moved
               values.set(out.values, cellStart);
               land.pictures[variant] = picture(values, LAND_SIDE);
@@ -121,21 +127,21 @@ export class Landscape {
         if (seq !== this.seq) return;
         if (!this.current()) {
           text.textContent = "Stopped: the start or goal moved (press again for the new pair).";
-          demo.dataset.landscape = "stale";
+          page.mark("landscape", "stale");
           return;
         }
         land.ms[variant] = performance.now() - t0;
         // The whole landscape of one model, request to last cell (docs/performance.md).
-        performance.measure("straightedge.landscape", { start: t0, end: performance.now(), detail: { variant, side: LAND_SIDE, helpers: demo.helpers.size, wasmMs: land.wasmMs[variant] } });
+        performance.measure("straightedge.landscape", { start: t0, end: performance.now(), detail: { variant, side: LAND_SIDE, helpers: page.helpers().size, wasmMs: land.wasmMs[variant] } });
       }
       land.done = true;
       text.textContent = "Computed in " + variants.map((v) => `${LABELS[v]} ${fmt(land.ms[v] / 1000)} s`).join(", ") + ".";
-      demo.dataset.landscape = "done";
+      page.mark("landscape", "done");
     } catch (err) {
       if (seq !== this.seq) return;
-      demo.dataset.landscape = "error";
+      page.mark("landscape", "error");
       text.textContent = "";
-      demo.error(new Error(`Landscape failed: ${err.message}`));
+      page.error(new Error(`Landscape failed: ${err.message}`));
     } finally {
       if (seq === this.seq) {
         bar.hidden = true;

@@ -1,7 +1,7 @@
 // The demo's state, owned by one object: the env on show and its info, the start and goal, what a
 // click places, the models loaded or missing, the plans on show and the iteration slider, and
-// whether a plan runs. The element creates it; the panels that only show the state (heatmaps,
-// plots, benchmark) get the store and their own root element, and hear of changes through it.
+// whether a plan runs. The element creates it; the panels (heatmaps, plots, landscape, benchmark)
+// get the store, their own root element and the few services they ask for.
 
 /**
  * @typedef {object} DemoState
