@@ -43,7 +43,7 @@ class StraightedgeDemo extends HTMLElement {
     this.store = new Store();
     this.s = this.store.state;
     this.editor = new Editor(this);
-    this.playback = new Playback(this);
+    this.playback = new Playback({ runs: this.$(".runs"), legend: this.$(".legend"), controls: this.$(".playback") }, this.store);
     this.heatmaps = new Heatmaps(this.$(".heat"), this.store, {
       helpers: () => this.helpers,
       heldOutRho: (env) => this.heldOutRho(env),

@@ -12,16 +12,21 @@ const STEPS_PER_SECOND = 10;
 const CARD = 256;
 
 export class Playback {
-  /** `demo` is the element: its state `s` (`results`, `env`, `goal`) and `$`. */
-  constructor(demo) {
-    this.demo = demo;
-    this.s = demo.s;
+  /**
+   * `roots`: the run cards' box (`runs`), the legend under the environment (`legend`) and the
+   * playback controls (`controls`); `store` the demo's (its `results`, `env`, `goal`).
+   */
+  constructor({ runs, legend, controls }, store) {
+    this.runs = runs;
+    this.legend = legend;
+    this.$ = (sel) => controls.querySelector(sel);
+    this.s = store.state;
     this.t = 0; // the step shown (fractional while playing)
     this.playing = false;
   }
 
   bind() {
-    const $ = this.demo.$;
+    const $ = this.$;
     $("[name=replay]").addEventListener("click", () => this.replay());
     $("[name=play]").addEventListener("click", () => this.toggle());
     $("[name=back]").addEventListener("click", () => this.stepBy(-1));
@@ -56,9 +61,9 @@ export class Playback {
 
   /** Rebuilds the cards and the legend for `s.results`. */
   render() {
-    const $ = this.demo.$;
+    const $ = this.$;
     const results = this.s.results;
-    const box = $(".runs");
+    const box = this.runs;
     box.innerHTML = "";
     box.classList.toggle("two", results.length > 1);
     for (const r of results) {
@@ -78,7 +83,7 @@ export class Playback {
       r.imaginedBitmaps.forEach((b, k) => strip.drawImage(b, k * 48, 0, 48, 48));
       r.card = card;
     }
-    const legend = $(".legend");
+    const legend = this.legend;
     legend.hidden = !results.length;
     legend.innerHTML =
       results.map((r) => `<span style="color:${COLORS[r.variant]}">━ ${LABELS[r.variant]}: executed</span>`).join(" ") +
@@ -94,8 +99,8 @@ export class Playback {
   drawFrame() {
     const { env, goal, results } = this.s;
     const t = Math.max(0, Math.min(this.t, this.length()));
-    this.demo.$("[name=frame]").value = String(Math.floor(t));
-    this.demo.$(".ftext").textContent = results.length ? `step ${Math.floor(t)} / ${this.length()}` : "no plan yet";
+    this.$("[name=frame]").value = String(Math.floor(t));
+    this.$(".ftext").textContent = results.length ? `step ${Math.floor(t)} / ${this.length()}` : "no plan yet";
     for (const r of results) {
       const steps = r.path.length / 2 - 1;
       const tt = Math.min(Math.floor(t), steps);
@@ -143,11 +148,11 @@ export class Playback {
     if (!this.s.results.length) return;
     if (this.t >= this.length()) this.t = 0;
     this.playing = true;
-    this.demo.$("[name=play]").textContent = "❚❚ Pause";
+    this.$("[name=play]").textContent = "❚❚ Pause";
     let last = null;
     const tick = (now) => {
       if (!this.playing) return;
-      const speed = Number(this.demo.$("[name=speed]").value);
+      const speed = Number(this.$("[name=speed]").value);
       const dt = last == null ? 0 : Math.max(0, now - last); // rAF times can precede performance.now()
       const shown = last == null ? -1 : Math.floor(this.t);
       this.t = Math.min(this.length(), this.t + (dt / 1000) * STEPS_PER_SECOND * speed);
@@ -164,7 +169,7 @@ export class Playback {
   stop() {
     this.playing = false;
     cancelAnimationFrame(this.raf);
-    this.demo.$("[name=play]").textContent = "▶ Play";
+    this.$("[name=play]").textContent = "▶ Play";
   }
 
   stepBy(d) {

@@ -1,7 +1,8 @@
 // The demo's state, owned by one object: the env on show and its info, the start and goal, what a
 // click places, the models loaded or missing, the plans on show and the iteration slider, and
-// whether a plan runs. The element creates it; the panels (heatmaps, plots, landscape, benchmark)
-// get the store, their own root element and the few services they ask for.
+// whether a plan runs. The element creates it; the panels (heatmaps, plots, landscape, playback,
+// benchmark) get the store, their own root elements and the few services they ask for; the
+// controllers (editor, planning, models, sharing) still take the element.
 
 /**
  * @typedef {object} DemoState
