@@ -43,6 +43,15 @@ export function rgbaCanvas(rgba, size) {
   return c;
 }
 
+/** A canvas holding `img` (an ImageData). */
+export function imageCanvas(img) {
+  const c = document.createElement("canvas");
+  c.width = img.width;
+  c.height = img.height;
+  c.getContext("2d").putImageData(img, 0, 0);
+  return c;
+}
+
 /** A canvas sized for its CSS box at the device pixel ratio; returns its 2-D context in CSS px. */
 export function fitCanvas(canvas, cssWidth, cssHeight) {
   const dpr = Math.min(2, globalThis.devicePixelRatio || 1);

@@ -240,7 +240,7 @@ export function resourceTimings(timeOrigin = performance.timeOrigin) {
  * @property {Uint8Array} imagined  the decoded predicted frames, RGBA, `imaginedCount` of `imageSize`²
  * @property {number} imaginedCount
  * @property {number} imageSize
- * @property {Uint8Array} frames  simulator frames, RGBA, of `frameSize`², at steps `frameIndex`
+ * @property {ImageData[]} frames  simulator frames of `frameSize`², at steps `frameIndex` (made in Rust: `Env.renderStateImageData`)
  * @property {Int32Array} frameIndex
  * @property {number} frameSize
  */

@@ -198,6 +198,7 @@ if (Object.keys(commands).join() !== COMMANDS.join()) throw new Error("worker.js
 
 function transferables(value, out = new Set()) {
   if (ArrayBuffer.isView(value)) out.add(value.buffer);
+  else if (globalThis.ImageData && value instanceof ImageData) out.add(value.data.buffer);
   else if (Array.isArray(value)) value.forEach((v) => transferables(v, out));
   else if (value && typeof value === "object") Object.values(value).forEach((v) => transferables(v, out));
   return [...out];

@@ -1,6 +1,6 @@
 // Playback: one card per planned model, the simulator executing the plan beside the model's
 // imagined (decoded) rollout, animated together with play / pause / step and a position slider.
-import { COLORS, fmt, rgbaCanvas, star } from "../plots.js";
+import { COLORS, fmt, imageCanvas, rgbaCanvas, star } from "../plots.js";
 import { LABELS } from "./labels.js";
 import { drawPath, toCanvas } from "./envs.js";
 
@@ -106,8 +106,7 @@ export class Playback {
       const tt = Math.min(Math.floor(t), steps);
       const k = Math.max(0, r.frameIndex.findLastIndex((i) => i <= tt));
       const sim = r.card.querySelector(".sim").getContext("2d");
-      const fs = r.frameSize;
-      if (r.frames) r.frameBitmaps[k] ??= rgbaCanvas(r.frames.subarray(k * fs * fs * 4), fs);
+      if (r.frames) r.frameBitmaps[k] ??= imageCanvas(r.frames[k]);
       // Before the frames come: the start, which is the first of them.
       const frame = r.frames ? r.frameBitmaps[k] : r.startImage;
       sim.imageSmoothingEnabled = true;

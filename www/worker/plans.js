@@ -124,13 +124,14 @@ export async function mediaOne(envName, last, spans, priority = "user-visible") 
     spans.time("decode", () => imagined.set(m.decodeRgba(predicted.subarray(k * d, (k + 1) * d), 1), k * imageBytes), variant);
   }
   const keep = frameSteps(n);
-  const size = FRAME * FRAME * 4;
-  const frames = new Uint8Array(keep.length * size);
+  // The playback frames as the canvases take them: ImageData, made in Rust (web-sys), their
+  // buffers transferred to the page.
+  const frames = [];
   for (let k0 = 0; k0 < keep.length; k0 += FRAMES_PER_PIECE) {
     await pause(priority);
     spans.time("frames", () => {
       for (let k = k0; k < Math.min(keep.length, k0 + FRAMES_PER_PIECE); k++) {
-        frames.set(e.renderState(states.subarray(keep[k] * stride, (keep[k] + 1) * stride), FRAME), k * size);
+        frames.push(e.renderStateImageData(states.subarray(keep[k] * stride, (keep[k] + 1) * stride), FRAME));
       }
     }, variant);
   }

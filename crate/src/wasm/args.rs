@@ -295,8 +295,13 @@ pub(super) fn length_mismatch(len: usize, item: usize, array: &'static str, with
 
 /// `side × side` RGBA bytes as an `ImageData`.
 pub(super) fn image_data(rgba: &[u8], side: usize) -> Result<web_sys::ImageData, ApiError> {
+    // A copy in JS memory: an ImageData made on a view of wasm memory (`Clamped(&[u8])`) would
+    // show whatever the allocator later puts there, could not be transferred to another thread
+    // (wasm memory is not detachable), and would break when the memory grows.
+    let pixels = js_sys::Uint8ClampedArray::new_with_length(rgba.len() as u32);
+    pixels.copy_from(rgba);
     let side = side as u32;
-    web_sys::ImageData::new_with_u8_clamped_array_and_sh(wasm_bindgen::Clamped(rgba), side, side)
+    web_sys::ImageData::new_with_js_u8_clamped_array_and_sh(&pixels, side, side)
         .map_err(|e| ApiError::internal(format!("ImageData: {e:?}")))
 }
 
