@@ -398,14 +398,17 @@ mod tests {
             .filter(|a| !RUN.contains(&a.get_id().as_str()))
             .filter_map(|a| a.get_long().map(|l| format!("--{l}")))
             .collect();
-        assert_eq!(set.len(), 16, "{set:?}");
+        assert_eq!(set.len(), 17, "{set:?}");
         for long in set {
             let value = match long.as_str() {
-                "--var-kind" => "total",
-                "--lr-schedule" => "cosine",
-                _ => "1",
+                "--var-kind" => Some("total"),
+                "--lr-schedule" => Some("cosine"),
+                "--freeze-trunk" => None, // a switch
+                _ => Some("1"),
             };
-            let err = parse(&["--recipe", "paper", "--lambda", "1", &long, value]).err();
+            let mut flags = vec!["--recipe", "paper", "--lambda", "1", &long];
+            flags.extend(value);
+            let err = parse(&flags).err();
             let err = err.unwrap_or_else(|| panic!("--recipe with {long} was accepted"));
             assert_eq!(err.kind(), clap::error::ErrorKind::ArgumentConflict, "{long}: {err}");
             let text = err.to_string();
