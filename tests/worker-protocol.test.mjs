@@ -156,3 +156,13 @@ test("junk sent straight to the worker is refused naming the bad thing; the mode
   assert.equal(details.output.details.length, 2);
   await page.close();
 });
+
+test("errorKind: a wasm trap's text means a trap, a JS RangeError's does not", async () => {
+  const { CODE, errorKind } = await import("../www/worker-protocol.js");
+  assert.equal(errorKind(new Error("RuntimeError: memory access out of bounds")), CODE.trap);
+  assert.equal(errorKind({ error: "unreachable executed", code: CODE.refused }), CODE.trap);
+  assert.equal(errorKind({ error: "recursive use of an object detected", code: CODE.refused }), CODE.trap);
+  // A stale package (a getter the JS expects is missing) gives NaN offsets: a bug, not a trap to restart on.
+  assert.equal(errorKind({ error: "offset is out of bounds", code: CODE.internal }), CODE.internal);
+  assert.equal(errorKind({ code: "blocked", error: "goal: inside a wall" }), "blocked");
+});

@@ -130,8 +130,12 @@ export class WorkerError extends Error {
 
 // ── What went wrong ──
 
-/** What a wasm trap's message says: a panic's `unreachable`, a bad memory access, wasm-bindgen's aliasing check. */
-const TRAP_TEXT = /unreachable|RuntimeError|out of bounds|recursive use/i;
+/**
+ * What a wasm trap's message says: a panic's `unreachable`, a bad memory access (V8's "memory
+ * access out of bounds"; a JS RangeError's "offset is out of bounds" is a bug in JS, not a trap,
+ * and restarting the worker would not mend it), wasm-bindgen's aliasing check.
+ */
+const TRAP_TEXT = /unreachable|RuntimeError|memory access out of bounds|recursive use/i;
 
 /**
  * The kind of a failure (a CODE or WASM_CODE value): its `code` where that says what went wrong.
