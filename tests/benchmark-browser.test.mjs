@@ -4,29 +4,21 @@
 // API's codes; stopping resolves with the finished pairs and leaves the page usable; a case
 // planned while a benchmark runs comes out as it does alone, and so does the benchmark; the
 // panel runs, draws a bar per twin with its interval and McNemar p, and opens a pair as the case.
-import { test, before, after } from "node:test";
+import { test } from "node:test";
 import assert from "node:assert/strict";
 import { execFileSync } from "node:child_process";
 import { existsSync } from "node:fs";
 import { join } from "node:path";
-import { ROOT, ARTIFACTS, TIMEOUT, PLAN_TIMEOUT, serveGzip, launchBrowser, openPage, demo, waitReady, plan, shippedEntry } from "./helpers.mjs";
+import { ROOT, ARTIFACTS, TIMEOUT, PLAN_TIMEOUT, servePageAndBrowser, openPage, demo, waitReady, plan, shippedEntry } from "./helpers.mjs";
 
 const CLI = join(ROOT, "target", "debug", "straightedge");
 const PAIRS = 50;
 const VARIANTS = ["straight", "plain"];
 
-let server, browser;
-before(async () => {
-  server = await serveGzip(join(ROOT, "www"));
-  browser = await launchBrowser();
-});
-after(async () => {
-  await browser?.close();
-  server?.stop();
-});
+const ctx = servePageAndBrowser();
 
 async function open() {
-  const opened = await openPage(browser, server.url, { height: 2400 });
+  const opened = await openPage(ctx.browser, ctx.server.url, { height: 2400 });
   await waitReady(opened.page, "umaze");
   return opened;
 }

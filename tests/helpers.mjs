@@ -1,6 +1,7 @@
 // Shared helpers for the end-to-end tests: a static server for www/ on a free loopback port,
 // headless Debian Chromium through playwright-core, and the nodejs wasm package.
 import { spawn } from "node:child_process";
+import { before, after } from "node:test";
 import { createServer } from "node:net";
 import { mkdtempSync, mkdirSync, readFileSync, symlinkSync, writeFileSync } from "node:fs";
 import { tmpdir } from "node:os";
@@ -121,6 +122,24 @@ export async function launchBrowser({ args = [] } = {}) {
       ...args,
     ],
   });
+}
+
+/**
+ * For a test file driving the page: www/ served as a production host serves it (`serveGzip`) and
+ * headless Chromium, started before the file's tests and stopped after them. Returns
+ * `{ server, browser }`, filled in once they have started.
+ */
+export function servePageAndBrowser() {
+  const ctx = { server: null, browser: null };
+  before(async () => {
+    ctx.server = await serveGzip(join(ROOT, "www"));
+    ctx.browser = await launchBrowser();
+  });
+  after(async () => {
+    await ctx.browser?.close();
+    ctx.server?.stop();
+  });
+  return ctx;
 }
 
 /**

@@ -4,27 +4,18 @@
 // The figures are printed, not asserted (the host is shared and its speed varies: see
 // docs/performance.md); what is asserted is behaviour: every plan is drawn for both models, the
 // same case plans the same every time, and every phase of the round trip is on the timeline.
-import { test, before, after } from "node:test";
+import { test } from "node:test";
 import assert from "node:assert/strict";
-import { join } from "node:path";
-import { ROOT, TIMEOUT, serveGzip, launchBrowser, openPage, demo, waitReady, setSelect, plan, perfSummary } from "./helpers.mjs";
+import { TIMEOUT, servePageAndBrowser, openPage, demo, waitReady, setSelect, plan, perfSummary } from "./helpers.mjs";
 
 /** Clicks on Plan in a row (the first is the first plan after the page is ready). */
 const PLANS = 8;
 /** Phases every open-loop plan goes through (demo/timing.js's PHASES has them all). */
 const PHASES = ["to-worker", "episode", "to-page", "draw"];
 
-let server, browser;
-before(async () => {
-  server = await serveGzip(join(ROOT, "www"));
-  browser = await launchBrowser();
-});
-after(async () => {
-  await browser?.close();
-  server?.stop();
-});
+const ctx = servePageAndBrowser();
 
-const open = () => openPage(browser, server.url);
+const open = () => openPage(ctx.browser, ctx.server.url);
 
 const median = (xs) => {
   const s = [...xs].sort((a, b) => a - b);

@@ -35,13 +35,14 @@ export async function runBenchmark({ env, seed, mode, planner, pairs, variants, 
   const failed = new AbortController();
   const stopped = () => !!signal?.aborted || failed.signal.aborted;
   let reported = 0;
+  const successes = Object.fromEntries(variants.map((v) => [v, 0])); // over the pairs reported
   const report = () => {
     const done = Math.min(...variants.map((v) => outcomes[v].length));
     for (; reported < done; reported++) {
       const i = reported;
-      const successes = Object.fromEntries(variants.map((v) => [v, outcomes[v].slice(0, i + 1).filter((o) => o.success).length]));
+      for (const v of variants) successes[v] += outcomes[v][i].success ? 1 : 0;
       const pair = { start: Array.from(pairs[i].start), goal: Array.from(pairs[i].goal) };
-      onProgress?.({ done: i + 1, total: pairs.length, successes, pair: i, ...pair, outcomes: Object.fromEntries(variants.map((v) => [v, outcomes[v][i]])) });
+      onProgress?.({ done: i + 1, total: pairs.length, successes: { ...successes }, pair: i, ...pair, outcomes: Object.fromEntries(variants.map((v) => [v, outcomes[v][i]])) });
     }
   };
   const one = async (/** @type {Variant} */ v) => {

@@ -326,7 +326,7 @@ class StraightedgeDemo extends HTMLElement {
         return this.benchmark(settings).finally(() => this.removeEventListener("benchmark-progress", listen));
       },
       stop: () => this.stopBenchmark(),
-      paired: (first, second) => this.benchPool.call(0, this.benchPool.helpers[0]?.env, [], "paired", { first, second }),
+      paired: (env, first, second) => this.benchPool.call(0, env, [], "paired", { first, second }),
       paperRow: (env) => this.paperRows?.[env] ?? null,
       reference: (settings) => this.resultsReference(settings),
       open: (env, pair, settings) => this.openPair(env, pair, settings),

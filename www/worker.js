@@ -110,7 +110,7 @@ const commands = Object.assign(Object.create(null), {
   },
   /** Two models' successes on the same episodes compared (`paired`: rates, Wilson intervals, McNemar). */
   paired: {
-    args: { first: arg.flags, second: arg.flags },
+    args: { first: arg.wasm, second: arg.wasm },
     run: ({ first, second }) => se.paired(first, second),
   },
   /** The imagined rollout and the playback frames of each variant's last plan. */

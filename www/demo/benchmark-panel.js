@@ -6,7 +6,7 @@
 import { COLORS, fmt } from "../plots.js";
 import { VARIANTS } from "../worker-protocol.js";
 import { LABELS } from "./labels.js";
-import { BENCH_RULES } from "./case.js";
+import { BENCH_RULES, benchRangeError } from "./case.js";
 import { ENVS, ENV_LABEL } from "./envs.js";
 
 /** The panel's controls (a link's `bench` field holds them, in this order: case.js). */
@@ -40,7 +40,7 @@ export const BENCH_TEMPLATE = `
  * @typedef {object} BenchHost  what the panel asks of the demo
  * @property {(settings: BenchSettings, onProgress: (p: import("../benchmark.js").BenchmarkProgress) => void) => Promise<import("../benchmark.js").BenchmarkResult>} run
  * @property {() => void} stop
- * @property {(first: boolean[], second: boolean[]) => Promise<import("../worker-protocol.js").PairedTest>} paired
+ * @property {(env: string, first: boolean[], second: boolean[]) => Promise<import("../worker-protocol.js").PairedTest>} paired  (asked of the benchmark's workers, which hold `env`)
  * @property {(env: string) => ({ straight: { openLoop: number, mpc: number }, plain: { openLoop: number, mpc: number } } | null)} paperRow
  * @property {(settings: BenchSettings) => Promise<Record<string, { all: number, seeds: string, perSeed: boolean[] | null }> | null>} reference
  *   RESULTS.md's success for the env, mode and planner, per variant (`all`, %, over `seeds`), and
@@ -94,12 +94,7 @@ export class BenchmarkPanel {
 
   /** Why the controls' values cannot run (their ranges: BENCH_RULES), or null. */
   refusal(settings) {
-    for (const k of ["pairs", "seed"]) {
-      const { min, max } = BENCH_RULES[k];
-      const x = settings[k];
-      if (!Number.isInteger(x) || x < min || x > max) return `${k} must be a whole number from ${min} to ${max}`;
-    }
-    return null;
+    return benchRangeError("pairs", settings.pairs) ?? benchRangeError("seed", settings.seed);
   }
 
   async run() {
@@ -165,7 +160,7 @@ export class BenchmarkPanel {
     const token = (this.drawToken = (this.drawToken ?? 0) + 1);
     let test;
     try {
-      test = await this.host.paired(a.successes, b.successes);
+      test = await this.host.paired(r.env, a.successes, b.successes);
     } catch {
       return; // the helper died meanwhile: the next pair draws again
     }

@@ -26,6 +26,15 @@ export const BENCH_RULES = Object.freeze({
   planner: ["gd", "cem"],
 });
 
+/**
+ * Why `x` cannot be the benchmark's `key` ("pairs" or "seed": a whole number in its range), or
+ * null if it can.
+ */
+export function benchRangeError(key, x) {
+  const { min, max } = BENCH_RULES[key];
+  return Number.isInteger(x) && x >= min && x <= max ? null : `${key} must be a whole number from ${min} to ${max}`;
+}
+
 /** A case that cannot be opened; the message says why, for people. */
 export class CaseError extends Error {}
 
@@ -138,7 +147,7 @@ function parseBench(text, envs) {
       out[k] = t;
     } else {
       const x = t.trim() === "" ? NaN : Number(t);
-      if (!Number.isInteger(x) || x < rule.min || x > rule.max) throw new CaseError(`its bench ${k} "${short(t)}" is not a whole number from ${rule.min} to ${rule.max}`);
+      if (benchRangeError(k, x)) throw new CaseError(`its bench ${k} "${short(t)}" is not a whole number from ${rule.min} to ${rule.max}`);
       out[k] = x;
     }
   });

@@ -53,11 +53,8 @@ export const arg = {
     if (typeof v !== "number" || !Number.isFinite(v)) throw badArgument(`${name} must be a finite number, got ${show(v)}`);
     return v;
   },
-  /** Booleans, one per episode (their count is the wasm package's to check). */
-  flags(v, name) {
-    if (!Array.isArray(v) || v.some((x) => typeof x !== "boolean")) throw badArgument(`${name} must be an array of booleans, got ${show(v)}`);
-    return v;
-  },
+  /** A value the wasm package checks itself, naming the argument (`paired`'s arrays of booleans). */
+  wasm: (v) => v,
   url(v, name) {
     if (typeof v !== "string" || !URL.canParse(v)) throw badArgument(`${name} must be an absolute URL, got ${show(v)}`);
     return v;
