@@ -165,14 +165,24 @@ impl Encoder {
 
 impl Encoder {
     /// Frames → latents; with `stats`, a BatchNorm'd trunk normalises by each batch's own
-    /// statistics and appends them there (training), otherwise by its running statistics.
-    pub fn forward_with(&self, x: &Tensor, mut stats: Option<&mut Vec<BatchStats>>) -> Result<Tensor> {
+    /// statistics and appends them there (training), otherwise by its running statistics. With
+    /// `frozen_trunk` the trunk's features are detached: no gradient reaches the trunk, and its
+    /// backward pass is not computed (a frozen trunk trains only its head).
+    pub fn forward_with(
+        &self,
+        x: &Tensor,
+        mut stats: Option<&mut Vec<BatchStats>>,
+        frozen_trunk: bool,
+    ) -> Result<Tensor> {
         let mut h = (x * 2.0)?.affine(1.0, -1.0)?; // [0, 1] → [-1, 1]
         if self.coords {
             h = Tensor::cat(&[&h, &coordinates(&h)?], 1)?;
         }
         for s in &self.stages {
             h = s.forward(&h, &mut stats)?;
+        }
+        if frozen_trunk {
+            h = h.detach();
         }
         match &self.head {
             Head::Global { fc1, fc2, norm } => norm.forward(&fc2.forward(&relu(&fc1.forward(&h.flatten_from(1)?)?)?)?),
@@ -189,7 +199,7 @@ impl Encoder {
 impl Module for Encoder {
     /// Frames → latents (a BatchNorm'd trunk by its running statistics).
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        self.forward_with(x, None)
+        self.forward_with(x, None, false)
     }
 }
 

@@ -202,13 +202,19 @@ impl WorldModel {
     /// Encodes an observation of `n` states to `[n, latent_dim]`: the visual latent, then (with a
     /// proprio encoder) the proprio embedding.
     pub fn encode(&self, obs: &Observation) -> Result<Tensor> {
-        self.encode_with(obs, None)
+        self.encode_with(obs, None, false)
     }
 
     /// [`encode`](Self::encode); with `stats`, a BatchNorm'd encoder normalises by the batch's
-    /// own statistics and appends them there (training).
-    pub fn encode_with(&self, obs: &Observation, stats: Option<&mut Vec<BatchStats>>) -> Result<Tensor> {
-        let visual = self.encoder.forward_with(&obs.frames, stats)?;
+    /// own statistics and appends them there (training); with `frozen_trunk`, no gradient
+    /// reaches the encoder's trunk ([`Encoder::forward_with`]).
+    pub fn encode_with(
+        &self,
+        obs: &Observation,
+        stats: Option<&mut Vec<BatchStats>>,
+        frozen_trunk: bool,
+    ) -> Result<Tensor> {
+        let visual = self.encoder.forward_with(&obs.frames, stats, frozen_trunk)?;
         match (&self.proprio_encoder, &obs.proprio) {
             (None, None) => Ok(visual),
             (Some(enc), Some(p)) => Ok(Tensor::cat(&[visual, enc.forward(p)?], D::Minus1)?),

@@ -59,13 +59,15 @@ impl Trainer<'_> {
     fn loss_terms_with(&self, obs: &Observation, chunks: &Tensor, with_roll: bool, train: bool) -> Result<LossTerms> {
         let cfg = &self.model.cfg;
         let b = chunks.dim(0)?;
+        // A frozen trunk (`--freeze-trunk`) gets no gradient: only the encoder's head trains.
+        let frozen = self.options.freeze_trunk;
         let z = if train && cfg.batch_norm {
             let mut stats = Vec::new();
-            let z = self.model.encode_with(obs, Some(&mut stats))?;
+            let z = self.model.encode_with(obs, Some(&mut stats), frozen)?;
             *self.pending_stats.borrow_mut() = stats;
             z
         } else {
-            self.model.encode(obs)?
+            self.model.encode_with(obs, None, frozen)?
         };
         let z = z.reshape((b, WINDOW, cfg.latent_dim))?;
         let (pred_loss, rollout) = self.prediction_losses(&z, chunks, with_roll, train)?;

@@ -264,7 +264,7 @@ pub struct TrainOptions {
     )]
     pub dropout: f32,
     /// Keep the encoder's convolutional trunk at its random initialisation: only its head (the
-    /// projector: Linear → GELU → Linear → LayerNorm) trains, at the encoder's rate. With
+    /// projector: Linear → ReLU → Linear → LayerNorm) trains, at the encoder's rate. With
     /// `--batch-norm` the trunk's BatchNorm statistics still follow the data (the cheapest form
     /// of a slow encoder: docs/findings/two-timescales.md).
     #[serde(default)]

@@ -113,12 +113,6 @@ pub(super) fn span(cfg: &Config) -> usize {
 /// Deterministic initialisation from the run seed (candle's CPU RNG cannot be seeded):
 /// LayerNorm gains 1, biases 0, positional embeddings N(0, 0.02²), other weights
 /// U(±1/√fan_in).
-/// Whether an encoder variable belongs to its convolutional trunk (`stage{i}.…`), not its head.
-fn is_trunk(name: &str) -> bool {
-    name.split('.')
-        .any(|part| part.strip_prefix("stage").is_some_and(|i| !i.is_empty() && i.bytes().all(|b| b.is_ascii_digit())))
-}
-
 fn init_vars(maps: &[(String, VarMap)], seed: u64) -> Result<()> {
     let mut rng = erng::rng(erng::derive_seed(seed, 0x1417));
     for (_, map) in maps {
@@ -272,8 +266,6 @@ impl<'a> Trainer<'a> {
                     .lock()
                     .map_err(|_| Error::Candle("lock".into()))?
                     .iter()
-                    // A frozen trunk's weights are not the optimiser's (its head's are).
-                    .filter(|(k, _)| !(options.freeze_trunk && g == "encoder" && is_trunk(k)))
                     .map(|(k, v)| (k.clone(), v.clone()))
                     .collect();
                 AdamW::new(vars, AdamWParams::with_lr(options.lr.of(g)))
