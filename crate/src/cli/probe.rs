@@ -104,6 +104,7 @@ fn candidate(cfg: Config, seed: u64, calibrate: usize) -> Result<WorldModel> {
     let episodes = if cfg.batch_norm { calibrate.max(2) } else { 2 };
     let data = dataset::generate(env, episodes, env.episode_steps(), seed, cfg.image_size, |_| {})?;
     let zero = LearningRates { encoder: 0.0, action_encoder: 0.0, predictor: 0.0, decoder: 0.0 };
+    // Nothing learns (rate 0); the frozen trunk spares the backward pass through it.
     let opts = TrainOptions {
         lambda: 0.0,
         var_weight: 0.0,
@@ -111,6 +112,7 @@ fn candidate(cfg: Config, seed: u64, calibrate: usize) -> Result<WorldModel> {
         windows: 10,
         seed,
         lr: zero,
+        freeze_trunk: true,
         ..TrainOptions::default()
     };
     let mut t = Trainer::new(cfg, &data, opts)?;
