@@ -17,8 +17,8 @@ pub struct LatentPath {
     pub points: Vec<f32>,
     /// The fraction of the path's variance each of the two components holds.
     pub explained: [f64; 2],
-    /// Mean cosine between successive velocities (pairs whose velocities are both non-zero);
-    /// `None` when there is no such pair.
+    /// Mean cosine between successive velocities ([`sequence_cosines`](super::curvature::sequence_cosines):
+    /// pairs whose velocities are both non-zero); `None` when there is no such pair.
     pub mean_cosine: Option<f64>,
 }
 
@@ -72,24 +72,14 @@ pub fn latent_path(z: &[f32], n: usize, d: usize) -> Result<LatentPath> {
         .chunks_exact(d)
         .flat_map(|row| comps.iter().map(move |c| row.iter().zip(c).map(|(a, b)| a * b).sum::<f64>() as f32))
         .collect();
-    let (mut sum, mut pairs) = (0f64, 0usize);
-    for t in 1..n.saturating_sub(1) {
-        let (mut dot, mut na, mut nb) = (0f64, 0f64, 0f64);
-        for k in 0..d {
-            let (va, vb) = (at(t, k) - at(t - 1, k), at(t + 1, k) - at(t, k));
-            dot += va * vb;
-            na += va * va;
-            nb += vb * vb;
-        }
-        if na > 1e-10 && nb > 1e-10 {
-            sum += dot / (na * nb).sqrt();
-            pairs += 1;
-        }
-    }
+    // L_curv's statistic, as `curvature` and training take it (its masking of resting pairs too).
+    let rows: Vec<Vec<f32>> = z.chunks_exact(d).map(<[f32]>::to_vec).collect();
+    let cosines = super::curvature::sequence_cosines(&rows)?;
     Ok(LatentPath {
         points,
         explained: if total > 0.0 { [variances[0] / total, variances[1] / total] } else { [0.0, 0.0] },
-        mean_cosine: (pairs > 0).then(|| sum / pairs as f64),
+        mean_cosine: (!cosines.is_empty())
+            .then(|| cosines.iter().map(|&c| f64::from(c)).sum::<f64>() / cosines.len() as f64),
     })
 }
 
