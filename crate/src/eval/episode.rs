@@ -84,12 +84,17 @@ pub fn episodes(
     match mode {
         Mode::OpenLoop => {
             check_batch(envs, pairs)?;
-            let z0 = observe(model, envs[0].as_ref(), &pairs.iter().map(|p| p.start.as_slice()).collect::<Vec<_>>())?;
-            let zg = observe(model, envs[0].as_ref(), &pairs.iter().map(|p| p.goal.as_slice()).collect::<Vec<_>>())?;
+            let (z0, zg) = pair_latents(model, envs[0].as_ref(), pairs)?;
             open_loop(model, dynamics, envs, pairs, (&z0, &zg), planner)
         }
         Mode::Mpc | Mode::MpcCold => mpc(model, dynamics, envs, pairs, planner, budget, mode == Mode::Mpc),
     }
+}
+
+/// The pairs' start and goal latents, `[n, D]` each ([`observe`] in `env`'s renderer).
+pub(super) fn pair_latents(model: &WorldModel, env: &dyn Environment, pairs: &[StartGoal]) -> Result<(Tensor, Tensor)> {
+    let of = |f: fn(&StartGoal) -> &[f32]| observe(model, env, &pairs.iter().map(f).collect::<Vec<_>>());
+    Ok((of(|p| &p.start)?, of(|p| &p.goal)?))
 }
 
 /// One plan per pair from the pairs' latents `(starts, goals)` (`[n, D]` each, as

@@ -26,7 +26,6 @@ use crate::env::{self, rng, EnvKind, StartGoal};
 use crate::model::WorldModel;
 use crate::plan::{self, Cost, Planner};
 use crate::{Error, Result};
-use sim::observe;
 
 /// Salt of the evaluation pairs (reported numbers): disjoint from gen-data and from the
 /// held-out curvature trajectories.
@@ -234,8 +233,7 @@ pub fn run_pairs(
     let (eps, plan_cost, reference_cost, replans) = match mode {
         Mode::OpenLoop => {
             // The pairs' latents once, for the plans and for pricing the pairs' own actions.
-            let z0 = observe(model, envs[0].as_ref(), &pairs.iter().map(|p| p.start.as_slice()).collect::<Vec<_>>())?;
-            let zg = observe(model, envs[0].as_ref(), &pairs.iter().map(|p| p.goal.as_slice()).collect::<Vec<_>>())?;
+            let (z0, zg) = episode::pair_latents(model, envs[0].as_ref(), pairs)?;
             let eps = episode::open_loop(model, &fast, &mut envs, pairs, (&z0, &zg), planner)?;
             let reference_cost = reference_costs(&fast, model, pairs, &z0, &zg, planner)?;
             let plan_cost = eps.iter().flat_map(|e| e.plans.iter().map(|p| p.final_loss)).collect();
