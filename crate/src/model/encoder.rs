@@ -112,8 +112,9 @@ enum Head {
 pub struct Encoder {
     stages: Vec<Stage>,
     head: Head,
-    /// Coordinate channels beside the RGB input ([`Config::coord_channels`]).
-    coords: bool,
+    /// The coordinate channels put beside the RGB input, `[1, 2, S, S]`, made once
+    /// ([`Config::coord_channels`]).
+    coords: Option<Tensor>,
 }
 
 impl Encoder {
@@ -151,7 +152,8 @@ impl Encoder {
                 },
             },
         };
-        Ok(Encoder { stages, head, coords: cfg.coord_channels })
+        let coords = cfg.coord_channels.then(|| coordinates(cfg.image_size, vb.device())).transpose()?;
+        Ok(Encoder { stages, head, coords })
     }
 
     /// The aggregation head, if the latents are spatial.
@@ -175,8 +177,9 @@ impl Encoder {
         frozen_trunk: bool,
     ) -> Result<Tensor> {
         let mut h = (x * 2.0)?.affine(1.0, -1.0)?; // [0, 1] → [-1, 1]
-        if self.coords {
-            h = Tensor::cat(&[&h, &coordinates(&h)?], 1)?;
+        if let Some(c) = &self.coords {
+            let (b, _, hh, ww) = h.dims4()?;
+            h = Tensor::cat(&[&h, &c.broadcast_as((b, 2, hh, ww))?], 1)?;
         }
         for s in &self.stages {
             h = s.forward(&h, &mut stats)?;
@@ -203,13 +206,12 @@ impl Module for Encoder {
     }
 }
 
-/// The coordinate channels of a batch `[B, C, H, W]`: x and y from −1 to 1 across each frame
-/// (pixel centres), `[B, 2, H, W]`.
-fn coordinates(x: &Tensor) -> Result<Tensor> {
-    let (b, _, h, w) = x.dims4()?;
-    let at = |i: usize, n: usize| (2 * i + 1) as f32 / n as f32 - 1.0;
-    let mut v = Vec::with_capacity(2 * h * w);
-    v.extend((0..h).flat_map(|_| (0..w).map(move |i| at(i, w))));
-    v.extend((0..h).flat_map(|j| (0..w).map(move |_| at(j, h))));
-    Tensor::from_vec(v, (1, 2, h, w), x.device())?.broadcast_as((b, 2, h, w))?.contiguous()
+/// The coordinate channels of a `side × side` frame: x and y from −1 to 1 across it (pixel
+/// centres), `[1, 2, side, side]`.
+fn coordinates(side: usize, device: &candle_core::Device) -> Result<Tensor> {
+    let at = |i: usize| (2 * i + 1) as f32 / side as f32 - 1.0;
+    let mut v = Vec::with_capacity(2 * side * side);
+    v.extend((0..side).flat_map(|_| (0..side).map(at)));
+    v.extend((0..side).flat_map(|j| (0..side).map(move |_| at(j))));
+    Tensor::from_vec(v, (1, 2, side, side), device)
 }
